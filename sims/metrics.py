@@ -1,0 +1,178 @@
+"""The paper's measures as pure functions on numpy arrays (REPRODUCTION.md, "Definitions").
+
+Every function takes the full-rate time series of one run (sampled at the control rate,
+``dt`` seconds apart) and returns a plain ``float`` (or ``None`` where the measure does not
+apply), so the numbers in ``metrics.json`` can be recomputed from ``timeseries.npz``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = [
+    "direction_signal",
+    "mean_velocity",
+    "mean_abs",
+    "rho_vk",
+    "sliding_mean",
+    "area_coverage",
+    "distance",
+    "time_to_start",
+]
+
+
+def direction_signal(k: np.ndarray) -> np.ndarray:
+    """The direction signal ``D = 2k - 1`` of Fig. 5 (k = 1 -> forward, k = 0 -> backward).
+
+    Args:
+        k: Cross-motor shift ``k(t)`` per control step, integers in {-1, 0, 1}.
+
+    Returns:
+        ``D(t)`` as float64.
+    """
+    return 2.0 * np.asarray(k, dtype=np.float64) - 1.0
+
+
+def mean_velocity(v: np.ndarray) -> float:
+    """``<v>``: the mean of the signed velocity over the whole run."""
+    v = _as_1d(v, "v")
+    return float(v.mean())
+
+
+def mean_abs(a: np.ndarray) -> float:
+    """``<|a|>``: the mean of the absolute value over the whole run (``<|v|>``, ``<|omega_z|>``)."""
+    a = _as_1d(a, "a")
+    return float(np.abs(a).mean())
+
+
+def rho_vk(v: np.ndarray, k: np.ndarray) -> float | None:
+    """Pearson correlation ``rho(v, k)`` of the velocity with ``D = 2k - 1`` (Fig. 5a).
+
+    Args:
+        v: Velocity per control step, shape [T].
+        k: Cross-motor shift per control step, shape [T].
+
+    Returns:
+        The correlation in [-1, 1], or ``None`` if ``D`` (or ``v``) is constant, where the
+        correlation is undefined (e.g. a fixed k).
+    """
+    v = _as_1d(v, "v")
+    d = direction_signal(_as_1d(k, "k"))
+    if d.shape != v.shape:
+        raise ValueError(f"v and k must have the same length, got {v.shape} and {d.shape}")
+    dv, dd = v - v.mean(), d - d.mean()
+    sv, sd = float(np.sqrt(dv @ dv)), float(np.sqrt(dd @ dd))
+    if sd == 0.0 or sv == 0.0:
+        return None
+    return float(np.clip((dv @ dd) / (sv * sd), -1.0, 1.0))
+
+
+def sliding_mean(v: np.ndarray, window: int) -> np.ndarray:
+    """Forward sliding mean: ``out[i] = mean(v[i : i + window])`` (the "valid" part only).
+
+    Args:
+        v: Samples, shape [T].
+        window: Window length in samples, 1 <= window.
+
+    Returns:
+        Array of shape [max(T - window + 1, 0)]; sample ``i`` belongs to the window starting
+        at ``i``, i.e. time ``i * dt``.
+    """
+    v = _as_1d(v, "v")
+    if window < 1:
+        raise ValueError(f"Invalid window: {window} (must be >= 1)")
+    if v.size < window:
+        return np.empty(0, dtype=np.float64)
+    c = np.concatenate(([0.0], np.cumsum(v, dtype=np.float64)))
+    return (c[window:] - c[:-window]) / window
+
+
+def area_coverage(
+    xy: np.ndarray,
+    x_range: Sequence[float],
+    y_range: Sequence[float],
+    boxes: int = 300,
+) -> float:
+    """Box-counting area coverage (Fig. 2a), in percent.
+
+    The floor ``x_range × y_range`` is cut into ``boxes × boxes`` equal boxes; the result is the
+    percentage of boxes that contain at least one sample of the robot centre. Samples outside
+    the floor are ignored.
+
+    Args:
+        xy: Centre positions, shape [T, 2].
+        x_range: ``(x_min, x_max)`` of the floor.
+        y_range: ``(y_min, y_max)`` of the floor.
+        boxes: Boxes per side (paper: 300).
+
+    Returns:
+        Coverage in percent, 0 … 100.
+    """
+    xy = np.asarray(xy, dtype=np.float64)
+    if xy.ndim != 2 or xy.shape[1] != 2:
+        raise ValueError(f"xy must have shape [T, 2], got {xy.shape}")
+    if boxes < 1:
+        raise ValueError(f"Invalid boxes: {boxes} (must be >= 1)")
+    (x0, x1), (y0, y1) = (float(x_range[0]), float(x_range[1])), (float(y_range[0]), float(y_range[1]))
+    if not (x1 > x0 and y1 > y0):
+        raise ValueError(f"Invalid floor ranges: x {x_range}, y {y_range}")
+    ix = np.floor((xy[:, 0] - x0) / (x1 - x0) * boxes).astype(np.int64)
+    iy = np.floor((xy[:, 1] - y0) / (y1 - y0) * boxes).astype(np.int64)
+    inside = (ix >= 0) & (ix < boxes) & (iy >= 0) & (iy < boxes)
+    visited = np.unique(ix[inside] * boxes + iy[inside]).size
+    return 100.0 * visited / (boxes * boxes)
+
+
+def distance(v: np.ndarray, dt: float, segment_length: float) -> float:
+    """``dist``: the signed distance rolled, ``∫ v dt``, in segment lengths (Fig. 6).
+
+    Args:
+        v: Velocity per control step, shape [T].
+        dt: Control step in seconds.
+        segment_length: Length of one ARMBAND segment (0.4).
+    """
+    v = _as_1d(v, "v")
+    if segment_length <= 0:
+        raise ValueError(f"Invalid segment_length: {segment_length} (must be > 0)")
+    return float(v.sum() * dt / segment_length)
+
+
+def time_to_start(
+    v: np.ndarray,
+    dt: float,
+    direction: np.ndarray | float = 1.0,
+    threshold: float = 0.2,
+    window_s: float = 10.0,
+) -> float | None:
+    """``tts``: the first time t at which mean(v over [t, t + window]) in the guided direction
+    exceeds ``threshold`` (Fig. 6).
+
+    Args:
+        v: Velocity per control step, shape [T].
+        dt: Control step in seconds.
+        direction: The guided direction ``D`` (+1 forward, -1 backward), a scalar or one value
+            per step (then ``v * D`` is averaged, so a switching D is followed).
+        threshold: Speed threshold in m/s (default 0.2).
+        window_s: Window length in seconds (default 10).
+
+    Returns:
+        The start time of the first such window in seconds, or ``None`` if no window of the
+        run exceeds the threshold.
+    """
+    v = _as_1d(v, "v")
+    d = np.broadcast_to(np.asarray(direction, dtype=np.float64), v.shape)
+    window = max(1, int(round(window_s / dt)))
+    means = sliding_mean(v * d, window)
+    hits = np.flatnonzero(means > threshold)
+    return float(hits[0] * dt) if hits.size else None
+
+
+def _as_1d(a: np.ndarray, name: str) -> np.ndarray:
+    a = np.asarray(a, dtype=np.float64)
+    if a.ndim != 1:
+        raise ValueError(f"{name} must be one-dimensional, got shape {a.shape}")
+    if a.size == 0:
+        raise ValueError(f"{name} is empty")
+    return a
