@@ -1,0 +1,1 @@
+"""Simulations: PyBullet robots, worlds, metrics, runs and reports."""

@@ -1,0 +1,338 @@
+"""ARMBAND in PyBullet: a ring of m hinged plates, closed by two point-to-point constraints.
+
+Build (see :mod:`sims.robots.description` for the conventions): plate 0 is the multibody's base,
+plates 1 … m−1 are a chain of revolute links whose link frames sit on the hinges. The closing hinge
+(joint m − 1, between plate m − 1 and plate 0) is two point-to-point constraints at the two band
+edges of that hinge; its servo torque is applied as equal and opposite external torques on the two
+plates. All servos are the bounded PD law of :class:`ServoSpec`, computed here every physics step and
+applied with TORQUE_CONTROL (the default velocity motors are disabled with force 0).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet
+
+from .base import (
+    BatchedRobot,
+    RobotState,
+    check_float,
+    check_int,
+    check_physics_dt,
+    check_wiring,
+)
+from .description import ArmbandDescription, PhysicsSpec, armband_description
+
+__all__ = ["Armband"]
+
+_ALL = 0x7FFFFFFF
+
+
+def _quat_to_mats(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices [..., 3, 3] of quaternions [..., 4] (xyzw)."""
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    r = np.empty(q.shape[:-1] + (3, 3))
+    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    r[..., 0, 1] = 2 * (x * y - z * w)
+    r[..., 0, 2] = 2 * (x * z + y * w)
+    r[..., 1, 0] = 2 * (x * y + z * w)
+    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    r[..., 1, 2] = 2 * (y * z - x * w)
+    r[..., 2, 0] = 2 * (x * z - y * w)
+    r[..., 2, 1] = 2 * (y * z + x * w)
+    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return r
+
+
+class Armband(BatchedRobot):
+    """B ARMBAND rings in one PyBullet world.
+
+    Sensors (n = m): joint angles scaled by the inverse target map, clipped to [−1, 1], then wired
+    (efference copy + coloured noise, see :class:`WiringSpec`). Motors (m): servo targets.
+
+    Args:
+        segments: m, number of plates (3 … 128).
+        batch_size: B robots, side by side along +y (``lane_spacing`` apart; they never collide).
+        physics_dt: Physics step, s (0.01 / integer). Default 0.005: 2 substeps per control step.
+        solver_iterations: Constraint solver iterations (1 … 1000).
+        ground_friction: Coulomb friction of ground and plates.
+        servo_kp: PD gain at m = 13, N·m/rad (scaled by (m/13)^servo_scaling_exponent).
+        servo_kd: PD derivative time constant, s.
+        max_torque: Torque bound at m = 13, N·m (scaled like servo_kp).
+        servo_scaling_exponent: p of the m-scaling (0 = reference, unscaled).
+        speed_cap: Largest link speed, m/s, enforced after each control step (None: off).
+        efference_weight: w of ``x = w y_{t−1} + (1 − w)(s + noise)``, in [0, 1).
+        sensor_noise: Coloured-noise strength per channel (0: none).
+        wiring: False gives bare sensors (no efference copy, no noise).
+        lane_spacing: Distance between neighbouring robots of a batch, m.
+        gui: Open the PyBullet GUI (only if a display exists); the camera follows robot 0.
+    """
+
+    def __init__(
+        self,
+        segments: int = 13,
+        batch_size: int = 1,
+        physics_dt: float = 0.005,
+        solver_iterations: int = 50,
+        ground_friction: float = 0.8,
+        servo_kp: float = 5.0,
+        servo_kd: float = 0.01,
+        max_torque: float = 50.0,
+        servo_scaling_exponent: float = 2.0,
+        speed_cap: float | None = 10.0,
+        efference_weight: float = 0.75,
+        sensor_noise: float = 0.05,
+        wiring: bool = True,
+        lane_spacing: float = 6.0,
+        gui: bool = False,
+    ) -> None:
+        m = check_int("segments", segments, 3, 128)
+        physics = PhysicsSpec(
+            physics_dt=check_physics_dt(physics_dt),
+            solver_iterations=check_int("solver_iterations", solver_iterations, 1, 1000),
+            ground_friction=check_float("ground_friction", ground_friction, 0.0, 10.0),
+            speed_cap=None
+            if speed_cap is None
+            else check_float("speed_cap", speed_cap, 0.0, 1000.0, low_open=True),
+        )
+        desc = armband_description(
+            m,
+            servo_kp=check_float("servo_kp", servo_kp, 0.0, 1e4, low_open=True),
+            servo_kd=check_float("servo_kd", servo_kd, 0.0, 10.0),
+            max_torque=check_float("max_torque", max_torque, 0.0, 1e5, low_open=True),
+            servo_scaling_exponent=check_float(
+                "servo_scaling_exponent", servo_scaling_exponent, 0.0, 4.0
+            ),
+            wiring=check_wiring(efference_weight, sensor_noise, wiring, "coloured"),
+            physics=physics,
+        )
+        self.lane_spacing = check_float("lane_spacing", lane_spacing, 2.0, 1e4)
+        super().__init__(
+            n_sensors=m,
+            n_motors=m,
+            batch_size=batch_size,
+            physics=physics,
+            wiring=desc.wiring,
+            gui=gui,
+        )
+        self.description: ArmbandDescription = desc
+        self.segments = m
+        self.segment_length = desc.segment_length
+        self.arena_bounds = None
+        self._bodies: list[int] = []
+        self.native_stops = True
+        self._joints = list(range(m - 1))
+        sv = desc.servo_spec
+        self._span = sv.theta_max - sv.theta_min
+
+    # ------------------------------------------------------------------ build
+    def _build_world(self) -> None:
+        c = self.client
+        plane = c.createCollisionShape(pybullet.GEOM_PLANE)
+        ground = c.createMultiBody(0.0, plane)
+        c.changeDynamics(ground, -1, lateralFriction=self.physics.ground_friction)
+        c.setCollisionFilterGroupMask(ground, -1, 1, _ALL)
+        self._bodies = [self._build_robot(b) for b in range(self.batch_size)]
+        if self.gui:
+            c.resetDebugVisualizerCamera(4.0, 0.0, -20.0, [0.0, 0.0, 0.5])
+
+    def _build_robot(self, b: int) -> int:
+        c = self.client
+        d = self.description
+        m = d.segments
+        p = d.plate
+        half = [p.length / 2, p.width / 2, p.thickness / 2]
+        col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
+        vis = c.createVisualShape(
+            pybullet.GEOM_BOX, halfExtents=half, rgbaColor=[0.85, 0.45, 0.15, 1.0]
+        )
+        vis0 = c.createVisualShape(
+            pybullet.GEOM_BOX, halfExtents=half, rgbaColor=[0.2, 0.4, 0.85, 1.0]
+        )
+        step = c.getQuaternionFromEuler([0.0, -2.0 * math.pi / m, 0.0])
+        half_seg = d.segment_length / 2
+        n = m - 1
+        link_pos = [[half_seg, 0.0, 0.0]] + [[d.segment_length, 0.0, 0.0]] * (n - 1)
+        body = c.createMultiBody(
+            baseMass=p.mass,
+            baseCollisionShapeIndex=col,
+            baseVisualShapeIndex=vis0,
+            basePosition=[0.0, b * self.lane_spacing, p.thickness / 2 + 1e-3],
+            baseOrientation=[0.0, 0.0, 0.0, 1.0],
+            linkMasses=[p.mass] * n,
+            linkCollisionShapeIndices=[col] * n,
+            linkVisualShapeIndices=[vis] * n,
+            linkPositions=link_pos,
+            linkOrientations=[step] * n,
+            linkInertialFramePositions=[[half_seg, 0.0, 0.0]] * n,
+            linkInertialFrameOrientations=[[0.0, 0.0, 0.0, 1.0]] * n,
+            linkParentIndices=list(range(n)),
+            linkJointTypes=[pybullet.JOINT_REVOLUTE] * n,
+            linkJointAxis=[[0.0, -1.0, 0.0]] * n,
+        )
+        mu = self.physics.ground_friction
+        for link in range(-1, n):
+            c.changeDynamics(body, link, lateralFriction=mu)
+            c.changeDynamics(body, link, linearDamping=0.0, angularDamping=0.0)
+        c.setJointMotorControlArray(body, self._joints, pybullet.VELOCITY_CONTROL, forces=[0.0] * n)
+        if self.native_stops:
+            sv = d.servo_spec
+            for j in self._joints:
+                c.changeDynamics(body, j, jointLowerLimit=sv.stop_low, jointUpperLimit=sv.stop_high)
+        # the closing hinge: plate m-1's far edge meets plate 0's near edge, at both band edges
+        for side in (-1.0, 1.0):
+            cid = c.createConstraint(
+                body,
+                n - 1,
+                body,
+                -1,
+                pybullet.JOINT_POINT2POINT,
+                [0.0, 0.0, 0.0],
+                [half_seg, side * p.width / 2, 0.0],
+                [-half_seg, side * p.width / 2, 0.0],
+            )
+            c.changeConstraint(cid, maxForce=1e6)
+        self._filter_collisions(body, n, b)
+        return body
+
+    # ------------------------------------------------------------------ read
+    def _plates(self, body: int, velocity: bool) -> tuple[np.ndarray, ...]:
+        """Positions [m,3], quaternions [m,4] (and linear/angular velocities) of all plates."""
+        c = self.client
+        bp, bq = c.getBasePositionAndOrientation(body)
+        ls = c.getLinkStates(
+            body, self._joints, computeLinkVelocity=int(velocity), computeForwardKinematics=1
+        )
+        pos = np.array([bp] + [s[0] for s in ls])
+        quat = np.array([bq] + [s[1] for s in ls])
+        if not velocity:
+            return pos, quat
+        bv, bw = c.getBaseVelocity(body)
+        lin = np.array([bv] + [s[6] for s in ls])
+        ang = np.array([bw] + [s[7] for s in ls])
+        return pos, quat, lin, ang
+
+    def _joint_angles(self, body: int) -> tuple[np.ndarray, np.ndarray]:
+        """Angles and velocities of all m joints (the closing one from the two plates' poses)."""
+        c = self.client
+        m = self.segments
+        js = c.getJointStates(body, self._joints)
+        q = np.empty(m)
+        qd = np.empty(m)
+        q[:-1] = [s[0] for s in js]
+        qd[:-1] = [s[1] for s in js]
+        _, q0 = c.getBasePositionAndOrientation(body)
+        _, w0 = c.getBaseVelocity(body)
+        ls = c.getLinkState(body, m - 2, computeLinkVelocity=1, computeForwardKinematics=1)
+        r0 = _quat_to_mats(np.asarray(q0))
+        rl = _quat_to_mats(np.asarray(ls[1]))
+        rel = rl.T @ r0
+        alpha = math.atan2(rel[0, 2], rel[0, 0])
+        theta = -alpha - 2.0 * math.pi / m
+        q[-1] = (theta + math.pi) % (2.0 * math.pi) - math.pi
+        axis = -rl[:, 1]
+        qd[-1] = float(np.dot(np.asarray(w0) - np.asarray(ls[7]), axis))
+        self._closing_axis = axis
+        return q, qd
+
+    def _read_sensors(self) -> np.ndarray:
+        sv = self.description.servo_spec
+        out = np.empty((self.batch_size, self.segments))
+        for b, body in enumerate(self._bodies):
+            q, _ = self._joint_angles(body)
+            out[b] = 2.0 * (q - sv.theta_min) / self._span - 1.0
+        return np.clip(out, -1.0, 1.0)
+
+    # ------------------------------------------------------------------ act
+    def servo_torques(self, q: np.ndarray, qd: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The servo law of :class:`ServoSpec` for angles ``q``, velocities ``qd``, motors ``y``."""
+        sv = self.description.servo_spec
+        target = (y + 1.0) * (self._span / 2.0) + sv.theta_min
+        tau = np.clip(sv.kp * (target - q - sv.kd * qd), -sv.max_torque, sv.max_torque)
+        low = q < sv.stop_low
+        high = q > sv.stop_high
+        if low.any() or high.any():
+            over = np.where(low, q - sv.stop_low, 0.0) + np.where(high, q - sv.stop_high, 0.0)
+            tau = tau - sv.stop_stiffness * over - np.where(low | high, sv.stop_damping * qd, 0.0)
+        return tau
+
+    def _control_substep(self, y: np.ndarray) -> None:
+        c = self.client
+        for b, body in enumerate(self._bodies):
+            q, qd = self._joint_angles(body)
+            tau = self.servo_torques(q, qd, y[b])
+            c.setJointMotorControlArray(
+                body, self._joints, pybullet.TORQUE_CONTROL, forces=tau[:-1].tolist()
+            )
+            t = (tau[-1] * self._closing_axis).tolist()
+            c.applyExternalTorque(body, -1, t, pybullet.WORLD_FRAME)
+            c.applyExternalTorque(
+                body, self.segments - 2, [-t[0], -t[1], -t[2]], pybullet.WORLD_FRAME
+            )
+
+    def _after_control_step(self) -> None:
+        cap = self.physics.speed_cap
+        if cap is None:
+            return
+        c = self.client
+        for body in self._bodies:
+            ls = c.getLinkStates(body, self._joints, computeLinkVelocity=1)
+            bv, bw = c.getBaseVelocity(body)
+            speeds = [math.sqrt(bv[0] ** 2 + bv[1] ** 2 + bv[2] ** 2)]
+            speeds += [math.sqrt(s[6][0] ** 2 + s[6][1] ** 2 + s[6][2] ** 2) for s in ls]
+            top = max(speeds)
+            if top > cap:
+                f = cap / top
+                c.resetBaseVelocity(body, [f * u for u in bv], [f * u for u in bw])
+                js = c.getJointStates(body, self._joints)
+                c.resetJointStatesMultiDof(
+                    body,
+                    self._joints,
+                    [[s[0]] for s in js],
+                    [[f * s[1]] for s in js],
+                )
+                self.speed_cap_hits += 1
+
+    speed_cap_hits: int = 0
+
+    # ------------------------------------------------------------------ state
+    def _state(self) -> RobotState:
+        bsz, m = self.batch_size, self.segments
+        com = np.empty((bsz, 3))
+        vel = np.empty((bsz, 3))
+        v = np.empty(bsz)
+        wz = np.empty(bsz)
+        heading = np.empty(bsz)
+        poses = np.empty((bsz, m, 7))
+        gap = np.empty(bsz)
+        half_seg = self.description.segment_length / 2
+        hw = self.description.plate.width / 2
+        for b, body in enumerate(self._bodies):
+            pos, quat, lin, ang = self._plates(body, True)
+            rot = _quat_to_mats(quat)
+            com[b] = pos.mean(axis=0)
+            vel[b] = lin.mean(axis=0)
+            axis = rot[:, :, 1].mean(axis=0)
+            d = np.array([axis[1], -axis[0], 0.0])
+            nd = np.linalg.norm(d)
+            d = d / nd if nd > 1e-12 else np.array([1.0, 0.0, 0.0])
+            v[b] = self.description.roll_sign * float(vel[b] @ d)
+            heading[b] = math.atan2(d[1], d[0])
+            wz[b] = float(ang[:, 2].mean())
+            poses[b, :, :3] = pos
+            poses[b, :, 3:] = quat
+            g = 0.0
+            for side in (-1.0, 1.0):
+                a = pos[-1] + rot[-1] @ np.array([half_seg, side * hw, 0.0])
+                z = pos[0] + rot[0] @ np.array([-half_seg, side * hw, 0.0])
+                g = max(g, float(np.linalg.norm(a - z)))
+            gap[b] = g
+        return RobotState(com, vel, v, wz, heading, poses, gap)
+
+    def follow_camera(self) -> None:
+        """Point the GUI camera at robot 0 (no-op without GUI)."""
+        if self.gui and self._bodies:
+            com = self._state().com[0]
+            self.client.resetDebugVisualizerCamera(4.0, 0.0, -20.0, com.tolist())
