@@ -1,0 +1,172 @@
+"""The common surface of every agent: ``step(x) -> y``, teaching, diagnostics, state."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+from ._checks import positive_int
+
+__all__ = ["Agent", "NONFINITE_POLICIES"]
+
+#: What an agent does with a NaN or Inf sensor value: ``"raise"`` a ValueError, or ``"hold"``
+#: the robot's last finite value of that channel and count it (``nonfinite_count``).
+NONFINITE_POLICIES = ("raise", "hold")
+
+
+class Agent(nn.Module):
+    """Base class of the presets: batching, input checks, the motor history and teaching targets.
+
+    Subclasses implement ``_learn_and_act(x: [B, n]) -> y: [B, m]`` under ``torch.no_grad``.
+
+    Batching: a ``[n]`` input is one robot and gives ``[m]``; ``[B, n]`` gives ``[B, m]``. With
+    ``batch_size=None`` the first call fixes B (the parameters are replicated before any
+    learning); with an explicit ``batch_size`` every call must match it.
+    """
+
+    #: learning starts at this call (the first calls only fill the history)
+    learn_from: int = 0
+
+    def __init__(
+        self,
+        n_sensors: int,
+        n_motors: int,
+        batch_size: int | None,
+        *,
+        nonfinite: str = "raise",
+        dtype: torch.dtype = torch.float64,
+        device: torch.device | str | None = None,
+    ) -> None:
+        super().__init__()
+        self.n_sensors = positive_int("n_sensors", n_sensors)
+        self.n_motors = positive_int("n_motors", n_motors)
+        if batch_size is not None:
+            positive_int("batch_size", batch_size)
+        if nonfinite not in NONFINITE_POLICIES:
+            raise ValueError(f"nonfinite must be one of {NONFINITE_POLICIES}, got {nonfinite!r}")
+        if dtype not in (torch.float32, torch.float64):
+            raise ValueError(f"dtype must be torch.float32 or torch.float64, got {dtype}")
+        self.nonfinite = nonfinite
+        self.dtype = dtype
+        self._device = torch.device(device) if device is not None else torch.device("cpu")
+        self._lazy_batch = batch_size is None
+        self.batch_size = batch_size or 1
+
+    # --- state shared by all agents -------------------------------------------------------
+    def _init_history(self) -> None:
+        B, n, m = self.batch_size, self.n_sensors, self.n_motors
+        kw = dict(dtype=self.dtype, device=self._device)
+        self.register_buffer("t", torch.zeros((), dtype=torch.int64))
+        self.register_buffer("x_prev", torch.zeros(B, n, **kw))
+        self.register_buffer("y_prev", torch.zeros(B, m, **kw))
+        self.register_buffer("teach_target", torch.zeros(B, m, **kw))
+        self.register_buffer("teach_pending", torch.zeros(B, dtype=torch.bool, device=self._device))
+        self.register_buffer("nonfinite_count", torch.zeros(B, dtype=torch.int64, device=self._device))
+        self.register_buffer("diag_tle", torch.zeros(B, **kw))
+        self.register_buffer("diag_prediction_error", torch.zeros(B, **kw))
+        self._unbatched = False
+
+    def _build(self) -> None:
+        """(Re)create parameters and buffers for ``self.batch_size`` robots."""
+        raise NotImplementedError
+
+    def _resize(self, batch_size: int) -> None:
+        if batch_size == self.batch_size:
+            return
+        if not self._lazy_batch or int(self.t) != 0:
+            raise ValueError(
+                f"x has batch size {batch_size} but the agent was built for {self.batch_size} "
+                "robots (pass batch_size=... to the constructor)"
+            )
+        self.batch_size = batch_size
+        self._build()
+
+    # --- input ----------------------------------------------------------------------------
+    def _as_batch(self, x: Tensor | np.ndarray, name: str, width: int) -> Tensor:
+        if not isinstance(x, Tensor):
+            try:
+                x = torch.as_tensor(np.asarray(x, dtype=np.float64))
+            except (TypeError, ValueError) as err:
+                raise ValueError(f"{name} must be a tensor or array of numbers: {err}") from None
+        x = x.to(dtype=self.dtype, device=self._device)
+        if x.dim() == 1:
+            if x.shape[0] != width:
+                raise ValueError(f"{name} must have shape [{width}] or [B, {width}], got {list(x.shape)}")
+            return x.unsqueeze(0)
+        if x.dim() != 2 or x.shape[1] != width:
+            raise ValueError(f"{name} must have shape [{width}] or [B, {width}], got {list(x.shape)}")
+        return x
+
+    def _prepare(self, x: Tensor | np.ndarray) -> Tensor:
+        xb = self._as_batch(x, "x", self.n_sensors)
+        unbatched = (x.dim() if isinstance(x, Tensor) else np.ndim(x)) == 1
+        self._resize(xb.shape[0])
+        if xb.shape[0] != self.batch_size:
+            raise ValueError(f"x has batch size {xb.shape[0]}, the agent has {self.batch_size} robots")
+        finite = torch.isfinite(xb)
+        if not bool(finite.all()):
+            if self.nonfinite == "raise":
+                bad = (~finite).nonzero().tolist()
+                raise ValueError(
+                    f"x contains NaN or Inf at [robot, channel] {bad[:5]} "
+                    "(construct the agent with nonfinite='hold' to hold the last value instead)"
+                )
+            self.nonfinite_count += (~finite).sum(-1)
+            xb = torch.where(finite, xb, self.x_prev)
+        self._unbatched = unbatched
+        return xb
+
+    def _out(self, y: Tensor) -> Tensor:
+        return y[0] if self._unbatched else y
+
+    # --- public surface -------------------------------------------------------------------
+    def step(self, x: Tensor | np.ndarray) -> Tensor:
+        """One control step: read sensors ``x`` (``[n]`` or ``[B, n]``), learn, return motors ``y``."""
+        xb = self._prepare(x)
+        with torch.no_grad():
+            y = self._learn_and_act(xb)
+            self.x_prev.copy_(xb)
+            self.y_prev.copy_(y)
+            self.t += 1
+        return self._out(y.clone())
+
+    def _learn_and_act(self, x: Tensor) -> Tensor:
+        raise NotImplementedError
+
+    def last_motor_values(self) -> Tensor:
+        """The motor values returned by the last :meth:`step` (zeros before the first)."""
+        return self._out(self.y_prev.clone())
+
+    def last_sensor_values(self) -> Tensor:
+        """The sensor values passed to the last :meth:`step` (after the non-finite policy)."""
+        return self._out(self.x_prev.clone())
+
+    def set_motor_teaching(self, target: Tensor | np.ndarray) -> None:
+        """Set a motor target ``y^G`` (``[m]`` or ``[B, m]``) for the next learning step only.
+
+        The target is clipped to [−0.95, 0.95]; it is consumed by the learning step that uses it.
+        """
+        tb = self._as_batch(target, "target", self.n_motors)
+        if not bool(torch.isfinite(tb).all()):
+            raise ValueError("target contains NaN or Inf")
+        self._resize(tb.shape[0]) if tb.shape[0] != self.batch_size else None
+        self.teach_target.copy_(tb.clamp(-0.95, 0.95).expand(self.batch_size, -1))
+        self.teach_pending.fill_(True)
+
+    def diagnostics(self) -> dict[str, Tensor]:
+        """Per-robot values ``[B]`` of the last learning step: tle, prediction_error, norm_C, norm_A."""
+        raise NotImplementedError
+
+    def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):  # type: ignore[override]
+        t = state_dict.get("x_prev")
+        if t is None:
+            t = next((v for k, v in state_dict.items() if k.endswith(".x_prev")), None)
+        if t is not None and t.shape[0] != self.batch_size:
+            if not self._lazy_batch:
+                raise ValueError(
+                    f"state_dict holds {t.shape[0]} robots, this agent has {self.batch_size}"
+                )
+            self.batch_size = t.shape[0]
+            self._build()
+        return super().load_state_dict(state_dict, strict=strict, assign=assign)

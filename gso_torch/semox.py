@@ -1,0 +1,167 @@
+"""SeMoX: homeokinesis with the motor-space time-loop error (the paper's ARMBAND controller)."""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from ._checks import per_robot, positive_int
+from ._types import PerRobot
+from .agent import Agent
+from .controller import Controller
+from .linalg import clip, outer
+from .losses import motor_tle_descent_closed_form
+from .models import LinearForwardModel
+from .optim import guided_step, motor_space_metric
+
+__all__ = ["SeMoX"]
+
+
+class SeMoX(Agent):
+    """The SeMoX preset (ALGORITHM.md section 3): motor-space TLE, guidance in motor space.
+
+    Call t with ``x_t`` returns ``y_t = tanh(C x_t + H)`` computed before learning. Learning,
+    from call ``buffer_size + 1`` on, with ``x = x_{t−1}``:
+
+    - ``ξ = x_t − (A y_{t−1} + B)``; a running mean ``a`` of ``mean|ξ|``; "pain" when
+      ``mean|ξ| > 5 a`` skips the model step.
+    - controller: the motor-space TLE direction ``ΔC = ε_C (χ (A v)ᵀ − ρ xᵀ)`` (see
+      :func:`gso_torch.losses.motor_time_loop_error`), scaled by the root-error factor
+      ``f = 0.1 / √(vᵀv + 1e-6)``; plus guidance (Eq. 9) preconditioned by
+      ``P = (Lm Lmᵀ + 0.001 I)⁻¹``, ``Lm = G' C A``: continuity ``γ_cont (y_{t−1} − y_t) ⊙ g'``
+      and teaching ``γ_teach (y^G − y_{t−1}) ⊙ g'`` (Eq. 10), not scaled by f;
+      ``C += clip_0.01(f ΔC + ΔC_g)``, ``H += clip_0.1(f ΔH + ΔH_g)``.
+    - model: ``A += clip_0.01(ε_A f_A ξ y_{t−1}ᵀ)``, ``B += clip_0.01(0.2 ε_A f_A ξ)`` with
+      ``f_A = 0.1 / √(ξᵀξ + 1e-6)``.
+
+    Args:
+        n_sensors: n ≥ 1.
+        n_motors: m ≥ 1.
+        c_init: C starts at ``c_init · I`` (the ARMBAND runs used 0.5–1.2).
+        eps_c: ε_C ≥ 0.
+        eps_a: ε_A ≥ 0.
+        gamma_teach: γ for teaching targets (the paper's guidance factor γ_S), per robot.
+        gamma_cont: γ for the continuity term (the ARMBAND runs used 0.005), per robot.
+        root_error: bit 1 scales the controller step by f, bit 2 the model step by f_A (3: both).
+        buffer_size: learning starts at call ``buffer_size + 1``.
+        batch_size: B robots (None: set by the first call).
+        nonfinite: ``"raise"`` or ``"hold"`` for NaN/Inf sensor values.
+        dtype, device: as usual.
+    """
+
+    def __init__(
+        self,
+        n_sensors: int,
+        n_motors: int,
+        c_init: float = 1.0,
+        eps_c: PerRobot = 0.1,
+        eps_a: PerRobot = 0.1,
+        gamma_teach: PerRobot = 0.0,
+        gamma_cont: PerRobot = 0.0,
+        root_error: int = 3,
+        buffer_size: int = 50,
+        *,
+        batch_size: int | None = None,
+        nonfinite: str = "raise",
+        dtype: torch.dtype = torch.float64,
+        device: torch.device | str | None = None,
+    ) -> None:
+        super().__init__(n_sensors, n_motors, batch_size, nonfinite=nonfinite, dtype=dtype, device=device)
+        if root_error not in (0, 1, 2, 3):
+            raise ValueError(f"root_error must be one of 0, 1, 2, 3, got {root_error!r}")
+        self.c_init = float(c_init)
+        self.root_error = root_error
+        self.buffer_size = positive_int("buffer_size", buffer_size, minimum=0)
+        self.learn_from = self.buffer_size + 1
+        self._hyper = dict(eps_c=eps_c, eps_a=eps_a, gamma_teach=gamma_teach, gamma_cont=gamma_cont)
+        from .sox import _len
+
+        longest = max(_len(v) for v in self._hyper.values())
+        if self._lazy_batch and longest > 1:
+            self.batch_size, self._lazy_batch = longest, False
+        self._build()
+
+    def _build(self) -> None:
+        B, n, m = self.batch_size, self.n_sensors, self.n_motors
+        kw = dict(dtype=self.dtype, device=self._device)
+        self.controller = Controller(n, m, B, init_feedback=self.c_init, **kw)
+        self.model = LinearForwardModel(n, m, B, extended=False, **kw)
+        for k, v in self._hyper.items():
+            self.register_buffer(k, per_robot(k, v, B, self.dtype, self._device))
+        self.register_buffer("error_mean", torch.full((B,), 0.2, **kw))
+        self._init_history()
+
+    @property
+    def H(self) -> Tensor:
+        """The controller bias (the reference's name for h)."""
+        return self.controller.h
+
+    def _learn_and_act(self, x_now: Tensor) -> Tensor:
+        y_now = self.controller(x_now)
+        if int(self.t) >= self.learn_from:
+            self._learn(self.x_prev, self.y_prev, x_now, y_now)
+        return y_now
+
+    def _learn(self, x: Tensor, y_prev: Tensor, x_now: Tensor, y_now: Tensor) -> None:
+        K, M = self.controller, self.model
+        A, B = M.A, M.b
+        xi = x_now - M(y_prev, x)
+        e = xi.abs().mean(-1)
+        self.error_mean.mul_(0.999).add_(0.001 * e)
+        pain = e > 5.0 * self.error_mean
+
+        cf = motor_tle_descent_closed_form(K.C, K.h, A, x, xi)
+        v, gp = cf["v"], cf["gp"]
+        f = 0.1 / torch.sqrt((v * v).sum(-1) + 1e-6) if self.root_error & 1 else 1.0
+        metric = motor_space_metric(gp.unsqueeze(-1) * cf["R"])
+        # Guidance terms, −½ ∂E/∂(C, h) = (δ xᵀ, δ) summed over continuity and teaching.
+        delta = self.gamma_cont[:, None] * ((y_prev - y_now) * gp)
+        teach = self.teach_pending & (self.gamma_teach != 0)
+        if bool(teach.any()):
+            d_teach = self.gamma_teach[:, None] * ((self.teach_target - y_prev) * gp)
+            delta = delta + torch.where(teach[:, None], d_teach, torch.zeros_like(d_teach))
+            self.teach_pending &= ~teach
+        guide = [-2.0 * outer(delta, x), -2.0 * delta]
+        guided_step(
+            [K.C, K.h],
+            [-2.0 * cf["dC"], -2.0 * cf["dh"]],
+            guide,
+            lr=self.eps_c,
+            gamma=1.0,
+            clips=[0.01, 0.1],
+            metric=metric,
+            scale=f,
+            joint_clip=True,
+        )
+        if self.root_error & 2:
+            fA = 0.1 / torch.sqrt((xi * xi).sum(-1) + 1e-6)
+        else:
+            fA = torch.ones_like(e)
+        step_a = (self.eps_a * fA)[:, None]
+        keep = ~pain
+        A.add_(torch.where(keep[:, None, None], clip(step_a[..., None] * outer(xi, y_prev), 0.01), 0.0))
+        B.add_(torch.where(keep[:, None], clip(0.2 * step_a * xi, 0.01), 0.0))
+        self.diag_tle.copy_((v * v).sum(-1))
+        self.diag_prediction_error.copy_((xi * xi).sum(-1))
+
+    def set_sensor_teaching(self, target) -> None:
+        """Sensor teaching: ``y^G = clip_0.95(pinv(A)(x^G − b))`` with the current A, b."""
+        from .losses import sensor_target_to_motor
+
+        xb = self._as_batch(target, "target", self.n_sensors)
+        if not bool(torch.isfinite(xb).all()):
+            raise ValueError("target contains NaN or Inf")
+        with torch.no_grad():
+            yG = sensor_target_to_motor(self.model.A, self.model.b, xb.expand(self.batch_size, -1))
+        self.set_motor_teaching(yG)
+
+    def diagnostics(self) -> dict[str, Tensor]:
+        return dict(
+            tle=self.diag_tle.clone(),
+            prediction_error=self.diag_prediction_error.clone(),
+            norm_C=torch.linalg.matrix_norm(self.controller.C.detach()),
+            norm_A=torch.linalg.matrix_norm(self.model.A.detach()),
+        )
+
+
+_ = LinearForwardModel

@@ -1,0 +1,258 @@
+"""Sox: homeokinesis with the sensor-space time-loop error (paper sections 2; Eqs. 5–10)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from ._checks import non_negative, per_robot
+from ._types import PerRobot
+from .agent import Agent
+from .controller import Controller
+from .linalg import clip, inv, mv, outer, pinv
+from .losses import (
+    loop_jacobian,
+    sensor_target_to_motor,
+    time_loop_error,
+    tle_descent_closed_form,
+)
+from .models import ForwardModel, LinearForwardModel
+from .optim import guided_step, sensor_space_metric
+
+__all__ = ["Sox"]
+
+BACKENDS = ("closed_form", "autograd")
+
+
+class Sox(Agent):
+    """The Sox preset: sensor-space TLE (Eqs. 5–8) with guidance (Eq. 9), ALGORITHM.md section 2.
+
+    Call t with ``x_t`` returns ``y_t = tanh(C x_t + h)`` computed before learning; learning
+    (from call 10 on) uses ``x = x_{t−1}``, the motor values sent ``y_s = y_{t−1}`` and
+    ``x' = x_t``: the model step on ``ξ = x' − (A y_s + S x + b)``, the TLE step of the
+    controller (Eq. 8) and, while a teaching target is pending and γ > 0, the guidance step
+    ``ΔC = γ ε_C (P δ) xᵀ`` with ``P = Aᵀ(LLᵀ)⁻¹A`` and ``δ = (y^G − y_s) ⊙ g'`` (Eqs. 9–10).
+
+    Args:
+        n_sensors: n ≥ 1.
+        n_motors: m ≥ 1.
+        teaching: enable guidance (targets are ignored otherwise).
+        gamma: γ ≥ 0, the guidance factor; a float or one value per robot.
+        init_feedback: f, C starts at ``f I``.
+        eps_c: ε_C, controller step (along −½ × gradient).
+        eps_a: ε_A, model step.
+        damping: d, the cubic pull of A toward I and C toward 1.2 I, and the decay of S and b.
+        causeaware: c_a (None: 0.01 with the extended model, 0 without).
+        extended_model: learn ``S x`` in the model.
+        model: None for the linear model, an ``nn.Module`` forward model (e.g.
+            :class:`~gso_torch.MLPForwardModel`), or a callable ``(n, m, batch_size=, dtype=,
+            device=) -> ForwardModel`` (a Hydra ``_partial_``).
+        backend: ``"closed_form"`` (fast, ALGORITHM.md formulas) or ``"autograd"`` (the losses of
+            :mod:`gso_torch.losses` differentiated by autograd; required for non-linear models).
+            The two are equal to rounding (tested).
+        batch_size: B robots (None: set by the first call).
+        nonfinite: ``"raise"`` or ``"hold"`` for NaN/Inf sensor values.
+        dtype, device: as usual.
+    """
+
+    learn_from = 10
+
+    def __init__(
+        self,
+        n_sensors: int,
+        n_motors: int,
+        teaching: bool = False,
+        gamma: PerRobot = 0.01,
+        init_feedback: float = 1.0,
+        *,
+        eps_c: PerRobot = 0.1,
+        eps_a: PerRobot = 0.1,
+        damping: float = 1e-5,
+        causeaware: float | None = None,
+        extended_model: bool = True,
+        model: ForwardModel | Callable[..., ForwardModel] | None = None,
+        backend: str = "closed_form",
+        batch_size: int | None = None,
+        nonfinite: str = "raise",
+        dtype: torch.dtype = torch.float64,
+        device: torch.device | str | None = None,
+    ) -> None:
+        super().__init__(n_sensors, n_motors, batch_size, nonfinite=nonfinite, dtype=dtype, device=device)
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        self.teaching = bool(teaching)
+        self.init_feedback = float(init_feedback)
+        self.damping = non_negative("damping", damping)
+        ca = (0.01 if extended_model else 0.0) if causeaware is None else causeaware
+        self.causeaware = non_negative("causeaware", ca)
+        self.extended_model = bool(extended_model)
+        self._model_factory = model
+        self._hyper = dict(gamma=gamma, eps_c=eps_c, eps_a=eps_a)
+        longest = max(_len(v) for v in self._hyper.values())
+        if self._lazy_batch and longest > 1:  # per-robot values fix the batch size
+            self.batch_size, self._lazy_batch = longest, False
+        self.backend = backend
+        self._build()
+        if not isinstance(self.model, LinearForwardModel):
+            self.backend = "autograd"
+
+    def _build(self) -> None:
+        B, n, m = self.batch_size, self.n_sensors, self.n_motors
+        kw = dict(dtype=self.dtype, device=self._device)
+        self.controller = Controller(n, m, B, init_feedback=self.init_feedback, **kw)
+        factory = self._model_factory
+        if factory is None:
+            self.model = LinearForwardModel(n, m, B, extended=self.extended_model, **kw)
+        elif isinstance(factory, ForwardModel):
+            if factory.batch_size != B or factory.n_sensors != n or factory.n_motors != m:
+                raise ValueError(
+                    f"model has (n, m, B) = ({factory.n_sensors}, {factory.n_motors}, "
+                    f"{factory.batch_size}), the agent needs ({n}, {m}, {B})"
+                )
+            self.model = factory.to(**kw)
+        elif callable(factory):
+            self.model = factory(n, m, batch_size=B, **kw)
+        else:
+            raise ValueError(f"model must be a ForwardModel, a factory or None, got {factory!r}")
+        for k, v in self._hyper.items():
+            self.register_buffer(k, per_robot(k, v, B, self.dtype, self._device))
+        eye_c = torch.eye(m, n, **kw)
+        self.register_buffer("C0", 1.2 * eye_c)
+        self.register_buffer("A0", torch.eye(n, m, **kw))
+        self._init_history()
+
+    # ----------------------------------------------------------------------------------------
+    def set_sensor_teaching(self, target: Tensor | np.ndarray) -> None:
+        """Sensor teaching: ``y^G = clip_0.95(pinv(A)(x^G − b))`` with the current A, b."""
+        xb = self._as_batch(target, "target", self.n_sensors)
+        if not bool(torch.isfinite(xb).all()):
+            raise ValueError("target contains NaN or Inf")
+        with torch.no_grad():
+            y_target = sensor_target_to_motor(self.model.A, self.model.b, xb.expand(self.batch_size, -1))
+        self.set_motor_teaching(y_target)
+
+    def _guidance_mask(self) -> Tensor | None:
+        if not self.teaching:
+            return None
+        mask = self.teach_pending & (self.gamma > 0)
+        return mask if bool(mask.any()) else None
+
+    def _learn_and_act(self, x_now: Tensor) -> Tensor:
+        y_now = self.controller(x_now)
+        if int(self.t) >= self.learn_from:
+            if self.backend == "closed_form":
+                self._learn_closed_form(self.x_prev, self.y_prev, x_now)
+            else:
+                self._learn_autograd(self.x_prev, self.y_prev, x_now)
+        return y_now
+
+    def _model_step_linear(self, x: Tensor, xi: Tensor, y_hat: Tensor) -> None:
+        M, d, eps_a = self.model, self.damping, self.eps_a[:, None]
+        M.A.add_(clip(eps_a[..., None] * outer(xi, y_hat), 0.1))
+        M.A.add_(clip(d * (self.A0 - M.A) ** 3, 0.1))
+        if self.extended_model:
+            M.S.add_(clip(eps_a[..., None] * outer(xi, x) - 10.0 * d * M.S, 0.1))
+        M.b.add_(clip(eps_a * xi - d * M.b, 0.1))
+
+    def _learn_closed_form(self, x: Tensor, y_s: Tensor, x_next: Tensor) -> None:
+        K, M = self.controller, self.model
+        S = M.S if self.extended_model else None
+        xi = x_next - M(y_s, x)
+        cf = tle_descent_closed_form(K.C, K.h, M.A, S, x, xi)
+        eta = mv(pinv(M.A), xi)
+        self._model_step_linear(x, xi, cf["y"] + self.causeaware * eta)
+        mask = self._guidance_mask()
+        guide, metric = None, None
+        if mask is not None:
+            metric = sensor_space_metric(M.A, cf["Linv"])
+            delta = (self.teach_target - y_s) * cf["gp"]
+            guide = [-2.0 * outer(delta, x), -2.0 * delta]
+        self._controller_step([-2.0 * cf["dC"], -2.0 * cf["dh"]], guide, metric, mask)
+        self.diag_tle.copy_((cf["v"] ** 2).sum(-1))
+        self.diag_prediction_error.copy_((xi * xi).sum(-1))
+
+    def _learn_autograd(self, x: Tensor, y_s: Tensor, x_next: Tensor) -> None:
+        K, M = self.controller, self.model
+        params = [K.C, K.h]
+        with torch.enable_grad():
+            xi = (x_next - M(y_s, x)).detach()
+            tle = time_loop_error(K, M, x, xi)
+            tle_grads = torch.autograd.grad(tle.sum(), params)
+            with torch.no_grad():
+                L = loop_jacobian(K, M, x)
+                Linv = inv(L)
+                y = K(x)
+        # model step
+        if isinstance(M, LinearForwardModel):
+            self._model_step_linear(x, xi, y + self.causeaware * mv(pinv(M.A), xi))
+            J_y = M.A
+        else:
+            self._model_step_autograd(y_s, x, x_next)
+            J_y = self._motor_jacobian(y, x)
+        mask = self._guidance_mask()
+        guide, metric = None, None
+        if mask is not None:
+            metric = sensor_space_metric(J_y, Linv)
+            with torch.enable_grad():
+                # The teaching error is evaluated at the motor values actually sent (y_s), its
+                # derivative taken through the current controller: δ = (y^G − y_s) ⊙ g'(C x + h).
+                y_k = K(x)
+                y_eval = y_k + (y_s - y_k).detach()
+                e_g = ((self.teach_target - y_eval) ** 2).sum(-1)
+                guide = list(torch.autograd.grad(e_g.sum(), params))
+        self._controller_step(list(tle_grads), guide, metric, mask)
+        self.diag_tle.copy_(tle.detach())
+        self.diag_prediction_error.copy_((xi * xi).sum(-1))
+
+    def _model_step_autograd(self, y_s: Tensor, x: Tensor, x_next: Tensor) -> None:
+        M = self.model
+        params = [p for p in M.parameters() if p.requires_grad]
+        with torch.enable_grad():
+            pe = ((x_next - M(y_s, x)) ** 2).sum(-1)
+            grads = torch.autograd.grad(pe.sum(), params)
+        eps_a = self.eps_a
+        for p, g in zip(params, grads, strict=True):
+            p.add_(clip(eps_a.reshape((-1,) + (1,) * (p.dim() - 1)) * (-0.5 * g), 0.1))
+
+    def _motor_jacobian(self, y: Tensor, x: Tensor) -> Tensor:
+        from torch.func import jacrev
+
+        J = jacrev(lambda yb: self.model(yb, x).sum(0))(y)  # [n, B, m]
+        return J.permute(1, 0, 2)
+
+    def _controller_step(self, tle_grads, guide, metric, mask) -> None:
+        K = self.controller
+        guided_step(
+            [K.C, K.h],
+            tle_grads,
+            guide,
+            lr=self.eps_c,
+            gamma=self.gamma,
+            clips=[0.05, 0.05],
+            metric=metric,
+            damping=[self.damping, 0.0],
+            damping_targets=[self.C0, None],
+            guidance_mask=mask,
+        )
+        if mask is not None:
+            self.teach_pending &= ~mask
+
+    def diagnostics(self) -> dict[str, Tensor]:
+        return dict(
+            tle=self.diag_tle.clone(),
+            prediction_error=self.diag_prediction_error.clone(),
+            norm_C=torch.linalg.matrix_norm(self.controller.C.detach()),
+            norm_A=torch.linalg.matrix_norm(self.model.A.detach()),
+        )
+
+
+def _len(v: PerRobot) -> int:
+    if isinstance(v, Tensor):
+        return max(v.numel(), 1)
+    if isinstance(v, (list, tuple)):
+        return max(len(v), 1)
+    return 1
+

@@ -1,0 +1,276 @@
+"""Teachers: where the guidance target comes from each step (paper Eqs. 10–13).
+
+A teacher is called by :class:`~gso_torch.GuidedAgent` once per control step, after the
+controller's step: ``teacher(t, last_y, x, last_x) -> target | None``, with ``last_y`` the motor
+values of the previous step ``y_{t−1}`` (``[B, m]``), ``x`` this step's sensors and ``last_x`` the
+previous step's sensors. The target is used by the next learning step. ``teacher.space`` says
+whether the target is in motor or sensor space.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from ._checks import non_negative, positive_int
+
+__all__ = [
+    "Teacher",
+    "MotorSignalTeacher",
+    "CrossMotorTeacher",
+    "PairwiseTeacher",
+    "SensorTeacher",
+    "CrossSensorTeacher",
+    "cross_motor_permutation",
+    "coupled_motors",
+]
+
+K_VALUES = (-1, 0, 1)
+
+
+class Teacher:
+    """Base class. Subclasses implement ``__call__``; ``space`` is ``"motor"`` or ``"sensor"``."""
+
+    space: str = "motor"
+
+    def __call__(self, t: int, last_y: Tensor, x: Tensor, last_x: Tensor | None = None) -> Tensor | None:
+        raise NotImplementedError
+
+    def k_at(self, t: int) -> int | None:
+        """The cross-motor shift k in force at step t (None if the teacher has none)."""
+        return None
+
+    def state_dict(self) -> dict:
+        return {}
+
+    def load_state_dict(self, state: dict) -> None:
+        return None
+
+
+class MotorSignalTeacher(Teacher):
+    """A given motor signal ``y^G_t`` (e.g. the same sine for both wheels).
+
+    Args:
+        signal: a callable ``t -> values`` (``[m]`` or ``[B, m]``), or None to build a sine
+            ``amplitude · sin(2π frequency · t · dt + phase)``.
+        n_motors: m (required for the sine).
+        amplitude, frequency (Hz), phase (rad, a float or one per motor), dt (s per step): the sine.
+    """
+
+    def __init__(
+        self,
+        signal: Callable[[int], Tensor | np.ndarray | Sequence[float]] | None = None,
+        *,
+        n_motors: int | None = None,
+        amplitude: float = 0.8,
+        frequency: float = 0.5,
+        phase: float | Sequence[float] = 0.0,
+        dt: float = 0.01,
+    ) -> None:
+        if signal is None:
+            if n_motors is None:
+                raise ValueError("n_motors is required for the sine signal")
+            positive_int("n_motors", n_motors)
+            non_negative("frequency", frequency)
+            ph = np.broadcast_to(np.asarray(phase, dtype=np.float64), (n_motors,)).copy()
+
+            def signal(t: int) -> np.ndarray:
+                return amplitude * np.sin(2 * math.pi * frequency * t * dt + ph)
+
+        self.signal = signal
+
+    def __call__(self, t, last_y, x, last_x=None):
+        s = torch.as_tensor(np.asarray(self.signal(t), dtype=np.float64), dtype=last_y.dtype)
+        return s.to(last_y.device).expand_as(last_y)
+
+
+def cross_motor_permutation(n_motors: int, k: int) -> list[int]:
+    """``π(i) = (i + k + ⌊m/2⌋) mod m`` (paper Eqs. 12–13): motor i is taught by motor π(i)."""
+    positive_int("n_motors", n_motors)
+    if k not in K_VALUES:
+        raise ValueError(f"k must be one of {K_VALUES}, got {k!r}")
+    return [(i + k + n_motors // 2) % n_motors for i in range(n_motors)]
+
+
+def coupled_motors(n_motors: int, connections: int) -> list[int]:
+    """The l of m motors, equally spaced, that get a cross-motor source (Fig. 6a)."""
+    if isinstance(connections, bool) or not isinstance(connections, int) or not 0 <= connections <= n_motors:
+        raise ValueError(f"connections must be an integer in [0, {n_motors}], got {connections!r}")
+    return sorted({(j * n_motors) // connections for j in range(connections)}) if connections else []
+
+
+class CrossMotorTeacher(Teacher):
+    """Cross-motor coupling (paper section 4, Eqs. 11–13), with the reference's timing.
+
+    At step t the target is ``y^G_i = mean_{j ∈ src(i)} y_j(t−1)`` where that mean's magnitude
+    is at least ``threshold``, else ``y_i(t−1)`` (its own last value). The next learning step thus
+    compares ``y_i(t)`` with ``y_{π(i)}(t−1)``: a one-step delay.
+
+    Args:
+        n_motors: m.
+        k: the shift of ``π(i) = (i + k + ⌊m/2⌋) mod m``, one of −1, 0, 1 (ignored with ``perm``).
+        perm: explicit sources: ``perm[i]`` is the source of motor i (an int) or a list of sources
+            (their mean teaches motor i).
+        connections: l, only l of the m motors (equally spaced) have a source; the others teach
+            themselves. None: all m.
+        switch_every: switch k every this many control steps through ``k_sequence`` (Fig. 5);
+            None: k is fixed.
+        k_sequence: the values k takes in turn when switching.
+        threshold: θ (the reference uses 0.4; the two-wheeled runs 0).
+    """
+
+    def __init__(
+        self,
+        n_motors: int,
+        k: int = 1,
+        *,
+        perm: Sequence[int | Sequence[int]] | None = None,
+        connections: int | None = None,
+        switch_every: int | None = None,
+        k_sequence: Sequence[int] = (0, 1),
+        threshold: float = 0.4,
+    ) -> None:
+        self.n_motors = positive_int("n_motors", n_motors)
+        self.threshold = non_negative("threshold", threshold)
+        self.connections = n_motors if connections is None else connections
+        self._coupled = coupled_motors(n_motors, self.connections)
+        if switch_every is not None:
+            positive_int("switch_every", switch_every)
+            if not k_sequence:
+                raise ValueError("k_sequence must not be empty")
+            for kk in k_sequence:
+                if kk not in K_VALUES:
+                    raise ValueError(f"k_sequence values must be in {K_VALUES}, got {kk!r}")
+        elif perm is None and k not in K_VALUES:
+            raise ValueError(f"k must be one of {K_VALUES}, got {k!r}")
+        self.k = k
+        self.switch_every = switch_every
+        self.k_sequence = tuple(k_sequence)
+        self.perm = None if perm is None else [list(p) if isinstance(p, Sequence) else [int(p)] for p in perm]
+        if self.perm is not None:
+            if len(self.perm) != n_motors:
+                raise ValueError(f"perm must have {n_motors} entries, got {len(self.perm)}")
+            for srcs in self.perm:
+                if not srcs or any(not 0 <= j < n_motors for j in srcs):
+                    raise ValueError(f"perm entries must be motor indices in [0, {n_motors}), got {perm!r}")
+        self._cache: dict[int, tuple[Tensor, Tensor, bool]] = {}
+
+    def k_at(self, t: int) -> int | None:
+        if self.perm is not None:
+            return None
+        if self.switch_every is None:
+            return self.k
+        return self.k_sequence[(t // self.switch_every) % len(self.k_sequence)]
+
+    def sources(self, t: int = 0) -> list[list[int]]:
+        """``src(i)`` for every motor at step t (a motor without a source lists itself)."""
+        if self.perm is not None:
+            full = self.perm
+        else:
+            full = [[j] for j in cross_motor_permutation(self.n_motors, self.k_at(t))]
+        coupled = set(self._coupled)
+        return [full[i] if i in coupled else [i] for i in range(self.n_motors)]
+
+    def _mixing(self, t: int, like: Tensor) -> tuple[Tensor, bool]:
+        key = -99 if self.perm is not None else self.k_at(t)
+        hit = self._cache.get(key)
+        if hit is None or hit[0].dtype != like.dtype or hit[0].device != like.device:
+            srcs = self.sources(t)
+            W = torch.zeros(self.n_motors, self.n_motors, dtype=like.dtype, device=like.device)
+            single = all(len(s) == 1 for s in srcs)
+            for i, s in enumerate(srcs):
+                for j in s:
+                    W[i, j] = 1.0 / len(s)
+            index = torch.tensor([s[0] for s in srcs], device=like.device)
+            hit = (W, index, single)
+            self._cache[key] = hit
+        W, index, single = hit
+        return (index if single else W), single
+
+    def __call__(self, t, last_y, x, last_x=None):
+        mix, single = self._mixing(t, last_y)
+        mean = last_y[..., mix] if single else last_y @ mix.T
+        return torch.where(mean.abs() >= self.threshold, mean, last_y)
+
+
+class PairwiseTeacher(CrossMotorTeacher):
+    """Pairwise symmetry (paper Eq. 11) for two motors: each is taught by the other (θ = 0)."""
+
+    def __init__(self, threshold: float = 0.0) -> None:
+        super().__init__(2, perm=[1, 0], threshold=threshold)
+
+
+class SensorTeacher(Teacher):
+    """A target in sensor space ``x^G`` (mapped by the agent as ``pinv(A)(x^G − b)``).
+
+    Args:
+        target: the sensor target (``[n]`` or ``[B, n]``), or a callable ``t -> target``.
+    """
+
+    space = "sensor"
+
+    def __init__(self, target: Tensor | Sequence[float] | Callable[[int], Tensor]) -> None:
+        self.target = target
+
+    def __call__(self, t, last_y, x, last_x=None):
+        tgt = self.target(t) if callable(self.target) else self.target
+        return torch.as_tensor(np.asarray(tgt, dtype=np.float64), dtype=x.dtype).to(x.device).expand_as(x)
+
+
+class CrossSensorTeacher(Teacher):
+    """Cross-sensor teaching (paper, Discussion): the permutation applied to sensors.
+
+    The target is ``x^G_i = x_{π(i)}(t−1)`` where ``|x_{π(i)}(t−1)| ≥ threshold``, else
+    ``x_i(t−1)``; the agent maps it into motor space as sensor teaching.
+
+    Args:
+        perm: ``perm[i]`` is the source sensor of sensor i.
+        threshold: θ.
+    """
+
+    space = "sensor"
+
+    def __init__(self, perm: Sequence[int], threshold: float = 0.0) -> None:
+        if len(perm) == 0:
+            raise ValueError("perm must not be empty")
+        n = len(perm)
+        if any(not 0 <= int(j) < n for j in perm):
+            raise ValueError(f"perm entries must be sensor indices in [0, {n}), got {list(perm)!r}")
+        self.perm = [int(j) for j in perm]
+        self.threshold = non_negative("threshold", threshold)
+
+    @classmethod
+    def from_demonstration(cls, sensors: Tensor | np.ndarray, lag: int = 1, threshold: float = 0.0):
+        """Derive π from demonstrated sensor correlations.
+
+        For each sensor i, π(i) is the other sensor j whose value ``lag`` steps earlier correlates
+        most with ``x_i`` (``argmax_j corr(x_i(t), x_j(t − lag))``): the coupling the
+        demonstration showed, as a teacher.
+
+        Args:
+            sensors: ``[T, n]`` demonstrated sensor values.
+            lag: the delay in control steps (≥ 1).
+            threshold: θ of the teacher.
+        """
+        X = np.asarray(sensors, dtype=np.float64)
+        if X.ndim != 2 or X.shape[0] <= lag + 1:
+            raise ValueError(f"sensors must have shape [T, n] with T > lag + 1, got {X.shape}")
+        positive_int("lag", lag)
+        now, before = X[lag:], X[:-lag]
+        now = (now - now.mean(0)) / (now.std(0) + 1e-12)
+        before = (before - before.mean(0)) / (before.std(0) + 1e-12)
+        corr = now.T @ before / len(now)  # corr[i, j] = corr(x_i(t), x_j(t - lag))
+        n = X.shape[1]
+        if n > 1:
+            np.fill_diagonal(corr, -np.inf)
+        return cls([int(np.argmax(corr[i])) for i in range(n)], threshold=threshold)
+
+    def __call__(self, t, last_y, x, last_x=None):
+        if last_x is None:
+            return None
+        src = last_x[..., self.perm]
+        return torch.where(src.abs() >= self.threshold, src, last_x)

@@ -1,0 +1,132 @@
+"""Agents that wrap a controller with a teacher (paper section 4)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+from .agent import Agent
+from .teachers import CrossMotorTeacher, Teacher
+
+__all__ = ["GuidedAgent", "CrossMotorCoupling"]
+
+
+class GuidedAgent(nn.Module):
+    """A controller plus a teacher, with the reference's timing (ALGORITHM.md section 4).
+
+    At call t: read the last motor values ``y_{t−1}``, run the controller's step on ``x_t``,
+    then ask the teacher for the target of the next learning step. ``teacher=None`` gives the
+    plain controller.
+
+    Args:
+        controller: a preset (:class:`~gso_torch.Sox`, :class:`~gso_torch.SeMoX`).
+        teacher: a :class:`~gso_torch.teachers.Teacher` or None.
+    """
+
+    def __init__(self, controller: Agent, teacher: Teacher | None = None) -> None:
+        super().__init__()
+        if not isinstance(controller, Agent):
+            raise ValueError(f"controller must be a gso_torch agent, got {type(controller).__name__}")
+        if teacher is not None and not isinstance(teacher, Teacher):
+            raise ValueError(f"teacher must be a gso_torch Teacher or None, got {type(teacher).__name__}")
+        self.controller = controller
+        self.teacher = teacher
+        self.register_buffer("t", torch.zeros((), dtype=torch.int64))
+
+    @property
+    def n_sensors(self) -> int:
+        return self.controller.n_sensors
+
+    @property
+    def n_motors(self) -> int:
+        return self.controller.n_motors
+
+    @property
+    def batch_size(self) -> int:
+        return self.controller.batch_size
+
+    def step(self, x: Tensor | np.ndarray) -> Tensor:
+        """One control step; returns ``y`` (``[m]`` or ``[B, m]``, as ``x``)."""
+        ctrl = self.controller
+        last_y = ctrl.y_prev.clone()
+        last_x = ctrl.x_prev.clone() if int(ctrl.t) > 0 else None
+        y = ctrl.step(x)
+        if self.teacher is not None:
+            t = int(self.t)
+            if last_y.shape[0] != ctrl.batch_size:  # the first call fixed a larger batch
+                last_y = last_y.expand(ctrl.batch_size, -1)
+            with torch.no_grad():
+                target = self.teacher(t, last_y, ctrl.x_prev, last_x)
+            if target is not None:
+                if self.teacher.space == "sensor":
+                    ctrl.set_sensor_teaching(target)
+                else:
+                    ctrl.set_motor_teaching(target)
+        self.t += 1
+        return y
+
+    def k_at(self, t: int) -> int | None:
+        return None if self.teacher is None else self.teacher.k_at(t)
+
+    def set_motor_teaching(self, target: Tensor | np.ndarray) -> None:
+        self.controller.set_motor_teaching(target)
+
+    def set_sensor_teaching(self, target: Tensor | np.ndarray) -> None:
+        self.controller.set_sensor_teaching(target)
+
+    def last_motor_values(self) -> Tensor:
+        return self.controller.last_motor_values()
+
+    def diagnostics(self) -> dict[str, Tensor]:
+        return self.controller.diagnostics()
+
+    def state_dict(self, *args, **kwargs):  # type: ignore[override]
+        sd = super().state_dict(*args, **kwargs)
+        if self.teacher is not None:
+            prefix = kwargs.get("prefix", "")
+            for k, v in self.teacher.state_dict().items():
+                sd[f"{prefix}teacher.{k}"] = v
+        return sd
+
+    def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):  # type: ignore[override]
+        sd = dict(state_dict)
+        teacher_sd = {k[len("teacher."):]: sd.pop(k) for k in list(sd) if k.startswith("teacher.")}
+        ctrl_sd = {k[len("controller."):]: sd.pop(k) for k in list(sd) if k.startswith("controller.")}
+        self.controller.load_state_dict(ctrl_sd, strict=strict)
+        if self.teacher is not None:
+            self.teacher.load_state_dict(teacher_sd)
+        if "t" in sd:
+            self.t.copy_(sd.pop("t"))
+        if strict and sd:
+            raise RuntimeError(f"Unexpected key(s) in state_dict: {sorted(sd)}")
+
+
+class CrossMotorCoupling(GuidedAgent):
+    """Cross-motor coupling (paper section 4): a controller taught by its own motors.
+
+    Args:
+        controller: the preset to wrap (its ``gamma_teach``/``gamma`` is the guidance factor).
+        perm: ``perm[i]`` is the source of motor i; None: ``π(i) = (i + k + ⌊m/2⌋) mod m``.
+        threshold: θ; a source's value teaches only if its magnitude is at least θ.
+        k, connections, switch_every, k_sequence: see :class:`~gso_torch.teachers.CrossMotorTeacher`.
+    """
+
+    def __init__(
+        self,
+        controller: Agent,
+        perm: Sequence[int] | None = None,
+        threshold: float = 0.4,
+        *,
+        k: int = 1,
+        connections: int | None = None,
+        switch_every: int | None = None,
+        k_sequence: Sequence[int] = (0, 1),
+    ) -> None:
+        teacher = CrossMotorTeacher(
+            controller.n_motors, k=k, perm=perm, connections=connections,
+            switch_every=switch_every, k_sequence=k_sequence, threshold=threshold,
+        )
+        super().__init__(controller, teacher)
