@@ -1,0 +1,35 @@
+# gso-run: the top-level config. Typed by sims.config.RunConfig (run_schema).
+# Groups: robot (sims/robots), controller, teacher, experiment (a paper figure or the demo).
+defaults:
+  - run_schema
+  - robot: armband
+  - controller: semox
+  - teacher: cross_motor
+  - _self_
+  - experiment: null
+  - override hydra/launcher: joblib   # used by -m only: local parallel jobs (n_jobs = cores)
+
+experiment_name: default
+duration: 60.0          # simulated seconds
+seed: 0
+batch_size: 1           # robots per process (one batched agent); robot i gets seed + i
+guidance:
+  gamma: 0.0            # guidance factor γ (γ_S for ARMBAND); >= 0
+  gammas: null          # per-robot γ of a batched run (length batch_size)
+log_every: 10           # control steps per TensorBoard dump (0.1 s)
+figure_every: 60.0      # simulated s between figures (C heat map, trajectory)
+checkpoint_every: 0.0   # simulated s between checkpoints; 0 = at the end only
+timeseries_every: 10    # decimation of x, y in timeseries.npz
+progress: true
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: outputs/${experiment_name}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/${experiment_name}/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  callbacks:
+    validate:
+      _target_: sims.config.ValidateCallback

@@ -1,0 +1,10 @@
+# Sox (homeokinesis with the extended linear forward model). gamma/teaching follow guidance.gamma.
+defaults:
+  - sox_schema
+  - _self_
+init_feedback: 1.0
+eps_c: 0.1
+eps_a: 0.1
+damping: 1.0e-5
+causeaware: 0.01
+extended_model: true

@@ -1,0 +1,7 @@
+# A given motor signal (a sine per motor) as the teaching target.
+defaults:
+  - motor_signal_schema
+  - _self_
+amplitude: 0.8
+frequency: 0.5   # Hz
+phase: 0.0

@@ -1,0 +1,328 @@
+"""Typed configs of the runner: schemas for its groups, registered in Hydra's ConfigStore.
+
+The YAML files in ``conf/`` name their schema first in their defaults list (e.g.
+``conf/controller/semox.yaml`` starts with ``defaults: [semox_schema]``), so a misspelt key or a
+value of the wrong type fails at composition, before Hydra creates a run directory. Ranges
+(γ >= 0, m >= 3, k in {-1, 0, 1}, duration > 0, ...) are checked by :func:`validate`, which the
+:class:`ValidateCallback` runs on Hydra's ``on_run_start`` (again before anything is written)
+and the runner runs once more for each job of a multirun.
+
+Importing this module registers the schemas and two resolvers (``gso_gamma``,
+``gso_any_positive``) that map ``guidance.gamma`` / ``guidance.gammas`` onto the controllers'
+arguments.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+from hydra.errors import CompactHydraException
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+__all__ = [
+    "ConfigError",
+    "GuidanceConfig",
+    "MeasureConfig",
+    "RunConfig",
+    "SoxConfig",
+    "SeMoXConfig",
+    "MLPModelConfig",
+    "NoTeacherConfig",
+    "CrossMotorTeacherConfig",
+    "PairwiseTeacherConfig",
+    "MotorSignalTeacherConfig",
+    "SensorTeacherConfig",
+    "CrossSensorTeacherConfig",
+    "ValidateCallback",
+    "validate",
+    "register",
+]
+
+
+class ConfigError(CompactHydraException):
+    """A config value outside its allowed range; Hydra prints only this message."""
+
+
+# --------------------------------------------------------------------------- top level
+
+
+@dataclass
+class GuidanceConfig:
+    """Strength of the guidance (the paper's γ, γ_S)."""
+
+    gamma: float = 0.0
+    """Guidance factor γ >= 0, shared by all robots of the batch."""
+    gammas: list[float] | None = None
+    """Optional per-robot γ for a batched run (length batch_size); overrides ``gamma``."""
+
+
+@dataclass
+class MeasureConfig:
+    """Parameters of the measures (stated again in metrics.json)."""
+
+    tts_threshold: float = 0.2
+    """tts: speed threshold in m/s in the guided direction."""
+    tts_window_s: float = 10.0
+    """tts: window length in seconds."""
+    coverage_boxes: int = 300
+    """Area coverage: boxes per side of the arena floor."""
+
+
+@dataclass
+class RunConfig:
+    """The top-level config of ``gso-run`` (groups: robot, controller, teacher, experiment)."""
+
+    experiment_name: str = "default"
+    """Name of the experiment (fig2, fig4, ...); gso-report picks its figure from it."""
+    robot: Any = MISSING
+    """The robot (group ``robot``, schemas in sims.robots.configs)."""
+    controller: Any = MISSING
+    """The controller (group ``controller``)."""
+    teacher: Any = MISSING
+    """The teacher (group ``teacher``; ``none`` for plain homeokinesis)."""
+    guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
+    measures: MeasureConfig = field(default_factory=MeasureConfig)
+    duration: float = 60.0
+    """Simulated seconds."""
+    seed: int = 0
+    """Seed of the run (robot i of a batch gets seed + i)."""
+    batch_size: int = 1
+    """Robots simulated together in one process with one batched agent."""
+    log_every: int = 10
+    """Control steps between two TensorBoard dumps (10 = 0.1 s)."""
+    figure_every: float = 60.0
+    """Simulated seconds between two figures (C heat map, trajectory); 0 = only at the end."""
+    checkpoint_every: float = 0.0
+    """Simulated seconds between checkpoints; 0 = only at the end."""
+    timeseries_every: int = 10
+    """Decimation of x and y in timeseries.npz (t, v, com, k, omega_z are kept at full rate)."""
+    progress: bool = True
+    """Show a progress bar (only on a TTY)."""
+
+
+# --------------------------------------------------------------------------- controller
+
+
+@dataclass
+class MLPModelConfig:
+    """The MLP forward model (n_sensors, n_motors, batch_size come from the robot)."""
+
+    _target_: str = "gso_torch.MLPForwardModel"
+    hidden: int = 32
+    extended: bool = True
+
+
+@dataclass
+class SoxConfig:
+    """``gso_torch.Sox``; ``gamma`` and ``teaching`` follow ``guidance``."""
+
+    _target_: str = "gso_torch.Sox"
+    teaching: Any = "${gso_any_positive:${guidance.gamma},${guidance.gammas}}"
+    gamma: Any = "${gso_gamma:${guidance.gamma},${guidance.gammas}}"
+    init_feedback: float = 1.0
+    eps_c: float = 0.1
+    eps_a: float = 0.1
+    damping: float = 1e-5
+    causeaware: float = 0.01
+    extended_model: bool = True
+    model: Any = None
+
+
+@dataclass
+class SeMoXConfig:
+    """``gso_torch.SeMoX``; ``gamma_teach`` follows ``guidance`` (ROBOTS.md §3 defaults)."""
+
+    _target_: str = "gso_torch.SeMoX"
+    c_init: float = 0.5
+    eps_c: float = 0.1
+    eps_a: float = 0.1
+    gamma_teach: Any = "${gso_gamma:${guidance.gamma},${guidance.gammas}}"
+    gamma_cont: float = 0.005
+    root_error: int = 3
+
+
+# --------------------------------------------------------------------------- teacher
+
+
+@dataclass
+class NoTeacherConfig:
+    """No teacher: plain homeokinesis."""
+
+    _target_: Any = None
+
+
+@dataclass
+class CrossMotorTeacherConfig:
+    """``CrossMotorTeacher``: π(i) = (i + k + ⌊m/2⌋) mod m on ``connections`` motors."""
+
+    _target_: str = "gso_torch.teachers.CrossMotorTeacher"
+    k: int = 1
+    """Shift k in {-1, 0, 1} (1 = forward)."""
+    connections: int | None = None
+    """Number l of cross-motor connections, equally spaced; null = all m."""
+    switch_every: int | None = None
+    """Control steps between switches of k through ``k_sequence``; null = fixed k."""
+    k_sequence: list[int] = field(default_factory=lambda: [0, 1])
+    threshold: float = 0.4
+
+
+@dataclass
+class PairwiseTeacherConfig:
+    """``PairwiseTeacher``: symmetric motor pairs (TWOWHEELED: π = (1, 0))."""
+
+    _target_: str = "gso_torch.teachers.PairwiseTeacher"
+    threshold: float = 0.0
+
+
+@dataclass
+class MotorSignalTeacherConfig:
+    """``MotorSignalTeacher``: a sine ``amplitude · sin(2π frequency t dt + phase)`` per motor."""
+
+    _target_: str = "gso_torch.teachers.MotorSignalTeacher"
+    amplitude: float = 0.8
+    frequency: float = 0.5
+    """Hz."""
+    phase: float = 0.0
+    dt: float = 0.01
+    """Seconds per control step."""
+
+
+@dataclass
+class SensorTeacherConfig:
+    """``SensorTeacher``: a fixed sensor target (null = all zeros, n_sensors values)."""
+
+    _target_: str = "gso_torch.teachers.SensorTeacher"
+    target: list[float] | None = None
+
+
+@dataclass
+class CrossSensorTeacherConfig:
+    """``CrossSensorTeacher``: the cross-motor permutation applied to the sensors.
+
+    ``perm`` null: π(i) = (i + k + ⌊n/2⌋) mod n over the n sensors.
+    """
+
+    _target_: str = "gso_torch.teachers.CrossSensorTeacher"
+    perm: list[int] | None = None
+    k: int = 1
+    threshold: float = 0.0
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _fail(key: str, value: Any, allowed: str) -> None:
+    raise ConfigError(f"gso-run: invalid value {key}={value!r}; allowed: {allowed}")
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def validate(cfg: DictConfig) -> None:
+    """Check the ranges of a composed config.
+
+    Args:
+        cfg: The composed config (with or without the ``hydra`` node).
+
+    Raises:
+        ConfigError: Naming the first key whose value is out of range and the allowed values.
+    """
+    g = cfg.guidance
+    if not _number(g.gamma) or g.gamma < 0:
+        _fail("guidance.gamma", g.gamma, "a finite number >= 0")
+    if g.gammas is not None:
+        if len(g.gammas) != cfg.batch_size:
+            _fail("guidance.gammas", list(g.gammas), f"a list of batch_size={cfg.batch_size} numbers")
+        for x in g.gammas:
+            if not _number(x) or x < 0:
+                _fail("guidance.gammas", list(g.gammas), "finite numbers >= 0")
+    if not _number(cfg.duration) or cfg.duration <= 0:
+        _fail("duration", cfg.duration, "a number of simulated seconds > 0")
+    for key in ("batch_size", "log_every", "timeseries_every"):
+        if cfg[key] < 1:
+            _fail(key, cfg[key], "an integer >= 1")
+    for key in ("figure_every", "checkpoint_every"):
+        if cfg[key] < 0:
+            _fail(key, cfg[key], "simulated seconds >= 0 (0 = only at the end)")
+    m = cfg.measures
+    if m.tts_threshold < 0 or m.tts_window_s <= 0:
+        _fail("measures.tts_window_s", m.tts_window_s, "> 0 (and tts_threshold >= 0)")
+    if m.coverage_boxes < 1:
+        _fail("measures.coverage_boxes", m.coverage_boxes, "an integer >= 1")
+
+    robot = cfg.robot
+    segments = robot.get("segments") if isinstance(robot, DictConfig) else None
+    if segments is not None and (not isinstance(segments, int) or segments < 3):
+        _fail("robot.segments", segments, "an integer m >= 3")
+
+    ctrl = cfg.controller
+    for key in ("eps_c", "eps_a", "gamma_cont", "c_init", "init_feedback", "damping"):
+        if key in ctrl and (not _number(ctrl[key]) or ctrl[key] < 0):
+            _fail(f"controller.{key}", ctrl[key], "a finite number >= 0")
+
+    t = cfg.teacher
+    if "k" in t and t.k not in (-1, 0, 1):
+        _fail("teacher.k", t.k, "-1, 0 or 1")
+    if "k_sequence" in t:
+        if len(t.k_sequence) == 0 or any(k not in (-1, 0, 1) for k in t.k_sequence):
+            _fail("teacher.k_sequence", list(t.k_sequence), "a non-empty list of -1, 0, 1")
+    if t.get("switch_every") is not None and t.switch_every < 1:
+        _fail("teacher.switch_every", t.switch_every, "null or control steps >= 1")
+    if t.get("connections") is not None:
+        upper = segments if segments is not None else None
+        if t.connections < 0 or (upper is not None and t.connections > upper):
+            allowed = f"null (all) or 0 … {upper}" if upper is not None else "null or >= 0"
+            _fail("teacher.connections", t.connections, allowed)
+    if "threshold" in t and (not _number(t.threshold) or t.threshold < 0):
+        _fail("teacher.threshold", t.threshold, "a finite number >= 0")
+
+
+class ValidateCallback:
+    """Hydra callback: validate on ``on_run_start``, before the run directory exists."""
+
+    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        validate(config)
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        validate(config)
+
+
+# --------------------------------------------------------------------------- registration
+
+
+def _gso_gamma(gamma: float, gammas: Any) -> Any:
+    return list(gammas) if gammas is not None else gamma
+
+
+def _gso_any_positive(gamma: float, gammas: Any) -> bool:
+    values = list(gammas) if gammas is not None else [gamma]
+    return any(float(v) > 0 for v in values)
+
+
+def register() -> None:
+    """Register the schemas and resolvers (idempotent)."""
+    cs = ConfigStore.instance()
+    cs.store(name="run_schema", node=RunConfig)
+    cs.store(group="controller", name="sox_schema", node=SoxConfig)
+    cs.store(group="controller", name="semox_schema", node=SeMoXConfig)
+    cs.store(group="controller/model", name="mlp_schema", node=MLPModelConfig)
+    cs.store(group="teacher", name="none_schema", node=NoTeacherConfig)
+    cs.store(group="teacher", name="cross_motor_schema", node=CrossMotorTeacherConfig)
+    cs.store(group="teacher", name="pairwise_schema", node=PairwiseTeacherConfig)
+    cs.store(group="teacher", name="motor_signal_schema", node=MotorSignalTeacherConfig)
+    cs.store(group="teacher", name="sensor_schema", node=SensorTeacherConfig)
+    cs.store(group="teacher", name="cross_sensor_schema", node=CrossSensorTeacherConfig)
+    for name, fn in (("gso_gamma", _gso_gamma), ("gso_any_positive", _gso_any_positive)):
+        if not OmegaConf.has_resolver(name):
+            OmegaConf.register_new_resolver(name, fn)
+    try:  # the robots' schemas (sims/robots/configs.py registers them on import)
+        import sims.robots.configs  # noqa: F401
+    except ImportError:
+        pass
+
+
+register()

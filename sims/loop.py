@@ -1,0 +1,386 @@
+"""The closed loop of one (batched) run: robot ↔ agent, series, metrics, logs, checkpoint.
+
+``simulate`` runs B robots with one batched agent; B = 1 is the same code path. The per-step
+work is the agent step, the robot step and three stores into preallocated numpy arrays;
+everything else (TensorBoard, running measures, figures, progress bar) happens every
+``log_every`` steps on slices of those arrays.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from . import metrics as M
+from .recorder import Recorder
+
+__all__ = ["RunSpec", "Series", "simulate", "compute_metrics", "floor_ranges"]
+
+
+@dataclass
+class RunSpec:
+    """What the loop needs besides the robot and the agent (plain values, no Hydra)."""
+
+    duration: float
+    seed: int
+    gammas: Sequence[float]
+    run_dirs: Sequence[Path]
+    checkpoint_dir: Path
+    log_every: int = 10
+    figure_every: float = 60.0
+    checkpoint_every: float = 0.0
+    timeseries_every: int = 10
+    progress: bool = True
+    tts_threshold: float = 0.2
+    tts_window_s: float = 10.0
+    coverage_boxes: int = 300
+    hparams: list[dict[str, Any]] = field(default_factory=list)
+    extra_checkpoint: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class Series:
+    """Full-rate series of B robots, [T, B, ...] (only the first ``steps`` rows are filled)."""
+
+    dt: float
+    v: np.ndarray
+    com_xy: np.ndarray
+    omega_z: np.ndarray
+    k: np.ndarray | None
+    x: np.ndarray
+    y: np.ndarray
+    every: int
+    steps: int = 0
+    end: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    """Per robot: number of valid steps (< steps where that robot diverged)."""
+    status: list[str] = field(default_factory=list)
+
+
+def floor_ranges(bounds: Any) -> tuple[tuple[float, float], tuple[float, float]] | None:
+    """The arena floor as ``((x_min, x_max), (y_min, y_max))`` from ``robot.arena_bounds``.
+
+    Accepts ``((x_min, x_max), (y_min, y_max))``, ``(x_min, x_max, y_min, y_max)`` (what
+    ``sims.robots`` gives) or an object
+    with ``x_min``/``x_max``/``y_min``/``y_max`` attributes; ``None`` stays ``None``.
+    """
+    if bounds is None:
+        return None
+    if all(hasattr(bounds, a) for a in ("x_min", "x_max", "y_min", "y_max")):
+        return (float(bounds.x_min), float(bounds.x_max)), (float(bounds.y_min), float(bounds.y_max))
+    a = np.asarray(bounds, dtype=np.float64)
+    if a.shape == (2, 2):
+        return (float(a[0, 0]), float(a[0, 1])), (float(a[1, 0]), float(a[1, 1]))
+    if a.shape == (4,):
+        return (float(a[0]), float(a[1])), (float(a[2]), float(a[3]))
+    raise ValueError(f"arena_bounds has an unknown layout: {bounds!r}")
+
+
+def _offset(robot: Any, b: int) -> tuple[float, float]:
+    """Robot b's start point (its arena's centre) in world coordinates; (0, 0) if unknown."""
+    fn = getattr(robot, "robot_offset", None)
+    return tuple(map(float, fn(b))) if fn is not None else (0.0, 0.0)
+
+
+def _controller_matrix(agent: Any) -> torch.Tensor | None:
+    """The controller matrix C [B, m, n] from the agent's state_dict (for the heat map)."""
+    for key, value in agent.state_dict().items():
+        if (key == "C" or key.endswith(".C")) and isinstance(value, torch.Tensor) and value.ndim == 3:
+            return value
+    return None
+
+
+def simulate(robot: Any, agent: Any, teacher: Any, spec: RunSpec) -> Series:
+    """Run the closed loop for ``spec.duration`` simulated seconds and write all outputs.
+
+    Args:
+        robot: A batched robot (``reset``, ``step``, ``state``, ``control_dt`` ...).
+        agent: A batched agent (``step``, ``diagnostics``, ``state_dict``).
+        teacher: The teacher (or ``None``); ``teacher.k_at(t)`` is logged if it exists.
+        spec: Durations, output directories (one per robot) and logging settings.
+
+    Returns:
+        The filled :class:`Series`; metrics.json, timeseries.npz, tb/ and checkpoint.pt have
+        been written.
+    """
+    B = robot.batch_size
+    dt = float(robot.control_dt)
+    T = max(1, int(round(spec.duration / dt)))
+    every = spec.timeseries_every
+    has_k = teacher is not None and getattr(teacher, "k_at", lambda t: None)(0) is not None
+    floor = floor_ranges(getattr(robot, "arena_bounds", None))
+    s = Series(
+        dt=dt,
+        v=np.zeros((T, B)),
+        com_xy=np.zeros((T, B, 2)),
+        omega_z=np.zeros((T, B)),
+        k=np.zeros(T, dtype=np.int8) if has_k else None,
+        x=np.zeros((T // every + 1, B, robot.n_sensors), dtype=np.float32),
+        y=np.zeros((T // every + 1, B, robot.n_motors), dtype=np.float32),
+        every=every,
+        end=np.full(B, -1, dtype=np.int64),
+        status=["completed"] * B,
+    )
+    recs = [Recorder(d / "tb", step_seconds=dt) for d in spec.run_dirs]
+    gammas = np.asarray(spec.gammas, dtype=np.float64)
+    run_stats = _RunningStats(B, floor, spec.coverage_boxes)
+    fig_steps = int(round(spec.figure_every / dt)) if spec.figure_every > 0 else 0
+    ckpt_steps = int(round(spec.checkpoint_every / dt)) if spec.checkpoint_every > 0 else 0
+    w10, w60 = int(round(10.0 / dt)), int(round(60.0 / dt))
+    bar = _progress(spec.progress, spec.duration)
+    alive = np.ones(B, dtype=bool)
+
+    offsets = np.array([_offset(robot, b) for b in range(B)])  # each robot's own arena/lane
+    x = robot.reset(seed=spec.seed)
+    wall0 = time.perf_counter()
+    last_dump = 0
+    t = 0
+    try:
+        for t in range(T):
+            # ---- the loop: agent, robot, state -> preallocated arrays
+            y = agent.step(x)
+            if t % every == 0:
+                s.x[t // every] = x.detach().numpy()
+                s.y[t // every] = y.detach().numpy()
+            if not torch.isfinite(y).all():
+                y = _freeze_diverged(y, alive, s, t, "diverged (non-finite motor values)")
+            x = robot.step(y)
+            st = robot.state()
+            s.v[t] = st.v
+            s.com_xy[t] = st.com[:, :2] - offsets
+            s.omega_z[t] = st.omega_z
+            if has_k:
+                s.k[t] = teacher.k_at(t)
+            s.steps = t + 1
+            # ---- decimated: logs, running measures, figures, checkpoints, progress
+            if s.steps % spec.log_every == 0 or s.steps == T:
+                _dump(recs, s, last_dump, s.steps, run_stats, agent, gammas, w10, w60)
+                last_dump = s.steps
+                if bar is not None:
+                    _update_bar(bar, s, dt, wall0, w10)
+            if fig_steps and s.steps % fig_steps == 0:
+                _figures(recs, agent, s, floor)
+            if ckpt_steps and s.steps % ckpt_steps == 0:
+                _checkpoint(agent, spec, s)
+    except KeyboardInterrupt:
+        s.status = ["interrupted" if a else st_ for a, st_ in zip(alive, s.status, strict=True)]
+    except (ValueError, RuntimeError) as e:  # the robot refused (e.g. blew up): keep the data
+        msg = f"error at t={s.steps * dt:.2f}s: {e}"
+        s.status = [msg if a else st_ for a, st_ in zip(alive, s.status, strict=True)]
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - wall0
+    s.end = np.where(s.end < 0, s.steps, s.end)
+
+    if s.steps > 0:
+        _figures(recs, agent, s, floor)
+    _checkpoint(agent, spec, s)
+    for b, d in enumerate(spec.run_dirs):
+        m = compute_metrics(s, b, robot, has_k, spec)
+        m["wall_seconds"] = wall
+        m["realtime_factor"] = (s.steps * dt / wall) if wall > 0 else None
+        m["batch_index"], m["batch_size"] = b, B
+        m["gamma"] = float(gammas[b])
+        m["seed"] = spec.seed + b
+        (d / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
+        _save_series(d / "timeseries.npz", s, b)
+        recs[b].hparams(spec.hparams[b] if spec.hparams else {"gamma": float(gammas[b])}, m)
+        recs[b].close()
+    return s
+
+
+def compute_metrics(s: Series, b: int, robot: Any, has_k: bool, spec: RunSpec) -> dict[str, Any]:
+    """metrics.json of robot ``b`` from the series (exactly what timeseries.npz holds)."""
+    n = int(s.end[b])
+    dt = s.dt
+    out: dict[str, Any] = {
+        "status": s.status[b],
+        "sim_seconds": n * dt,
+        "steps": n,
+        "control_dt": dt,
+    }
+    keys = ("mean_v", "mean_abs_v", "rho_vk", "dist", "tts", "area_coverage", "mean_abs_omega_z")
+    out.update(dict.fromkeys(keys))
+    out["measures"] = {
+        "tts_threshold": spec.tts_threshold,
+        "tts_window_s": spec.tts_window_s,
+        "tts_direction": "D = 2k - 1" if has_k else "either (no guided direction)",
+        "coverage_boxes": spec.coverage_boxes,
+    }
+    if n == 0:
+        return out
+    v, wz = s.v[:n, b], s.omega_z[:n, b]
+    out["mean_v"] = M.mean_velocity(v)
+    out["mean_abs_v"] = M.mean_abs(v)
+    out["mean_abs_omega_z"] = M.mean_abs(wz)
+    if has_k:
+        out["rho_vk"] = M.rho_vk(v, s.k[:n])
+    seg = getattr(robot, "segment_length", None)
+    if seg is not None:
+        out["dist"] = M.distance(v, dt, seg)
+        kw = {"threshold": spec.tts_threshold, "window_s": spec.tts_window_s}
+        if has_k:
+            out["tts"] = M.time_to_start(v, dt, direction=M.direction_signal(s.k[:n]), **kw)
+        else:
+            both = [M.time_to_start(v, dt, direction=d, **kw) for d in (1.0, -1.0)]
+            both = [x for x in both if x is not None]
+            out["tts"] = min(both) if both else None
+    floor = floor_ranges(getattr(robot, "arena_bounds", None))
+    if floor is not None:
+        out["area_coverage"] = M.area_coverage(s.com_xy[:n, b], *floor, boxes=spec.coverage_boxes)
+    return out
+
+
+# ------------------------------------------------------------------------------ helpers
+
+
+class _RunningStats:
+    """Running sums for rho(v, k) and the visited-box grid, updated on each dump's slice."""
+
+    def __init__(self, B: int, floor: Any, boxes: int) -> None:
+        self.n = 0
+        self.sv = np.zeros(B)
+        self.svv = np.zeros(B)
+        self.svd = np.zeros(B)
+        self.sd = 0.0
+        self.sdd = 0.0
+        self.floor = floor
+        self.boxes = boxes
+        self.grid = np.zeros((B, boxes * boxes), dtype=bool) if floor is not None else None
+
+    def update(self, v: np.ndarray, d: np.ndarray | None, xy: np.ndarray) -> None:
+        self.n += v.shape[0]
+        self.sv += v.sum(0)
+        self.svv += (v * v).sum(0)
+        if d is not None:
+            self.svd += d @ v
+            self.sd += float(d.sum())
+            self.sdd += float(d @ d)
+        if self.grid is not None:
+            (x0, x1), (y0, y1) = self.floor
+            ix = np.floor((xy[..., 0] - x0) / (x1 - x0) * self.boxes).astype(np.int64)
+            iy = np.floor((xy[..., 1] - y0) / (y1 - y0) * self.boxes).astype(np.int64)
+            ok = (ix >= 0) & (ix < self.boxes) & (iy >= 0) & (iy < self.boxes)
+            for b in range(self.grid.shape[0]):
+                self.grid[b, ix[ok[:, b], b] * self.boxes + iy[ok[:, b], b]] = True
+
+    def rho(self) -> np.ndarray:
+        n = self.n
+        cov = self.svd - self.sv * self.sd / n
+        var_v = self.svv - self.sv**2 / n
+        var_d = self.sdd - self.sd**2 / n
+        with np.errstate(invalid="ignore", divide="ignore"):
+            r = cov / np.sqrt(var_v * var_d)
+        return np.where((var_d > 1e-12) & (var_v > 1e-12), r, np.nan)
+
+    def coverage(self) -> np.ndarray:
+        return 100.0 * self.grid.mean(axis=1)
+
+
+def _dump(recs, s: Series, a: int, b: int, rs: _RunningStats, agent, gammas, w10, w60) -> None:
+    v = s.v[a:b]
+    d = M.direction_signal(s.k[a:b]) if s.k is not None else None
+    rs.update(v, d, s.com_xy[a:b])
+    vel = v.mean(0)
+    v10 = s.v[max(0, b - w10) : b].mean(0)
+    v60 = s.v[max(0, b - w60) : b].mean(0)
+    wz = np.abs(s.omega_z[a:b]).mean(0)
+    rho = rs.rho() if d is not None else None
+    cov = rs.coverage() if rs.grid is not None else None
+    diag = {k: val.detach().reshape(-1).numpy() for k, val in agent.diagnostics().items()}
+    for i, r in enumerate(recs):
+        r.record("motion/velocity", vel[i])
+        r.record("motion/v_mean_10s", v10[i])
+        r.record("motion/v_mean_1min", v60[i])
+        r.record("motion/abs_omega_z", wz[i])
+        r.record("guidance/gamma", gammas[i])
+        if d is not None:
+            r.record("guidance/k", s.k[b - 1])
+            r.record("guidance/rho_vk", rho[i])
+        if cov is not None:
+            r.record("motion/area_coverage", cov[i])
+        for key, val in diag.items():
+            r.record(f"learning/{key}", val[i] if val.size > 1 else val[0])
+        r.dump(b)
+
+
+def _figures(recs, agent, s: Series, floor) -> None:
+    C = _controller_matrix(agent)
+    n = s.steps
+    stride = max(1, n // 4000)
+    for i, r in enumerate(recs):
+        if C is not None:
+            r.heatmap("learning/C", C[i].detach().numpy(), n, title=f"C at t = {n * s.dt:.0f} s")
+        r.trajectory("motion/trajectory", s.com_xy[:n:stride, i], n, bounds=floor)
+
+
+def _checkpoint(agent, spec: RunSpec, s: Series) -> None:
+    spec.checkpoint_dir.mkdir(parents=True, exist_ok=True)
+    payload = {
+        "agent": agent.state_dict(),
+        "step": s.steps,
+        "sim_seconds": s.steps * s.dt,
+        "seed": spec.seed,
+        "gammas": list(map(float, spec.gammas)),
+        "run_dirs": [str(p) for p in spec.run_dirs],
+        **spec.extra_checkpoint,
+    }
+    tmp = spec.checkpoint_dir / "checkpoint.pt.tmp"
+    torch.save(payload, tmp)
+    tmp.replace(spec.checkpoint_dir / "checkpoint.pt")
+
+
+def _save_series(path: Path, s: Series, b: int) -> None:
+    n = int(s.end[b])
+    nd = (n + s.every - 1) // s.every
+    arrays = {
+        "t": np.arange(1, n + 1) * s.dt,
+        "dt": np.float64(s.dt),
+        "v": s.v[:n, b],
+        "com_xy": s.com_xy[:n, b],
+        "omega_z": s.omega_z[:n, b],
+        "t_xy": np.arange(nd) * s.every * s.dt,
+        "x": s.x[:nd, b],
+        "y": s.y[:nd, b],
+    }
+    if s.k is not None:
+        arrays["k"] = s.k[:n]
+    np.savez_compressed(path, **arrays)
+
+
+def _freeze_diverged(y: torch.Tensor, alive: np.ndarray, s: Series, t: int, why: str) -> torch.Tensor:
+    bad = (~torch.isfinite(y).all(dim=-1)).numpy()
+    for b in np.flatnonzero(bad & alive):
+        alive[b] = False
+        s.end[b] = t
+        s.status[b] = f"{why} at t={t * s.dt:.2f}s"
+    return torch.where(torch.isfinite(y), y, torch.zeros_like(y))
+
+
+def _progress(enabled: bool, duration: float):
+    if not enabled or not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=round(duration, 2), unit="sim s", dynamic_ncols=True, leave=True,
+                bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} sim s [{elapsed}<{remaining}{postfix}]")
+
+
+def _update_bar(bar, s: Series, dt: float, wall0: float, w10: int) -> None:
+    if s.steps % 100 and s.steps != s.v.shape[0]:
+        return
+    sim = s.steps * dt
+    wall = time.perf_counter() - wall0
+    v10 = float(s.v[max(0, s.steps - w10) : s.steps].mean())
+    bar.n = round(sim, 2)
+    bar.set_postfix_str(f"rtf {sim / wall if wall > 0 else math.inf:.1f}x, v10s {v10:+.2f} m/s",
+                        refresh=True)

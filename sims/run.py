@@ -1,0 +1,226 @@
+"""``gso-run``: one run (or, with ``-m``, a sweep) of a robot under a guided agent.
+
+    gso-run robot=armband robot.segments=13 controller=semox teacher=cross_motor \\
+        teacher.k=1 guidance.gamma=0.003 duration=300 seed=7 hydra.run.dir=DIR
+    gso-run -m experiment=fig4          # a paper sweep, local parallel jobs (joblib)
+    python -m sims.run experiment=demo
+
+The config directory: ``$GSO_CONF_DIR`` if set, else the repository's ``conf/`` found from this
+file's location (``<repo>/sims/run.py`` -> ``<repo>/conf``); that is what an editable install
+(``pip install -e .``) gives. An installed console script does not find configs relative to the
+working directory, so the path is made absolute here, when ``main`` is called.
+
+``@hydra.main`` only calls :func:`run`, a plain function of the composed config.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import logging
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from hydra.utils import get_class, instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from . import config as _config  # registers schemas and resolvers
+from .loop import RunSpec, simulate
+
+__all__ = ["config_dir", "build", "run", "main"]
+
+log = logging.getLogger(__name__)
+
+_HYDRA_FILES = {"config.yaml", "hydra.yaml", "overrides.yaml"}
+
+
+def config_dir() -> Path:
+    """The config directory: ``$GSO_CONF_DIR`` or ``<repo>/conf`` next to this package."""
+    env = os.environ.get("GSO_CONF_DIR")
+    path = Path(env) if env else Path(__file__).resolve().parent.parent / "conf"
+    return path.resolve()
+
+
+def _accepted(target: str, available: dict[str, Any]) -> dict[str, Any]:
+    """The subset of ``available`` keyword arguments that ``target``'s constructor takes."""
+    params = inspect.signature(get_class(target)).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return dict(available)
+    return {k: v for k, v in available.items() if k in params}
+
+
+def build(cfg: DictConfig) -> tuple[Any, Any, Any]:
+    """Instantiate robot, agent and teacher from a composed config.
+
+    Returns:
+        ``(robot, agent, teacher)``; ``teacher`` is ``None`` for ``teacher=none``.
+    """
+    from gso_torch import GuidedAgent
+
+    B = int(cfg.batch_size)
+    robot = instantiate(cfg.robot, batch_size=B, _convert_="all")
+    dims = {"n_sensors": robot.n_sensors, "n_motors": robot.n_motors, "batch_size": B}
+
+    ctrl_cfg = OmegaConf.to_container(cfg.controller, resolve=True)
+    model_cfg = ctrl_cfg.pop("model", None)
+    extra: dict[str, Any] = {}
+    if model_cfg is not None:
+        extra["model"] = instantiate(model_cfg, **_accepted(model_cfg["_target_"], dims))
+    ctrl = instantiate(ctrl_cfg, **_accepted(ctrl_cfg["_target_"], dims), **extra)
+
+    teacher = None
+    if cfg.teacher.get("_target_") is not None:
+        t_cfg = OmegaConf.to_container(cfg.teacher, resolve=True)
+        _fill_teacher_defaults(t_cfg, robot.n_sensors)
+        teacher = instantiate(t_cfg, **_accepted(t_cfg["_target_"], dims))
+    return robot, GuidedAgent(ctrl, teacher), teacher
+
+
+def _fill_teacher_defaults(t_cfg: dict[str, Any], n_sensors: int) -> None:
+    """Sensor teachers: derive the defaults that depend on the robot (see sims.config)."""
+    name = t_cfg["_target_"].rsplit(".", 1)[-1]
+    if name == "CrossSensorTeacher":
+        k = t_cfg.pop("k", 1)
+        if t_cfg.get("perm") is None:
+            from gso_torch.teachers import cross_motor_permutation
+
+            t_cfg["perm"] = cross_motor_permutation(n_sensors, k)
+    elif name == "SensorTeacher" and t_cfg.get("target") is None:
+        t_cfg["target"] = [0.0] * n_sensors
+
+
+def _run_configs(cfg: DictConfig, B: int) -> list[dict[str, Any]]:
+    """One resolved config per robot of the batch, as if each had been run alone."""
+    base = OmegaConf.to_container(cfg, resolve=True)
+    gammas = base["guidance"]["gammas"] or [base["guidance"]["gamma"]] * B
+    out = []
+    for b in range(B):
+        c = OmegaConf.to_container(cfg, resolve=True)
+        c["seed"] = base["seed"] + b
+        c["batch_size"] = 1
+        c["guidance"] = {"gamma": float(gammas[b]), "gammas": None}
+        for key in ("gamma", "gamma_teach"):
+            if key in c["controller"]:
+                c["controller"][key] = float(gammas[b])
+        if "teaching" in c["controller"]:
+            c["controller"]["teaching"] = float(gammas[b]) > 0
+        out.append(c)
+    return out
+
+
+def _hparams(c: dict[str, Any]) -> dict[str, Any]:
+    keys = {
+        "robot": c["robot"].get("_target_", "").rsplit(".", 1)[-1],
+        "segments": c["robot"].get("segments"),
+        "controller": c["controller"].get("_target_", "").rsplit(".", 1)[-1],
+        "teacher": (c["teacher"].get("_target_") or "none").rsplit(".", 1)[-1],
+        "k": c["teacher"].get("k"),
+        "connections": c["teacher"].get("connections"),
+        "switch_every": c["teacher"].get("switch_every"),
+        "gamma": c["guidance"]["gamma"],
+        "seed": c["seed"],
+        "duration": c["duration"],
+    }
+    return {k: v for k, v in keys.items() if v is not None}
+
+
+def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
+    """Run the experiment described by ``cfg`` and write everything into ``run_dir``.
+
+    With ``batch_size`` B > 1 robot b's outputs go into ``run_dir/b<b>/`` (config.yaml,
+    metrics.json, timeseries.npz, tb/); the batched agent's checkpoint stays in ``run_dir``.
+
+    Args:
+        cfg: The composed config (validated again here).
+        run_dir: Output directory (Hydra's run or job directory).
+
+    Returns:
+        The metrics of robot 0.
+    """
+    _config.validate(cfg)
+    run_dir = Path(run_dir)
+    B = int(cfg.batch_size)
+    run_cfgs = _run_configs(cfg, B)
+    robot, agent, teacher = build(cfg)
+    run_dirs = [run_dir] if B == 1 else [run_dir / f"b{b}" for b in range(B)]
+    for d, c in zip(run_dirs, run_cfgs, strict=True):
+        d.mkdir(parents=True, exist_ok=True)
+        (d / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(c)))
+    spec = RunSpec(
+        duration=float(cfg.duration),
+        seed=int(cfg.seed),
+        gammas=[c["guidance"]["gamma"] for c in run_cfgs],
+        run_dirs=run_dirs,
+        checkpoint_dir=run_dir,
+        log_every=int(cfg.log_every),
+        figure_every=float(cfg.figure_every),
+        checkpoint_every=float(cfg.checkpoint_every),
+        timeseries_every=int(cfg.timeseries_every),
+        progress=bool(cfg.progress),
+        tts_threshold=float(cfg.measures.tts_threshold),
+        tts_window_s=float(cfg.measures.tts_window_s),
+        coverage_boxes=int(cfg.measures.coverage_boxes),
+        hparams=[_hparams(c) for c in run_cfgs],
+        extra_checkpoint={"config": OmegaConf.to_container(cfg, resolve=True)},
+    )
+    log.info("run dir %s: %d robot(s), %.0f simulated s", run_dir, B, spec.duration)
+    try:
+        simulate(robot, agent, teacher, spec)
+    finally:
+        close = getattr(robot, "close", None)
+        if close is not None:
+            close()
+    m0 = json.loads((run_dirs[0] / "metrics.json").read_text())
+    log.info("done: status %s, <v> %s, <|v|> %s", m0["status"], m0["mean_v"], m0["mean_abs_v"])
+    return m0
+
+
+def remove_fresh_run_dir(run_dir: Path) -> bool:
+    """Remove ``run_dir`` if it holds only what Hydra wrote before the task started.
+
+    That is ``.hydra/{config,hydra,overrides}.yaml`` and an empty job log. Its parent goes too
+    if that leaves it empty (the date folder of the default run dir).
+
+    Returns:
+        Whether the directory was removed.
+    """
+    if not run_dir.is_dir():
+        return False
+    for p in run_dir.iterdir():
+        if p.name == ".hydra" and p.is_dir():
+            if any(q.name not in _HYDRA_FILES for q in p.iterdir()):
+                return False
+        elif not (p.suffix == ".log" and p.is_file() and p.stat().st_size == 0):
+            return False
+    shutil.rmtree(run_dir)
+    parent = run_dir.parent
+    try:
+        if parent != Path.cwd() and not any(parent.iterdir()):
+            parent.rmdir()
+    except OSError:
+        pass
+    return True
+
+
+def _task(cfg: DictConfig) -> None:
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    try:
+        _config.validate(cfg)
+    except _config.ConfigError:
+        logging.shutdown()
+        remove_fresh_run_dir(run_dir)
+        raise
+    run(cfg, run_dir)
+
+
+def main() -> None:
+    """Console entry point ``gso-run`` (a Hydra app over ``conf/``)."""
+    hydra.main(version_base="1.3", config_path=str(config_dir()), config_name="config")(_task)()
+
+
+if __name__ == "__main__":
+    main()

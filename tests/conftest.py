@@ -1,0 +1,88 @@
+"""Shared fixtures: the conf/ directory, a compose helper and a small fake robot.
+
+The fake robot has the interface of ``sims.robots`` (reset/step/state, n_sensors, n_motors,
+control_dt, segment_length, arena_bounds) with trivial dynamics, so the runner's loop, outputs
+and measures can be tested in milliseconds per simulated second.
+"""
+
+from __future__ import annotations
+
+import types
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig
+
+import sims.config  # noqa: F401  (registers the schemas)
+
+REPO = Path(__file__).resolve().parent.parent
+CONF = REPO / "conf"
+
+
+class FakeRobot:
+    """B point robots: sensors follow the motors, v = mean(y), the centre drifts along x."""
+
+    control_dt = 0.01
+
+    def __init__(self, segments: int = 4, batch_size: int = 1, wheeled: bool = False) -> None:
+        self.batch_size = batch_size
+        self.n_sensors = self.n_motors = 2 if wheeled else segments
+        self.segment_length = None if wheeled else 0.4
+        self.arena_bounds = ((-5.0, 5.0), (-5.0, 5.0)) if wheeled else None
+        self._x = torch.zeros(batch_size, segments, dtype=torch.float64)
+        self._com = np.zeros((batch_size, 3))
+        self._v = np.zeros(batch_size)
+        self._rng = np.random.default_rng(0)
+
+    def reset(self, seed: int = 0) -> torch.Tensor:
+        self._rng = np.random.default_rng(seed)
+        self._x.zero_()
+        self._com[:] = 0.0
+        return self._x.clone()
+
+    def step(self, y: torch.Tensor) -> torch.Tensor:
+        noise = torch.as_tensor(self._rng.uniform(-0.05, 0.05, self._x.shape))
+        self._x = 0.75 * torch.as_tensor(y) + 0.25 * self._x + noise
+        self._v = torch.as_tensor(y).mean(-1).numpy().copy()
+        self._com[:, 0] += self._v * self.control_dt
+        self._com[:, 1] = 0.1 * np.sin(self._com[:, 0])
+        return self._x.clone()
+
+    def state(self) -> types.SimpleNamespace:
+        return types.SimpleNamespace(
+            com=self._com.copy(), v=self._v.copy(), omega_z=0.5 * self._v, com_vel=None,
+            heading=np.zeros(self.batch_size), link_poses=None, closure_gap=np.zeros(self.batch_size),
+        )
+
+    def close(self) -> None:
+        pass
+
+
+cs = ConfigStore.instance()
+cs.store(group="robot", name="fake_ring", node={"_target_": "conftest.FakeRobot", "segments": 4})
+cs.store(
+    group="robot", name="fake_wheeled",
+    node={"_target_": "conftest.FakeRobot", "wheeled": True},
+)
+
+# Stop-gap while conf/robot/ (the robots engineer's) is not written yet.
+if not (CONF / "robot" / "armband.yaml").exists():
+    cs.store(group="robot", name="armband", node={"_target_": "sims.robots.Armband", "segments": 13})
+if not (CONF / "robot" / "twowheeled.yaml").exists():
+    cs.store(group="robot", name="twowheeled", node={"_target_": "sims.robots.TwoWheeled"})
+
+
+@pytest.fixture
+def compose_cfg() -> Callable[..., DictConfig]:
+    """``compose_cfg("experiment=fig4", ...)`` -> the composed config (with the hydra node)."""
+
+    def _compose(*overrides: str) -> DictConfig:
+        with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+            return compose(config_name="config", overrides=list(overrides), return_hydra_config=True)
+
+    return _compose

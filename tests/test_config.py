@@ -1,0 +1,138 @@
+"""Every config composes, is typed and validated; bad values are named with their allowed range."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from hydra.errors import ConfigCompositionException
+from hydra.utils import instantiate
+from omegaconf import OmegaConf
+from omegaconf.errors import ConfigKeyError, ValidationError
+
+from sims.config import ConfigError, validate
+from sims.run import build, config_dir
+
+CONF = Path(__file__).resolve().parent.parent / "conf"
+EXPERIMENTS = sorted(p.stem for p in (CONF / "experiment").glob("*.yaml"))
+SWEEPS = {
+    "fig2": {"guidance.gamma", "seed"},
+    "fig4": {"guidance.gamma", "seed"},
+    "fig5": {"guidance.gamma", "seed"},
+    "fig6a": {"teacher.connections", "seed"},
+    "fig6b": {"robot.segments", "seed"},
+}
+
+
+def test_all_experiments_present() -> None:
+    for name in SWEEPS:
+        assert name in EXPERIMENTS and f"{name}_quick" in EXPERIMENTS
+    assert "demo" in EXPERIMENTS
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_experiment_composes_and_validates(compose_cfg, name: str) -> None:
+    cfg = compose_cfg(f"experiment={name}")
+    validate(cfg)
+    for key in cfg:  # every interpolation resolves (the hydra node needs a running job)
+        if key != "hydra":
+            OmegaConf.to_container(OmegaConf.create({key: cfg[key]}), resolve=False)
+            OmegaConf.select(cfg, key, throw_on_resolution_failure=True)
+            if OmegaConf.is_config(cfg[key]):
+                OmegaConf.to_container(cfg[key], resolve=True)
+    base = name.removesuffix("_quick")
+    if base in SWEEPS:
+        assert set(cfg.hydra.sweeper.params) == SWEEPS[base]
+        assert cfg.experiment_name == base
+    if name.endswith("_quick"):
+        assert cfg.duration <= 30
+    robot = cfg.robot._target_
+    assert robot.endswith("TwoWheeled" if base == "fig2" else "Armband")
+
+
+def test_paper_parameters(compose_cfg) -> None:
+    cfg = compose_cfg("experiment=fig5")
+    assert cfg.teacher.switch_every == 30000 and list(cfg.teacher.k_sequence) == [0, 1]
+    assert cfg.duration == 1800
+    assert cfg.controller.c_init == 0.5 and cfg.controller.gamma_cont == 0.005
+    demo = compose_cfg("experiment=demo")
+    assert demo.robot.segments == 13 and demo.teacher.k == 1 and demo.guidance.gamma > 0
+
+
+def test_guidance_maps_onto_the_controller(compose_cfg) -> None:
+    semox = compose_cfg("controller=semox", "guidance.gamma=0.003")
+    assert semox.controller.gamma_teach == 0.003
+    sox = compose_cfg("controller=sox", "guidance.gamma=0")
+    assert sox.controller.gamma == 0 and sox.controller.teaching is False
+    sox = compose_cfg("controller=sox", "guidance.gamma=0.01")
+    assert sox.controller.teaching is True
+    batched = compose_cfg("controller=sox", "batch_size=2", "guidance.gammas=[0,0.1]")
+    assert list(batched.controller.gamma) == [0, 0.1] and batched.controller.teaching is True
+
+
+@pytest.mark.parametrize("controller", ["sox", "semox", "sox_mlp"])
+@pytest.mark.parametrize("teacher", ["none", "cross_motor", "pairwise", "motor_signal", "sensor", "cross_sensor"])
+def test_every_group_instantiates(compose_cfg, controller: str, teacher: str) -> None:
+    robot = "fake_wheeled" if teacher == "pairwise" else "fake_ring"  # pairwise: two motors
+    cfg = compose_cfg(f"robot={robot}", f"controller={controller}", f"teacher={teacher}", "guidance.gamma=0.01")
+    validate(cfg)
+    robot, agent, t = build(cfg)
+    assert (t is None) == (teacher == "none")
+    x = robot.reset(seed=0)
+    for _ in range(3):
+        x = robot.step(agent.step(x))
+    assert x.shape == (1, robot.n_sensors)
+
+
+def test_robot_configs_instantiate(compose_cfg) -> None:
+    for robot in ("armband", "twowheeled"):
+        cfg = compose_cfg(f"robot={robot}")
+        assert cfg.robot._target_.startswith("sims.robots.")
+    r = instantiate(compose_cfg("robot=armband", "robot.segments=5").robot, batch_size=1)
+    assert r.n_motors == 5
+
+
+@pytest.mark.parametrize(
+    "override",
+    ["controller.nonexisting=1", "bogus=3", "teacher.k=one", "duration=abc", "guidance.gamma=[1]"],
+)
+def test_wrong_key_or_type_fails_at_composition(compose_cfg, override: str) -> None:
+    with pytest.raises((ConfigCompositionException, ValidationError, ConfigKeyError)):
+        compose_cfg(override)
+
+
+def test_unknown_group_option(compose_cfg) -> None:
+    with pytest.raises(Exception, match="Available options in 'controller'"):
+        compose_cfg("controller=nonexisting")
+
+
+@pytest.mark.parametrize(
+    ("override", "key"),
+    [
+        ("guidance.gamma=-0.1", "guidance.gamma"),
+        ("robot.segments=2", "robot.segments"),
+        ("teacher.k=2", "teacher.k"),
+        ("teacher.k_sequence=[0,3]", "teacher.k_sequence"),
+        ("duration=0", "duration"),
+        ("duration=-5", "duration"),
+        ("batch_size=0", "batch_size"),
+        ("teacher.connections=14", "teacher.connections"),
+        ("controller.eps_c=-1", "controller.eps_c"),
+    ],
+)
+def test_range_errors_name_the_key(compose_cfg, override: str, key: str) -> None:
+    cfg = compose_cfg("robot=armband", "robot.segments=13", "teacher=cross_motor", override)
+    with pytest.raises(ConfigError, match=f"{key}=.*allowed: "):
+        validate(cfg)
+
+
+def test_gammas_length_checked(compose_cfg) -> None:
+    cfg = compose_cfg("batch_size=3", "guidance.gammas=[0,0.1]")
+    with pytest.raises(ConfigError, match="guidance.gammas"):
+        validate(cfg)
+
+
+def test_config_dir(monkeypatch, tmp_path) -> None:
+    assert config_dir() == CONF
+    monkeypatch.setenv("GSO_CONF_DIR", str(tmp_path))
+    assert config_dir() == tmp_path.resolve()
