@@ -34,7 +34,7 @@ class FakeRobot:
         self.n_sensors = self.n_motors = 2 if wheeled else segments
         self.segment_length = None if wheeled else 0.4
         self.arena_bounds = ((-5.0, 5.0), (-5.0, 5.0)) if wheeled else None
-        self._x = torch.zeros(batch_size, segments, dtype=torch.float64)
+        self._x = torch.zeros(batch_size, self.n_sensors, dtype=torch.float64)
         self._com = np.zeros((batch_size, 3))
         self._v = np.zeros(batch_size)
         self._rng = np.random.default_rng(0)
