@@ -89,7 +89,7 @@ class Sox(Agent):
         ca = (0.01 if extended_model else 0.0) if causeaware is None else causeaware
         self.causeaware = non_negative("causeaware", ca)
         self.extended_model = bool(extended_model)
-        self._model_factory = model
+        self.__dict__["_model_factory"] = model  # not a submodule: self.model is built from it
         self._hyper = dict(gamma=gamma, eps_c=eps_c, eps_a=eps_a)
         longest = max(_len(v) for v in self._hyper.values())
         if self._lazy_batch and longest > 1:  # per-robot values fix the batch size

@@ -1,0 +1,162 @@
+"""Presets: batching, save/restore, the MLP model, bad input, numerical safety."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+import torch
+
+from gso_torch import CrossMotorCoupling, GuidedAgent, MLPForwardModel, SeMoX, Sox
+from gso_torch.teachers import CrossMotorTeacher
+
+
+def closed_loop(agent, n, steps, B=None, seed=0, teach_roll=False):
+    """A simple closed-loop world: x' = 0.8 y + 0.1 x + noise, per robot."""
+    rng = np.random.default_rng(seed)
+    shape = (n,) if B is None else (B, n)
+    x, ys = np.zeros(shape), []
+    for _ in range(steps):
+        y = agent.step(torch.tensor(x)).numpy()
+        if teach_roll:
+            agent.set_motor_teaching(torch.tensor(np.roll(y, -1, axis=-1)))
+        ys.append(y)
+        x = 0.8 * y + 0.1 * x + 0.05 * rng.uniform(-1, 1, shape)
+    return np.array(ys)
+
+
+def make_agents(kind, B=None, gammas=None):
+    g = 0.003 if gammas is None else gammas
+    if kind == "sox":
+        return Sox(6, 6, teaching=True, gamma=g, batch_size=B)
+    if kind == "semox":
+        return SeMoX(6, 6, c_init=0.8, gamma_cont=0.005, gamma_teach=g, batch_size=B)
+    s = SeMoX(6, 6, c_init=0.8, gamma_cont=0.005, gamma_teach=g, batch_size=B)
+    return GuidedAgent(s, CrossMotorTeacher(6, k=1, threshold=0.2))
+
+
+@pytest.mark.parametrize("kind", ["sox", "semox", "cmc"])
+def test_batched_equals_looped_bitwise(kind):
+    B, n, steps = 4, 6, 200
+    gammas = [0.0, 0.001, 0.003, 0.01]
+    rng = np.random.default_rng(1)
+    xs = rng.uniform(-0.9, 0.9, (steps, B, n))
+    batched = make_agents(kind, B=B, gammas=gammas)
+    yb = np.array([batched.step(torch.tensor(x)).numpy() for x in xs])
+    for b in range(B):
+        single = make_agents(kind, gammas=gammas[b])
+        ys = np.array([single.step(torch.tensor(x[b])).numpy() for x in xs])
+        np.testing.assert_array_equal(yb[:, b], ys)
+
+
+def test_lazy_batch_from_first_call():
+    agent = Sox(3, 2)
+    y = agent.step(torch.zeros(5, 3, dtype=torch.float64))
+    assert y.shape == (5, 2) and agent.controller.C.shape == (5, 2, 3)
+    with pytest.raises(ValueError, match="batch size"):
+        agent.step(torch.zeros(4, 3, dtype=torch.float64))
+    assert Sox(3, 2).step(torch.zeros(3, dtype=torch.float64)).shape == (2,)
+
+
+@pytest.mark.parametrize("kind", ["sox", "semox", "cmc"])
+def test_save_restore_continues_exactly(kind):
+    a = make_agents(kind)
+    closed_loop(a, 6, 120)
+    buf = io.BytesIO()
+    torch.save(a.state_dict(), buf)
+    x = torch.tensor(np.linspace(-0.5, 0.5, 6))
+    cont_a = [a.step(x * (i % 3)).numpy() for i in range(80)]
+    b = make_agents(kind)
+    buf.seek(0)
+    b.load_state_dict(torch.load(buf))
+    cont_b = [b.step(x * (i % 3)).numpy() for i in range(80)]
+    np.testing.assert_array_equal(np.array(cont_a), np.array(cont_b))
+
+
+def test_mlp_model_end_to_end_and_state_dict():
+    agent = Sox(5, 5, teaching=True, gamma=0.01,
+                model=lambda n, m, batch_size, dtype, device: MLPForwardModel(n, m, batch_size, hidden=16, dtype=dtype, device=device))
+    assert agent.backend == "autograd"
+    ys = closed_loop(agent, 5, 150, teach_roll=True)
+    assert np.isfinite(ys).all() and np.abs(ys).max() <= 1
+    w0 = agent.model.outer.weight.detach().clone()
+    assert w0.abs().sum() > 0  # the network's output layer has learned
+    b = Sox(5, 5, teaching=True, gamma=0.01,
+            model=MLPForwardModel(5, 5, 1, hidden=16))
+    b.load_state_dict(agent.state_dict())
+    x = torch.full((5,), 0.1, dtype=torch.float64)
+    np.testing.assert_array_equal(agent.step(x).numpy(), b.step(x).numpy())
+
+
+def test_mlp_model_starts_as_linear_model():
+    lin = Sox(4, 4)
+    mlp = Sox(4, 4, model=MLPForwardModel(4, 4, 1))
+    ys_lin = closed_loop(lin, 4, 30)
+    ys_mlp = closed_loop(mlp, 4, 30)
+    np.testing.assert_allclose(ys_lin[:11], ys_mlp[:11], atol=1e-12)  # before learning changes the net
+
+
+def test_bad_input_raises_value_error_naming_argument():
+    with pytest.raises(ValueError, match="n_sensors"):
+        Sox(0, 2)
+    with pytest.raises(ValueError, match="n_motors"):
+        SeMoX(2, 0)
+    with pytest.raises(ValueError, match="gamma"):
+        Sox(2, 2, gamma=-0.1)
+    with pytest.raises(ValueError, match="eps_c"):
+        SeMoX(2, 2, eps_c=-1.0)
+    with pytest.raises(ValueError, match="gamma_teach"):
+        SeMoX(2, 2, gamma_teach=float("nan"))
+    with pytest.raises(ValueError, match="damping"):
+        Sox(2, 2, damping=-1.0)
+    a = Sox(3, 2)
+    with pytest.raises(ValueError, match="x must have shape"):
+        a.step(torch.zeros(4, dtype=torch.float64))
+    with pytest.raises(ValueError, match="x contains NaN"):
+        a.step(torch.tensor([0.0, float("nan"), 0.0], dtype=torch.float64))
+    with pytest.raises(ValueError, match="x contains NaN"):
+        a.step(torch.tensor([0.0, float("inf"), 0.0], dtype=torch.float64))
+    with pytest.raises(ValueError, match="target must have shape"):
+        a.set_motor_teaching(torch.zeros(3, dtype=torch.float64))
+    with pytest.raises(ValueError, match="nonfinite"):
+        Sox(2, 2, nonfinite="ignore")
+    with pytest.raises(ValueError, match="threshold"):
+        CrossMotorCoupling(SeMoX(3, 3), threshold=-0.1)
+
+
+def test_nonfinite_hold_policy_holds_and_counts():
+    a = SeMoX(3, 3, nonfinite="hold")
+    x = torch.tensor([0.1, 0.2, 0.3], dtype=torch.float64)
+    a.step(x)
+    a.step(torch.tensor([float("nan"), 0.5, float("inf")], dtype=torch.float64))
+    np.testing.assert_array_equal(a.last_sensor_values().numpy(), [0.1, 0.5, 0.3])
+    assert a.nonfinite_count.tolist() == [2]
+
+
+@pytest.mark.parametrize("kind", ["sox", "semox"])
+def test_singular_loop_never_gives_nan(kind):
+    agent = Sox(4, 4, teaching=True, gamma=0.01) if kind == "sox" else SeMoX(4, 4, gamma_teach=0.01)
+    with torch.no_grad():
+        agent.controller.C.zero_()   # L = A G' C + S is singular without S; R = C A is zero
+        agent.model.A.zero_()
+    ys = closed_loop(agent, 4, 120, teach_roll=True)
+    assert np.isfinite(ys).all()
+    for p in agent.parameters():
+        assert torch.isfinite(p).all()
+
+
+def test_diagnostics_and_last_motor_values():
+    a = SeMoX(4, 4)
+    ys = closed_loop(a, 4, 80)
+    d = a.diagnostics()
+    assert set(d) == {"tle", "prediction_error", "norm_C", "norm_A"}
+    assert all(v.shape == (1,) and torch.isfinite(v).all() for v in d.values())
+    np.testing.assert_array_equal(a.last_motor_values().numpy(), ys[-1])
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device here")
+def test_runs_on_cuda():
+    a = SeMoX(4, 4, device="cuda")
+    y = a.step(torch.zeros(4, dtype=torch.float64, device="cuda"))
+    assert y.device.type == "cuda"
