@@ -30,6 +30,3 @@ hydra:
   sweep:
     dir: multirun/${experiment_name}/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}
-  callbacks:
-    validate:
-      _target_: sims.config.ValidateCallback

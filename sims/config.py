@@ -1,11 +1,12 @@
 """Typed configs of the runner: schemas for its groups, registered in Hydra's ConfigStore.
 
 The YAML files in ``conf/`` name their schema first in their defaults list (e.g.
-``conf/controller/semox.yaml`` starts with ``defaults: [semox_schema]``), so a misspelt key or a
+``conf/controller/semox.yaml`` starts with ``defaults: [/schema/controller@_here_: semox]``), so a misspelt key or a
 value of the wrong type fails at composition, before Hydra creates a run directory. Ranges
 (γ >= 0, m >= 3, k in {-1, 0, 1}, duration > 0, ...) are checked by :func:`validate`, which the
-:class:`ValidateCallback` runs on Hydra's ``on_run_start`` (again before anything is written)
-and the runner runs once more for each job of a multirun.
+runner calls first thing in each job; if it fails, the runner removes the run directory Hydra
+has just created (it holds only .hydra/), so no half-written run is left. (A Hydra callback
+cannot do it earlier: Hydra turns exceptions in callbacks into warnings.)
 
 Importing this module registers the schemas and two resolvers (``gso_gamma``,
 ``gso_any_positive``) that map ``guidance.gamma`` / ``guidance.gammas`` onto the controllers'
@@ -36,7 +37,6 @@ __all__ = [
     "MotorSignalTeacherConfig",
     "SensorTeacherConfig",
     "CrossSensorTeacherConfig",
-    "ValidateCallback",
     "validate",
     "register",
 ]
@@ -281,16 +281,6 @@ def validate(cfg: DictConfig) -> None:
         _fail("teacher.threshold", t.threshold, "a finite number >= 0")
 
 
-class ValidateCallback:
-    """Hydra callback: validate on ``on_run_start``, before the run directory exists."""
-
-    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
-        validate(config)
-
-    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
-        validate(config)
-
-
 # --------------------------------------------------------------------------- registration
 
 
@@ -307,15 +297,19 @@ def register() -> None:
     """Register the schemas and resolvers (idempotent)."""
     cs = ConfigStore.instance()
     cs.store(name="run_schema", node=RunConfig)
-    cs.store(group="controller", name="sox_schema", node=SoxConfig)
-    cs.store(group="controller", name="semox_schema", node=SeMoXConfig)
-    cs.store(group="controller/model", name="mlp_schema", node=MLPModelConfig)
-    cs.store(group="teacher", name="none_schema", node=NoTeacherConfig)
-    cs.store(group="teacher", name="cross_motor_schema", node=CrossMotorTeacherConfig)
-    cs.store(group="teacher", name="pairwise_schema", node=PairwiseTeacherConfig)
-    cs.store(group="teacher", name="motor_signal_schema", node=MotorSignalTeacherConfig)
-    cs.store(group="teacher", name="sensor_schema", node=SensorTeacherConfig)
-    cs.store(group="teacher", name="cross_sensor_schema", node=CrossSensorTeacherConfig)
+    # under schema/, so that the group listings (`controller=...`) show only the real options
+    for group, name, node in (
+        ("controller", "sox", SoxConfig),
+        ("controller", "semox", SeMoXConfig),
+        ("controller", "mlp_model", MLPModelConfig),
+        ("teacher", "none", NoTeacherConfig),
+        ("teacher", "cross_motor", CrossMotorTeacherConfig),
+        ("teacher", "pairwise", PairwiseTeacherConfig),
+        ("teacher", "motor_signal", MotorSignalTeacherConfig),
+        ("teacher", "sensor", SensorTeacherConfig),
+        ("teacher", "cross_sensor", CrossSensorTeacherConfig),
+    ):
+        cs.store(group=f"schema/{group}", name=name, node=node)
     for name, fn in (("gso_gamma", _gso_gamma), ("gso_any_positive", _gso_any_positive)):
         if not OmegaConf.has_resolver(name):
             OmegaConf.register_new_resolver(name, fn)

@@ -81,8 +81,8 @@ if not (CONF / "robot" / "twowheeled.yaml").exists():
 def compose_cfg() -> Callable[..., DictConfig]:
     """``compose_cfg("experiment=fig4", ...)`` -> the composed config (with the hydra node)."""
 
-    def _compose(*overrides: str) -> DictConfig:
+    def _compose(*overrides: str, hydra: bool = True) -> DictConfig:
         with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-            return compose(config_name="config", overrides=list(overrides), return_hydra_config=True)
+            return compose(config_name="config", overrides=list(overrides), return_hydra_config=hydra)
 
     return _compose

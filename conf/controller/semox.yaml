@@ -1,7 +1,7 @@
 # SeMoX (ARMBAND runs of the paper, ROBOTS.md §3): c_init 0.5, eps 0.1, rootE 3, gamma_cont 0.005.
 # gamma_teach follows guidance.gamma (γ_S).
 defaults:
-  - semox_schema
+  - /schema/controller@_here_: semox
   - _self_
 c_init: 0.5
 eps_c: 0.1

@@ -1,6 +1,6 @@
 # Sox (homeokinesis with the extended linear forward model). gamma/teaching follow guidance.gamma.
 defaults:
-  - sox_schema
+  - /schema/controller@_here_: sox
   - _self_
 init_feedback: 1.0
 eps_c: 0.1

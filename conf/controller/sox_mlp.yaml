@@ -1,7 +1,7 @@
 # Sox with the MLP forward model (linear part + a small network learning the residual).
 defaults:
-  - sox_schema
-  - /controller/model@model: mlp_schema
+  - /schema/controller@_here_: sox
+  - /schema/controller@model: mlp_model
   - _self_
 init_feedback: 1.0
 eps_c: 0.1

@@ -1,6 +1,6 @@
 # Cross-motor coupling (ARMBAND, Figs. 4-6): pi(i) = (i + k + floor(m/2)) mod m.
 defaults:
-  - cross_motor_schema
+  - /schema/teacher@_here_: cross_motor
   - _self_
 k: 1                 # -1, 0, 1 (1 = forward)
 connections: null    # l cross-motor connections, equally spaced; null = all m

@@ -1,6 +1,6 @@
 # Cross-sensor teaching: x_i taught by x_pi(i)(t-1); perm null = cross-motor permutation with k.
 defaults:
-  - cross_sensor_schema
+  - /schema/teacher@_here_: cross_sensor
   - _self_
 perm: null
 k: 1

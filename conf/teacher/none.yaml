@@ -1,4 +1,4 @@
 # No teacher: plain homeokinesis (the agent runs the bare controller).
 defaults:
-  - none_schema
+  - /schema/teacher@_here_: none
   - _self_

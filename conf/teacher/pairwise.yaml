@@ -1,5 +1,5 @@
 # Pairwise symmetry teacher (TWOWHEELED, Fig. 2: pi = (1, 0)).
 defaults:
-  - pairwise_schema
+  - /schema/teacher@_here_: pairwise
   - _self_
 threshold: 0.0

@@ -1,5 +1,5 @@
 # A fixed sensor target (null: zeros), mapped into motor space by the agent.
 defaults:
-  - sensor_schema
+  - /schema/teacher@_here_: sensor
   - _self_
 target: null

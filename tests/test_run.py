@@ -1,0 +1,150 @@
+"""End to end: gso-run writes config, event files, series, checkpoint and consistent metrics."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from sims import metrics as M
+from sims.run import remove_fresh_run_dir, run
+
+REPO = Path(__file__).resolve().parent.parent
+KEYS = {"mean_v", "mean_abs_v", "rho_vk", "dist", "tts", "area_coverage", "mean_abs_omega_z",
+        "sim_seconds", "wall_seconds", "status"}
+
+
+def gso_run(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, HYDRA_FULL_ERROR="")
+    env.pop("HYDRA_FULL_ERROR")
+    return subprocess.run([sys.executable, "-m", "sims.run", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+def scalars(tb: Path) -> dict[str, np.ndarray]:
+    acc = EventAccumulator(str(tb), size_guidance={"scalars": 0, "images": 0})
+    acc.Reload()
+    return {tag: np.array([e.value for e in acc.Scalars(tag)]) for tag in acc.Tags()["scalars"]}
+
+
+def check_metrics_match_series(d: Path) -> dict:
+    m = json.loads((d / "metrics.json").read_text())
+    assert KEYS <= set(m)
+    ts = np.load(d / "timeseries.npz")
+    v = ts["v"]
+    assert v.size == m["steps"] and m["sim_seconds"] == pytest.approx(v.size * float(ts["dt"]))
+    assert m["mean_v"] == pytest.approx(v.mean())
+    assert m["mean_abs_v"] == pytest.approx(np.abs(v).mean())
+    assert m["mean_abs_omega_z"] == pytest.approx(np.abs(ts["omega_z"]).mean())
+    return m
+
+
+def test_armband_end_to_end(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    r = gso_run("robot=armband", "robot.segments=13", "controller=semox", "teacher=cross_motor",
+                "teacher.k=1", "guidance.gamma=0.003", "duration=3", "seed=7",
+                "log_every=10", "figure_every=2", f"hydra.run.dir={out}", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    for f in (".hydra/config.yaml", ".hydra/overrides.yaml", "config.yaml", "checkpoint.pt",
+              "timeseries.npz", "metrics.json"):
+        assert (out / f).exists(), f
+    m = check_metrics_match_series(out)
+    assert m["status"] == "completed" and m["sim_seconds"] == pytest.approx(3.0)
+    ts = np.load(out / "timeseries.npz")
+    assert m["dist"] == pytest.approx(M.distance(ts["v"], 0.01, 0.4))
+    assert m["rho_vk"] is None  # fixed k: D constant
+    assert m["area_coverage"] is None
+    assert set(ts["k"]) == {1}
+    tags = scalars(out / "tb")
+    for tag in ("motion/velocity", "motion/v_mean_10s", "motion/v_mean_1min", "guidance/gamma",
+                "guidance/k", "motion/abs_omega_z", "learning/tle", "learning/prediction_error",
+                "learning/norm_C", "learning/norm_A"):
+        assert tag in tags, tag
+    assert tags["motion/velocity"].size == 30  # 300 steps / log_every 10
+    # logged velocity = means of the saved series over each 10-step block
+    np.testing.assert_allclose(tags["motion/velocity"], ts["v"].reshape(30, 10).mean(1), rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(tags["guidance/gamma"], 0.003, rtol=1e-6)
+    cfg = (out / "config.yaml").read_text()
+    assert "gamma_teach: 0.003" in cfg and "experiment_name" in cfg
+    ck = torch.load(out / "checkpoint.pt", weights_only=False)
+    assert ck["step"] == 300 and "agent" in ck
+
+
+def _has_twowheeled() -> bool:
+    import sims.robots
+
+    return hasattr(sims.robots, "TwoWheeled")
+
+
+@pytest.mark.skipif(not _has_twowheeled(), reason="sims.robots.TwoWheeled not exported yet")
+def test_twowheeled_end_to_end(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    r = gso_run("robot=twowheeled", "controller=sox", "teacher=pairwise", "guidance.gamma=0.01",
+                "duration=2", "seed=1", "figure_every=0", f"hydra.run.dir={out}", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    m = check_metrics_match_series(out)
+    assert m["tts"] is None and m["dist"] is None and m["rho_vk"] is None
+    ts = np.load(out / "timeseries.npz")
+    assert m["area_coverage"] == pytest.approx(
+        M.area_coverage(ts["com_xy"], (-5, 5), (-5, 5), boxes=300)
+    )
+    assert 0 < m["area_coverage"] < 100
+    tags = scalars(out / "tb")
+    assert "motion/area_coverage" in tags and "guidance/rho_vk" not in tags
+    assert tags["motion/area_coverage"][-1] == pytest.approx(m["area_coverage"], rel=1e-5)
+
+
+def test_batched_run_matches_metrics_per_robot(compose_cfg, tmp_path: Path) -> None:
+    cfg = compose_cfg("robot=fake_ring", "controller=semox", "teacher=cross_motor",
+                      "teacher.switch_every=50", "batch_size=3", "guidance.gammas=[0,0.01,0.02]",
+                      "duration=2", "seed=4", "figure_every=1", "progress=false", hydra=False)
+    run(cfg, tmp_path)
+    assert (tmp_path / "checkpoint.pt").exists()
+    for b in range(3):
+        d = tmp_path / f"b{b}"
+        m = check_metrics_match_series(d)
+        assert m["gamma"] == [0, 0.01, 0.02][b] and m["seed"] == 4 + b and m["batch_index"] == b
+        ts = np.load(d / "timeseries.npz")
+        assert m["rho_vk"] == pytest.approx(M.rho_vk(ts["v"], ts["k"]))
+        assert m["tts"] == M.time_to_start(ts["v"], 0.01, direction=M.direction_signal(ts["k"]))
+        tags = scalars(d / "tb")
+        assert tags["guidance/rho_vk"][-1] == pytest.approx(m["rho_vk"], abs=1e-6)
+        assert "seed: " + str(4 + b) in (d / "config.yaml").read_text()
+
+
+@pytest.mark.parametrize(
+    ("override", "key"),
+    [
+        ("controller=nonexisting", "controller"),
+        ("controller.nonexisting=1", "nonexisting"),
+        ("guidance.gamma=-0.5", "guidance.gamma"),
+        ("robot.segments=2", "robot.segments"),
+        ("teacher.k=2", "teacher.k"),
+        ("duration=0", "duration"),
+    ],
+)
+def test_bad_input_exits_cleanly(tmp_path: Path, override: str, key: str) -> None:
+    out = tmp_path / "outputs" / "bad"
+    r = gso_run(override, f"hydra.run.dir={out}", cwd=tmp_path)
+    assert r.returncode != 0
+    assert key in r.stderr
+    assert "Traceback" not in r.stderr and "Traceback" not in r.stdout
+    assert not out.exists() and not (tmp_path / "outputs").exists()
+
+
+def test_remove_fresh_run_dir_keeps_real_runs(tmp_path: Path) -> None:
+    d = tmp_path / "run"
+    (d / ".hydra").mkdir(parents=True)
+    (d / ".hydra" / "config.yaml").write_text("a: 1")
+    (d / "metrics.json").write_text("{}")
+    assert not remove_fresh_run_dir(d) and d.exists()
+    (d / "metrics.json").unlink()
+    (d / "run.log").write_text("")
+    assert remove_fresh_run_dir(d) and not d.exists()
