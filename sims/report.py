@@ -1,0 +1,323 @@
+"""``gso-report SWEEP_DIR``: the paper's figure and a table from a multirun of ``gso-run``.
+
+Reads every run below SWEEP_DIR (a ``metrics.json`` with the run's resolved ``config.yaml``
+next to it and Hydra's ``.hydra/overrides.yaml`` in it or above it), detects the experiment
+from ``experiment_name``, groups the runs by the swept parameter and writes into
+``SWEEP_DIR/report/`` (or ``--out``):
+
+- ``<fig>.png``: mean ± std over the runs, the paper's axes (fig2a, fig2b, fig4a, fig4b, fig5a,
+  fig5b, fig6a, fig6b);
+- ``summary.csv`` and ``summary.md``: one row per value of the swept parameter.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from . import metrics as M
+
+__all__ = ["Run", "load_runs", "summarize", "report", "main"]
+
+#: The swept parameter of each experiment (key in the resolved config) and its axis label.
+SWEPT = {
+    "fig2": ("guidance.gamma", "γ"),
+    "fig4": ("guidance.gamma", "γ_S"),
+    "fig5": ("guidance.gamma", "γ_S"),
+    "fig6a": ("teacher.connections", "l (cross-motor connections)"),
+    "fig6b": ("robot.segments", "m (segments)"),
+}
+COLUMNS = ("mean_v", "mean_abs_v", "rho_vk", "dist", "tts", "area_coverage",
+           "coverage_rel_pct", "mean_abs_omega_z")
+
+
+@dataclass
+class Run:
+    """One run of a sweep."""
+
+    path: Path
+    config: dict[str, Any]
+    metrics: dict[str, Any]
+    overrides: list[str]
+
+    def get(self, dotted: str) -> Any:
+        node: Any = self.config
+        for part in dotted.split("."):
+            if not isinstance(node, dict) or part not in node:
+                return None
+            node = node[part]
+        return node
+
+    def series(self) -> dict[str, np.ndarray]:
+        with np.load(self.path / "timeseries.npz") as z:
+            return {k: z[k] for k in z.files}
+
+
+def _overrides(run_dir: Path, root: Path) -> list[str]:
+    for d in (run_dir, *run_dir.parents):
+        f = d / ".hydra" / "overrides.yaml"
+        if f.exists():
+            return list(yaml.safe_load(f.read_text()) or [])
+        if d == root:
+            break
+    return []
+
+
+def load_runs(sweep_dir: str | Path) -> list[Run]:
+    """All runs below ``sweep_dir`` (sorted by path)."""
+    root = Path(sweep_dir)
+    runs = []
+    for mf in sorted(root.rglob("metrics.json")):
+        d = mf.parent
+        cf = d / "config.yaml"
+        if not cf.exists():
+            continue
+        runs.append(Run(d, yaml.safe_load(cf.read_text()), json.loads(mf.read_text()),
+                        _overrides(d, root)))
+    return runs
+
+
+def _param_value(run: Run, key: str) -> float:
+    value = run.get(key)
+    if key == "teacher.connections" and value is None:  # null = all m
+        value = run.get("robot.segments")
+    return float(value) if value is not None else math.nan
+
+
+def _swept_key(exp: str, runs: list[Run]) -> tuple[str, str]:
+    if exp in SWEPT:
+        return SWEPT[exp]
+    varying = defaultdict(set)
+    for r in runs:
+        for o in r.overrides:
+            k, _, v = o.partition("=")
+            if k.lstrip("+~") != "seed":
+                varying[k.lstrip("+~")].add(v)
+    keys = [k for k, vs in varying.items() if len(vs) > 1]
+    key = keys[0] if keys else "guidance.gamma"
+    return key, key
+
+
+def _stats(values: list[Any]) -> tuple[float, float, int]:
+    x = np.array([v for v in values if isinstance(v, (int, float)) and v is not None], dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return math.nan, math.nan, 0
+    return float(x.mean()), float(x.std(ddof=1)) if x.size > 1 else 0.0, int(x.size)
+
+
+def summarize(runs: list[Run], key: str) -> list[dict[str, Any]]:
+    """One row per value of ``key``: n, mean and std of each measure, statuses.
+
+    ``coverage_rel_pct`` is the area coverage in percent of the mean coverage at the smallest
+    swept value (γ = 0 in Fig. 2a).
+    """
+    groups: dict[float, list[Run]] = defaultdict(list)
+    for r in runs:
+        groups[_param_value(r, key)].append(r)
+    values = sorted(groups)
+    base_cov = _stats([r.metrics.get("area_coverage") for r in groups[values[0]]])[0] if values else math.nan
+    rows = []
+    for value in values:
+        rs = groups[value]
+        row: dict[str, Any] = {"param": key, "value": value, "n": len(rs)}
+        for col in COLUMNS:
+            if col == "coverage_rel_pct":
+                vals = [100.0 * r.metrics["area_coverage"] / base_cov
+                        if r.metrics.get("area_coverage") is not None and base_cov > 0 else None
+                        for r in rs]
+            else:
+                vals = [r.metrics.get(col) for r in rs]
+            mean, std, n = _stats(vals)
+            row[f"{col}_mean"], row[f"{col}_std"], row[f"{col}_n"] = mean, std, n
+        row["completed"] = sum(r.metrics.get("status") == "completed" for r in rs)
+        row["sim_seconds"] = _stats([r.metrics.get("sim_seconds") for r in rs])[0]
+        rows.append(row)
+    return rows
+
+
+# ------------------------------------------------------------------------------ output
+
+
+def _write_tables(rows: list[dict[str, Any]], out: Path, exp: str) -> None:
+    if not rows:
+        return
+    with open(out / "summary.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    shown = [c for c in COLUMNS if any(r[f"{c}_n"] for r in rows)]
+    head = ["value", "n", *shown, "completed"]
+    lines = [f"# {exp}: {rows[0]['param']}", "", "| " + " | ".join(head) + " |",
+             "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [f"{r['value']:g}", str(r["n"])]
+        for c in shown:
+            m, s, n = r[f"{c}_mean"], r[f"{c}_std"], r[f"{c}_n"]
+            cells.append("—" if n == 0 else f"{m:.3g} ± {s:.2g}" + (f" ({n})" if n != r["n"] else ""))
+        cells.append(str(r["completed"]))
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "mean ± std over runs; (n) where a measure exists for fewer runs (tts: runs that "
+              "started). coverage_rel_pct: % of the mean coverage at the smallest swept value."]
+    (out / "summary.md").write_text("\n".join(lines) + "\n")
+
+
+def _errorbar(ax, rows, col: str, label: str, log_x: bool) -> None:
+    x = np.array([r["value"] for r in rows])
+    m = np.array([r[f"{col}_mean"] for r in rows])
+    s = np.array([r[f"{col}_std"] for r in rows])
+    ax.errorbar(x, m, yerr=s, marker="o", capsize=3, label=label)
+    if log_x and np.any(x > 0):
+        pos = x[x > 0]
+        ax.set_xscale("symlog", linthresh=float(pos.min()))
+    ax.set_ylabel(label)
+    ax.grid(alpha=0.3)
+
+
+def _sweep_figure(rows, panels, xlabel: str, title: str, path: Path, log_x: bool) -> None:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(5 * len(panels), 3.6), layout="constrained")
+    for i, group in enumerate(panels):
+        ax = fig.add_subplot(1, len(panels), i + 1)
+        for col, label in group:
+            _errorbar(ax, rows, col, label, log_x)
+        if len(group) > 1:
+            ax.legend()
+            ax.set_ylabel("")
+        ax.set_xlabel(xlabel)
+    fig.suptitle(title)
+    fig.savefig(path, dpi=120)
+
+
+def _pick(runs: list[Run], key: str, want: float) -> list[Run]:
+    vals = sorted({_param_value(r, key) for r in runs})
+    nonzero = [v for v in vals if v > 0] or vals
+    best = min(nonzero, key=lambda v: abs(math.log(v / want)) if v > 0 else math.inf)
+    return [r for r in runs if _param_value(r, key) == best][:3]
+
+
+def _time_figure(runs: list[Run], window_s: float, title: str, path: Path, with_d: bool) -> None:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 3.6), layout="constrained")
+    ax = fig.add_subplot()
+    for r in runs:
+        ts = r.series()
+        dt = float(ts["dt"])
+        sm = M.sliding_mean(ts["v"], max(1, int(round(window_s / dt))))
+        if sm.size == 0:
+            sm = np.array([ts["v"].mean()])
+        stride = max(1, sm.size // 3000)
+        ax.plot((np.arange(sm.size) * dt)[::stride], sm[::stride], lw=0.8,
+                label=f"seed {r.get('seed')}")
+    if with_d and runs and "k" in runs[0].series():
+        ts = runs[0].series()
+        ax.step(ts["t"][::10], M.direction_signal(ts["k"])[::10], "k--", lw=0.8, where="post",
+                label="D = 2k − 1")
+    g = runs[0].get("guidance.gamma") if runs else None
+    ax.set_title(f"{title} (γ_S = {g})")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel(f"v̄ ({window_s:g}-s sliding mean, m/s)")
+    ax.axhline(0, color="gray", lw=0.5)
+    ax.legend(fontsize=7)
+    fig.savefig(path, dpi=120)
+
+
+def _trajectories(runs: list[Run], path: Path) -> None:
+    from matplotlib.figure import Figure
+
+    chosen = []
+    for g in (0.0, 0.01, 0.1):
+        rs = [r for r in runs if r.get("guidance.gamma") == g] or []
+        if rs:
+            chosen.append(min(rs, key=lambda r: r.get("seed") or 0))
+    if not chosen:
+        chosen = runs[:3]
+    fig = Figure(figsize=(4 * len(chosen), 4), layout="constrained")
+    for i, r in enumerate(chosen):
+        ax = fig.add_subplot(1, len(chosen), i + 1)
+        xy = r.series()["com_xy"]
+        stride = max(1, xy.shape[0] // 20000)
+        ax.plot(xy[::stride, 0], xy[::stride, 1], lw=0.5)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_title(f"γ = {r.get('guidance.gamma')}, seed {r.get('seed')}")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+    fig.suptitle("Fig. 2b: trajectories")
+    fig.savefig(path, dpi=120)
+
+
+def report(sweep_dir: str | Path, out: str | Path | None = None) -> dict[str, Any]:
+    """Write the figures and tables of the sweep in ``sweep_dir``.
+
+    Returns:
+        ``{"experiment": ..., "param": ..., "rows": [...], "files": [...]}``.
+
+    Raises:
+        ValueError: If there are no runs, or runs of several experiments.
+    """
+    runs = load_runs(sweep_dir)
+    if not runs:
+        raise ValueError(f"no runs (metrics.json + config.yaml) found under {sweep_dir}")
+    names = {r.get("experiment_name") for r in runs}
+    if len(names) != 1:
+        raise ValueError(f"runs of several experiments under {sweep_dir}: {sorted(map(str, names))}")
+    exp = str(names.pop())
+    key, xlabel = _swept_key(exp, runs)
+    rows = summarize(runs, key)
+    out = Path(out) if out is not None else Path(sweep_dir) / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    _write_tables(rows, out, exp)
+    log_x = key == "guidance.gamma"
+    if exp == "fig2":
+        _sweep_figure(rows, [[("coverage_rel_pct", "area coverage (% of γ = 0)")],
+                             [("mean_abs_omega_z", "⟨|ω_z|⟩ (rad/s)")]],
+                      xlabel, "Fig. 2a: TWOWHEELED, pairwise teacher", out / "fig2a.png", log_x)
+        _trajectories(runs, out / "fig2b.png")
+    elif exp == "fig4":
+        _sweep_figure(rows, [[("mean_v", "⟨v⟩"), ("mean_abs_v", "⟨|v|⟩")]], xlabel,
+                      "Fig. 4a: ARMBAND, k = 1 (m/s)", out / "fig4a.png", log_x)
+        _time_figure(_pick(runs, key, 0.003), 60.0, "Fig. 4b", out / "fig4b.png", with_d=False)
+    elif exp == "fig5":
+        _sweep_figure(rows, [[("mean_abs_v", "⟨|v|⟩ (m/s)")], [("rho_vk", "ρ(v, k)")]], xlabel,
+                      "Fig. 5a: ARMBAND, k switched", out / "fig5a.png", log_x)
+        _time_figure(_pick(runs, key, 0.003), 10.0, "Fig. 5b", out / "fig5b.png", with_d=True)
+    elif exp in ("fig6a", "fig6b"):
+        _sweep_figure(rows, [[("dist", "dist (segment lengths)")], [("tts", "tts (s)")]], xlabel,
+                      f"Fig. {exp[3:]}: ARMBAND, k = 1, γ = 0.003", out / f"{exp}.png", False)
+    else:
+        cols = [c for c in ("mean_v", "mean_abs_v") if any(r[f"{c}_n"] for r in rows)]
+        _sweep_figure(rows, [[(c, c) for c in cols]], xlabel, exp, out / f"{exp}.png", log_x)
+    files = sorted(str(p) for p in out.iterdir())
+    return {"experiment": exp, "param": key, "rows": rows, "files": files}
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point ``gso-report``."""
+    p = argparse.ArgumentParser(prog="gso-report", description=__doc__.split("\n\n")[0])
+    p.add_argument("sweep_dir", help="a multirun directory of gso-run (e.g. multirun/fig4/<date>)")
+    p.add_argument("--out", default=None, help="output directory (default: SWEEP_DIR/report)")
+    args = p.parse_args(argv)
+    try:
+        res = report(args.sweep_dir, args.out)
+    except (ValueError, OSError) as e:
+        print(f"gso-report: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
+    print(f"{res['experiment']}: {len(res['rows'])} values of {res['param']}")
+    for f in res["files"]:
+        print(f"  {f}")
+
+
+if __name__ == "__main__":
+    main()
