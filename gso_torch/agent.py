@@ -112,7 +112,7 @@ class Agent(nn.Module):
                     f"x contains NaN or Inf at [robot, channel] {bad[:5]} "
                     "(construct the agent with nonfinite='hold' to hold the last value instead)"
                 )
-            self.nonfinite_count += (~finite).sum(-1)
+            self.nonfinite_count.add_((~finite).sum(-1))
             xb = torch.where(finite, xb, self.x_prev)
         self._unbatched = unbatched
         return xb
@@ -128,7 +128,7 @@ class Agent(nn.Module):
             y = self._learn_and_act(xb)
             self.x_prev.copy_(xb)
             self.y_prev.copy_(y)
-            self.t += 1
+            self.t.add_(1)
         return self._out(y.clone())
 
     def _learn_and_act(self, x: Tensor) -> Tensor:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-__all__ = ["pinv", "inv", "clip", "mv", "outer", "eye_like"]
+__all__ = ["pinv", "inv", "solve", "solve_pinv", "clip", "mv", "outer", "eye_like"]
 
 
 def eye_like(M: Tensor, size: int | None = None) -> Tensor:
@@ -60,3 +60,18 @@ def mv(M: Tensor, v: Tensor) -> Tensor:
 def outer(a: Tensor, b: Tensor) -> Tensor:
     """Batched outer product ``[..., r] x [..., c] -> [..., r, c]``."""
     return a.unsqueeze(-1) * b.unsqueeze(-2)
+
+
+def solve(M: Tensor, b: Tensor, lam: float = 1e-8) -> Tensor:
+    """``M⁻¹ b`` for square ``M: [..., k, k]``, ``b: [..., k]`` (the same fallback as :func:`inv`)."""
+    out, info = torch.linalg.solve_ex(M, b.unsqueeze(-1))
+    if bool(info.any()) or not bool(torch.isfinite(out).all()):
+        return mv(inv(M, lam), b)
+    return out.squeeze(-1)
+
+
+def solve_pinv(M: Tensor, b: Tensor, lam: float = 1e-8) -> Tensor:
+    """``pinv(M) b`` (ALGORITHM.md section 0), by a solve where M is square."""
+    if M.shape[-1] == M.shape[-2]:
+        return solve(M, b, lam)
+    return mv(pinv(M, lam), b)

@@ -9,10 +9,8 @@ from ._checks import per_robot, positive_int
 from ._types import PerRobot
 from .agent import Agent
 from .controller import Controller
-from .linalg import clip, outer
-from .losses import motor_tle_descent_closed_form
+from .linalg import clip, mv, outer, solve, solve_pinv
 from .models import LinearForwardModel
-from .optim import guided_step, motor_space_metric
 
 __all__ = ["SeMoX"]
 
@@ -89,6 +87,7 @@ class SeMoX(Agent):
         for k, v in self._hyper.items():
             self.register_buffer(k, per_robot(k, v, B, self.dtype, self._device))
         self.register_buffer("error_mean", torch.full((B,), 0.2, **kw))
+        self._reg_eye = 1e-3 * torch.eye(m, **kw)
         self._init_history()
 
     @property
@@ -103,45 +102,51 @@ class SeMoX(Agent):
         return y_now
 
     def _learn(self, x: Tensor, y_prev: Tensor, x_now: Tensor, y_now: Tensor) -> None:
+        # The closed form of motor_tle_descent_closed_form (tests hold the two equal), written
+        # with solves instead of explicit inverses and no intermediate dicts: this is the hot
+        # path of every ARMBAND run.
         K, M = self.controller, self.model
-        A, B = M.A, M.b
-        xi = x_now - M(y_prev, x)
+        C, H, A, B = K.C, K.h, M.A, M.b
+        xi = x_now - (mv(A, y_prev) + B)
         e = xi.abs().mean(-1)
         self.error_mean.mul_(0.999).add_(0.001 * e)
         pain = e > 5.0 * self.error_mean
 
-        cf = motor_tle_descent_closed_form(K.C, K.h, A, x, xi)
-        v, gp = cf["v"], cf["gp"]
-        f = 0.1 / torch.sqrt((v * v).sum(-1) + 1e-6) if self.root_error & 1 else 1.0
-        metric = motor_space_metric(gp.unsqueeze(-1) * cf["R"])
-        # Guidance terms, −½ ∂E/∂(C, h) = (δ xᵀ, δ) summed over continuity and teaching.
+        eta = torch.tanh(solve_pinv(A, xi, 1e-3))
+        tZ = torch.tanh(clip(mv(C, x) + H, 3.0) + clip(eta, 1.0))
+        gp = 1.0 - tZ * tZ
+        zeta = eta / gp
+        R = C @ A
+        Rt = R.transpose(-1, -2)
+        chi = solve(R @ Rt + self._reg_eye, zeta)
+        v = clip(mv(Rt, chi), 3.0)
+        rho = 2.0 * tZ * chi * zeta
+        vv = (v * v).sum(-1)
+        # Guidance (Eq. 9) in motor space: P δ = (Lm Lmᵀ + 0.001 I)⁻¹ δ, Lm = G' R, with the
+        # continuity and teaching terms summed (ALGORITHM.md section 3).
         delta = self.gamma_cont[:, None] * ((y_prev - y_now) * gp)
         teach = self.teach_pending & (self.gamma_teach != 0)
         if bool(teach.any()):
             d_teach = self.gamma_teach[:, None] * ((self.teach_target - y_prev) * gp)
             delta = delta + torch.where(teach[:, None], d_teach, torch.zeros_like(d_teach))
-            self.teach_pending &= ~teach
-        guide = [-2.0 * outer(delta, x), -2.0 * delta]
-        guided_step(
-            [K.C, K.h],
-            [-2.0 * cf["dC"], -2.0 * cf["dh"]],
-            guide,
-            lr=self.eps_c,
-            gamma=1.0,
-            clips=[0.01, 0.1],
-            metric=metric,
-            scale=f,
-            joint_clip=True,
-        )
+            self.teach_pending.logical_and_(~teach)
+        Lm = gp.unsqueeze(-1) * R
+        p_delta = solve(Lm @ Lm.transpose(-1, -2) + self._reg_eye, delta)
+        eps_c = self.eps_c[:, None]
+        f = (0.1 / torch.sqrt(vv + 1e-6))[:, None] if self.root_error & 1 else 1.0
+        # C += clip_0.01(f ΔC + ΔC_g), H += clip_0.1(f ΔH + ΔH_g)
+        step_c = (eps_c * f).unsqueeze(-1) * (outer(chi, mv(A, v)) - outer(rho, x))
+        C.add_(clip(step_c + outer(eps_c * p_delta, x), 0.01))
+        H.add_(clip((eps_c * f) * -rho + eps_c * p_delta, 0.1))
+        # model (unless pain), A from before the controller step
         if self.root_error & 2:
-            fA = 0.1 / torch.sqrt((xi * xi).sum(-1) + 1e-6)
+            step_a = (self.eps_a * (0.1 / torch.sqrt((xi * xi).sum(-1) + 1e-6)))[:, None]
         else:
-            fA = torch.ones_like(e)
-        step_a = (self.eps_a * fA)[:, None]
-        keep = ~pain
-        A.add_(torch.where(keep[:, None, None], clip(step_a[..., None] * outer(xi, y_prev), 0.01), 0.0))
-        B.add_(torch.where(keep[:, None], clip(0.2 * step_a * xi, 0.01), 0.0))
-        self.diag_tle.copy_((v * v).sum(-1))
+            step_a = self.eps_a[:, None]
+        step_a = torch.where(pain[:, None], 0.0, step_a)
+        A.add_(clip(step_a.unsqueeze(-1) * outer(xi, y_prev), 0.01))
+        B.add_(clip(0.2 * step_a * xi, 0.01))
+        self.diag_tle.copy_(vv)
         self.diag_prediction_error.copy_((xi * xi).sum(-1))
 
     def set_sensor_teaching(self, target) -> None:
@@ -163,5 +168,3 @@ class SeMoX(Agent):
             norm_A=torch.linalg.matrix_norm(self.model.A.detach()),
         )
 
-
-_ = LinearForwardModel

@@ -238,7 +238,7 @@ class Sox(Agent):
             guidance_mask=mask,
         )
         if mask is not None:
-            self.teach_pending &= ~mask
+            self.teach_pending.logical_and_(~mask)
 
     def diagnostics(self) -> dict[str, Tensor]:
         return dict(

@@ -65,7 +65,7 @@ class GuidedAgent(nn.Module):
                     ctrl.set_sensor_teaching(target)
                 else:
                     ctrl.set_motor_teaching(target)
-        self.t += 1
+        self.t.add_(1)
         return y
 
     def k_at(self, t: int) -> int | None:

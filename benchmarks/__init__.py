@@ -1,0 +1,1 @@
+"""Benchmarks: each prints a table and a final summary line; run all with ``python -m benchmarks``."""
