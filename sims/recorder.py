@@ -47,11 +47,20 @@ class Recorder:
             self._counts[key] = 1
 
     def dump(self, step: int) -> None:
-        """Write the means of the recorded values at ``step`` and clear the buffer."""
-        for key, s in self._sums.items():
-            mean = s / self._counts[key]
+        """Write the means of the recorded values at ``step`` and clear the buffer.
+
+        All tags of one dump go into one event (one ``Summary`` with several values), which is
+        several times cheaper than one ``add_scalar`` per tag.
+        """
+        from tensorboard.compat.proto.summary_pb2 import Summary
+
+        values = []
+        for key, total in self._sums.items():
+            mean = total / self._counts[key]
             if math.isfinite(mean):
-                self._writer.add_scalar(key, mean, global_step=step)
+                values.append(Summary.Value(tag=key, simple_value=mean))
+        if values:
+            self._writer._get_file_writer().add_summary(Summary(value=values), step)
         self._sums.clear()
         self._counts.clear()
 

@@ -136,3 +136,29 @@ def test_config_dir(monkeypatch, tmp_path) -> None:
     assert config_dir() == CONF
     monkeypatch.setenv("GSO_CONF_DIR", str(tmp_path))
     assert config_dir() == tmp_path.resolve()
+
+
+def _plugin(name: str) -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec(name) is not None
+
+
+@pytest.mark.parametrize(
+    ("launcher", "plugin", "target"),
+    [
+        ("joblib", "hydra_plugins.hydra_joblib_launcher", "JoblibLauncher"),
+        ("ray_local", "hydra_plugins.hydra_ray_launcher", "RayLauncher"),
+        ("slurm", "hydra_plugins.hydra_submitit_launcher", "SlurmLauncher"),
+    ],
+)
+def test_launchers_compose(compose_cfg, launcher: str, plugin: str, target: str) -> None:
+    if not _plugin(plugin):
+        pytest.skip(f"{plugin} not installed (pip install the matching extra: see docs/running.md)")
+    cfg = compose_cfg(f"hydra/launcher={launcher}")
+    assert cfg.hydra.launcher._target_.endswith(target)
+
+
+def test_joblib_is_the_default_launcher(compose_cfg) -> None:
+    cfg = compose_cfg()
+    assert cfg.hydra.launcher._target_.endswith("JoblibLauncher") and cfg.hydra.launcher.n_jobs == -1
