@@ -47,12 +47,20 @@ def test_gif_from_recorded_poses_and_live(tmp_path) -> None:
         robot.step(np.sin(0.1 * t + np.arange(13))[None])
         if t % 10 == 0:
             poses.append(robot.state().link_poses[0])
-    path = render_poses(robot.description, np.stack(poses), tmp_path / "run.gif",
-                        width=96, height=72)
+    path = render_poses(
+        robot.description, np.stack(poses), tmp_path / "run.gif", width=96, height=72
+    )
     frames = imageio.mimread(path)
     assert len(frames) == 4
-    path = record_live(robot, lambda t, x: np.zeros((1, 13)), 8, tmp_path / "live.gif",
-                       every=4, width=64, height=48)
+    path = record_live(
+        robot,
+        lambda t, x: np.zeros((1, 13)),
+        8,
+        tmp_path / "live.gif",
+        every=4,
+        width=64,
+        height=48,
+    )
     assert len(imageio.mimread(path)) == 3
     with pytest.raises(ValueError, match="path"):
         render_poses(robot.description, np.stack(poses), tmp_path / "run.avi")

@@ -36,10 +36,10 @@ def run_wave(m: int, f: float, d: int, seconds: float, batch: int = 1) -> dict:
         x = robot.step(np.repeat(wave(m, t, f, d)[None], batch, axis=0))
         if t % 10 == 0:
             s = robot.state()
-            if t >= 300:
-                vs.append(s.v)
             gaps.append(s.closure_gap.max())
-            zs.append(s.com[:, 2])
+            if t >= 300:  # after the start-up sag
+                vs.append(s.v)
+                zs.append(s.com[:, 2])
             rot = _quat_to_mats(s.link_poses[:, :, 3:])
             tilts.append(np.abs(rot[:, :, 2, 1].mean(axis=1)).max())  # ring axis' z component
             assert torch.isfinite(x).all()
@@ -177,15 +177,21 @@ def test_armband_batched_equals_looped() -> None:
     sb = batch.state()
     batch.close()
     for b in range(bsz):
-        single = Armband(segments=m)
+        single = Armband(segments=m, lane_offset=b)  # same world position: bitwise equal
         xs = [single.reset(seed=seed + b)]
         xs += [single.step(ys[t, b][None]) for t in range(steps)]
         ss = single.state()
         single.close()
         np.testing.assert_array_equal(torch.stack(xs)[:, 0].numpy(), torch.stack(xb)[:, b].numpy())
         np.testing.assert_array_equal(ss.v, sb.v[b : b + 1])
-        off = np.array([0.0, b * batch.lane_spacing, 0.0])
-        np.testing.assert_allclose(ss.com[0] + off, sb.com[b], atol=1e-9)
+        np.testing.assert_array_equal(ss.link_poses[0], sb.link_poses[b])
+    # at another world position only round-off differs at first (then chaos amplifies it)
+    single = Armband(segments=m)
+    xs = [single.reset(seed=seed + 1)] + [single.step(ys[t, 1][None]) for t in range(20)]
+    np.testing.assert_allclose(
+        torch.stack(xs)[:, 0].numpy(), torch.stack(xb)[:21, 1].numpy(), atol=1e-9
+    )
+    single.close()
 
 
 def test_same_seed_identical_and_reset_rebuilds() -> None:
@@ -273,7 +279,7 @@ def test_twowheeled_batched_equals_looped() -> None:
     batch = TwoWheeled(batch_size=bsz)
     xb = [batch.reset(seed=3)] + [batch.step(ys[t]) for t in range(steps)]
     for b in range(bsz):
-        single = TwoWheeled()
+        single = TwoWheeled(lane_offset=b)
         xs = [single.reset(seed=3 + b)] + [single.step(ys[t, b][None]) for t in range(steps)]
         np.testing.assert_array_equal(torch.stack(xs)[:, 0].numpy(), torch.stack(xb)[:, b].numpy())
         single.close()

@@ -15,9 +15,11 @@ from .description import (
     armband_description,
     twowheeled_description,
 )
+from .twowheeled import TwoWheeled
 
 __all__ = [
     "Armband",
+    "TwoWheeled",
     "RobotState",
     "ROLL_SIGN",
     "FORWARD_WAVE_D",

@@ -25,9 +25,21 @@ from .base import (
 )
 from .description import ArmbandDescription, PhysicsSpec, armband_description
 
-__all__ = ["Armband"]
+__all__ = ["Armband", "auto_physics_dt", "STIFFNESS_STEP_LIMIT"]
 
 _ALL = 0x7FFFFFFF
+
+#: Largest ``kp · physics_dt²`` (N·m·s²/rad) that stayed intact in the calibration (docs/robots.md):
+#: kp 27 at 0.005 s and kp 55 at 0.0025 s held; kp 36 at 0.005 s and kp 120 at 0.0025 s blew up.
+STIFFNESS_STEP_LIMIT = 7e-4
+
+
+def auto_physics_dt(description: ArmbandDescription) -> float:
+    """The largest step 0.005 / 2^k (s) with ``kp · dt² ≤ STIFFNESS_STEP_LIMIT``."""
+    dt = 0.005
+    while description.servo_spec.kp * dt * dt > STIFFNESS_STEP_LIMIT and dt > 1e-4:
+        dt /= 2.0
+    return dt
 
 
 def _quat_to_mats(q: np.ndarray) -> np.ndarray:
@@ -55,7 +67,8 @@ class Armband(BatchedRobot):
     Args:
         segments: m, number of plates (3 … 128).
         batch_size: B robots, side by side along +y (``lane_spacing`` apart; they never collide).
-        physics_dt: Physics step, s (0.01 / integer). Default 0.005: 2 substeps per control step.
+        physics_dt: Physics step, s (0.01 / integer). None: :func:`auto_physics_dt` (0.005 s,
+            2 substeps per control step, up to m = 40; 0.0025 s for larger rings).
         solver_iterations: Constraint solver iterations (1 … 1000).
         ground_friction: Coulomb friction of ground and plates.
         servo_kp: PD gain at m = 13, N·m/rad (scaled by (m/13)^servo_scaling_exponent).
@@ -67,6 +80,8 @@ class Armband(BatchedRobot):
         sensor_noise: Coloured-noise strength per channel (0: none).
         wiring: False gives bare sensors (no efference copy, no noise).
         lane_spacing: Distance between neighbouring robots of a batch, m.
+        lane_offset: Robot b of the batch sits in lane ``lane_offset + b``: a single robot with
+            ``lane_offset=b`` reproduces robot b of a batch bit for bit.
         gui: Open the PyBullet GUI (only if a display exists); the camera follows robot 0.
     """
 
@@ -74,21 +89,28 @@ class Armband(BatchedRobot):
         self,
         segments: int = 13,
         batch_size: int = 1,
-        physics_dt: float = 0.005,
+        physics_dt: float | None = None,
         solver_iterations: int = 50,
         ground_friction: float = 0.8,
         servo_kp: float = 5.0,
         servo_kd: float = 0.01,
         max_torque: float = 50.0,
-        servo_scaling_exponent: float = 2.0,
+        servo_scaling_exponent: float = 1.5,
         speed_cap: float | None = 10.0,
         efference_weight: float = 0.75,
         sensor_noise: float = 0.05,
         wiring: bool = True,
         lane_spacing: float = 6.0,
+        lane_offset: int = 0,
         gui: bool = False,
     ) -> None:
         m = check_int("segments", segments, 3, 128)
+        p_exp = check_float("servo_scaling_exponent", servo_scaling_exponent, 0.0, 4.0)
+        kp = check_float("servo_kp", servo_kp, 0.0, 1e4, low_open=True)
+        if physics_dt is None:
+            physics_dt = auto_physics_dt(
+                armband_description(m, servo_kp=kp, servo_scaling_exponent=p_exp)
+            )
         physics = PhysicsSpec(
             physics_dt=check_physics_dt(physics_dt),
             solver_iterations=check_int("solver_iterations", solver_iterations, 1, 1000),
@@ -99,15 +121,14 @@ class Armband(BatchedRobot):
         )
         desc = armband_description(
             m,
-            servo_kp=check_float("servo_kp", servo_kp, 0.0, 1e4, low_open=True),
+            servo_kp=kp,
             servo_kd=check_float("servo_kd", servo_kd, 0.0, 10.0),
             max_torque=check_float("max_torque", max_torque, 0.0, 1e5, low_open=True),
-            servo_scaling_exponent=check_float(
-                "servo_scaling_exponent", servo_scaling_exponent, 0.0, 4.0
-            ),
+            servo_scaling_exponent=p_exp,
             wiring=check_wiring(efference_weight, sensor_noise, wiring, "coloured"),
             physics=physics,
         )
+        self.lane_offset = check_int("lane_offset", lane_offset, 0, 100000)
         self.lane_spacing = check_float("lane_spacing", lane_spacing, 2.0, 1e4)
         super().__init__(
             n_sensors=m,
@@ -132,7 +153,7 @@ class Armband(BatchedRobot):
         c = self.client
         plane = c.createCollisionShape(pybullet.GEOM_PLANE)
         ground = c.createMultiBody(0.0, plane)
-        c.changeDynamics(ground, -1, lateralFriction=self.physics.ground_friction)
+        c.changeDynamics(ground, -1, lateralFriction=1.0)  # combined = product: links carry mu
         c.setCollisionFilterGroupMask(ground, -1, 1, _ALL)
         self._bodies = [self._build_robot(b) for b in range(self.batch_size)]
         if self.gui:
@@ -159,7 +180,7 @@ class Armband(BatchedRobot):
             baseMass=p.mass,
             baseCollisionShapeIndex=col,
             baseVisualShapeIndex=vis0,
-            basePosition=[0.0, b * self.lane_spacing, p.thickness / 2 + 1e-3],
+            basePosition=[0.0, (self.lane_offset + b) * self.lane_spacing, p.thickness / 2 + 1e-3],
             baseOrientation=[0.0, 0.0, 0.0, 1.0],
             linkMasses=[p.mass] * n,
             linkCollisionShapeIndices=[col] * n,
@@ -330,9 +351,3 @@ class Armband(BatchedRobot):
                 g = max(g, float(np.linalg.norm(a - z)))
             gap[b] = g
         return RobotState(com, vel, v, wz, heading, poses, gap)
-
-    def follow_camera(self) -> None:
-        """Point the GUI camera at robot 0 (no-op without GUI)."""
-        if self.gui and self._bodies:
-            com = self._state().com[0]
-            self.client.resetDebugVisualizerCamera(4.0, 0.0, -20.0, com.tolist())

@@ -192,6 +192,8 @@ class BatchedRobot:
             self._control_substep(yy)
             self.client.stepSimulation()
         self._after_control_step()
+        if self.gui:
+            self._follow_camera()
         self._last_y = yy
         self._steps += 1
         return self._observe()
@@ -278,6 +280,12 @@ class BatchedRobot:
             if w.efference_weight > 0.0:
                 s = w.efference_weight * self._last_y + (1.0 - w.efference_weight) * s
         return torch.from_numpy(np.ascontiguousarray(s, dtype=np.float64))
+
+    def _follow_camera(self) -> None:
+        """GUI only: keep the camera on robot 0's centre of mass."""
+        com = self._state().com[0]
+        cam = self.client.getDebugVisualizerCamera()
+        self.client.resetDebugVisualizerCamera(cam[10], cam[8], cam[9], com.tolist())
 
     def _after_control_step(self) -> None:
         """Hook run after the substeps of each control step (speed cap)."""

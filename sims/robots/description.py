@@ -213,17 +213,19 @@ def armband_description(
     servo_kp: float = 5.0,
     servo_kd: float = 0.01,
     max_torque: float = 50.0,
-    servo_scaling_exponent: float = 2.0,
+    servo_scaling_exponent: float = 1.5,
     wiring: WiringSpec | None = None,
     physics: PhysicsSpec | None = None,
     plate: PlateSpec | None = None,
 ) -> ArmbandDescription:
     """Build the ARMBAND description, scaling the servo with the ring size.
 
-    ``kp = servo_kp · (m/13)^p`` and ``max_torque = max_torque · (m/13)^p`` with
-    ``p = servo_scaling_exponent``: the bending moment of a ring under its own weight grows with
-    (weight × radius) ∝ m², so p = 2 keeps rings of 6 … 64 plates equally (un)stiff relative to
-    gravity (see docs/robots.md). p = 0 gives the reference's unscaled servo.
+    ``kp = servo_kp · s`` and ``max_torque = max_torque · s`` with
+    ``s = max(1, m/13)^p`` and ``p = servo_scaling_exponent``: the bending moment of a ring under
+    its own weight grows with (weight × radius) ∝ m², so p = 2 keeps large rings as (un)stiff
+    relative to gravity as the reference's 13-plate ring (see docs/robots.md); rings with fewer
+    than 13 plates keep the reference servo (weakening it stops a 6-plate ring from rolling).
+    p = 0 gives the reference's unscaled servo for every m.
 
     Args:
         segments: m, the number of plates (≥ 3).
@@ -238,7 +240,7 @@ def armband_description(
     Returns:
         The frozen description.
     """
-    scale = (segments / 13.0) ** servo_scaling_exponent
+    scale = max(1.0, segments / 13.0) ** servo_scaling_exponent
     servo = ServoSpec(
         theta_min=-2.0 * math.pi / segments,
         theta_max=math.pi / 3,
@@ -282,7 +284,7 @@ class WheelSpec:
 class TwoWheeledDescription:
     """TWOWHEELED (the reference's Nimm2): a capsule body dragging between two driven wheels.
 
-    The capsule lies along the driving direction (body +x) at axle height. Motor i sets wheel i's
+    The capsule lies along the driving direction (body +x) at axle height (``body_lift`` above it). Motor i sets wheel i's
     target speed ``ω* = max_speed · clip(y_i, −1, 1)`` (wheel 0 left, +y side; wheel 1 right);
     positive speed drives the body forward (+x). Sensor i is wheel i's speed / max_speed.
 
@@ -291,6 +293,10 @@ class TwoWheeledDescription:
         body_length: Capsule length between the cap centres, m (0.5).
         body_mass: kg (4).
         body_friction: Coulomb friction of the capsule on the ground.
+        body_lift: Height of the capsule's axis above the wheel axle, m: the capsule clears the
+            ground by this much and touches it only when the body pitches (≈ 5°).
+        body_com_drop: Depth of the body's centre of mass below the axle, m: a pendulum that keeps
+            the body level, so the wheels, not the dragging body, carry the weight.
         wheel: The two wheels.
         wiring: Sensor wiring (default: no efference copy, white uniform noise ±0.05).
         physics: Engine numbers (0.01 s steps suffice here).
@@ -300,6 +306,8 @@ class TwoWheeledDescription:
     body_length: float = 0.5
     body_mass: float = 4.0
     body_friction: float = 0.3
+    body_lift: float = 0.02
+    body_com_drop: float = 0.1
     wheel: WheelSpec = field(default_factory=WheelSpec)
     wiring: WiringSpec = field(
         default_factory=lambda: WiringSpec(efference_weight=0.0, noise_strength=0.05, noise="white")

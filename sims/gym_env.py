@@ -1,0 +1,103 @@
+"""Gymnasium face of the robots: one robot (B = 1) as a ``gymnasium.Env``.
+
+The observation is the wired sensor vector ``x`` (float64, [n]), the action the motor vector ``y``
+in [−1, 1]^m, the reward the speed ``v`` of :class:`~sims.robots.RobotState` (rolling speed for
+ARMBAND, forward speed for TWOWHEELED) times the control step, i.e. the distance covered forward.
+Episodes never terminate; they are truncated after ``max_steps`` control steps.
+
+Registered ids: ``gso/Armband-v0`` and ``gso/TwoWheeled-v0`` (keyword arguments go to the robot).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from sims.robots import Armband, TwoWheeled
+
+__all__ = ["RobotEnv", "register_envs"]
+
+
+class RobotEnv(gym.Env):
+    """A single PyBullet robot as a Gymnasium environment.
+
+    Args:
+        robot: ``"armband"`` or ``"twowheeled"``.
+        max_steps: Control steps (10 ms) per episode before truncation (≥ 1).
+        render_mode: None or ``"rgb_array"``.
+        **robot_kwargs: Passed to :class:`~sims.robots.Armband` / :class:`~sims.robots.TwoWheeled`
+            (``batch_size`` is fixed to 1).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
+
+    def __init__(
+        self,
+        robot: str = "armband",
+        max_steps: int = 1000,
+        render_mode: str | None = None,
+        **robot_kwargs: Any,
+    ) -> None:
+        if robot not in ("armband", "twowheeled"):
+            raise ValueError(f"robot must be 'armband' or 'twowheeled', got {robot!r}")
+        if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
+            raise ValueError(f"max_steps must be an integer ≥ 1, got {max_steps!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if "batch_size" in robot_kwargs:
+            raise ValueError("batch_size is fixed to 1 in RobotEnv")
+        cls = Armband if robot == "armband" else TwoWheeled
+        self.robot = cls(**robot_kwargs)
+        self.max_steps = max_steps
+        self.render_mode = render_mode
+        n, m = self.robot.n_sensors, self.robot.n_motors
+        self.observation_space = spaces.Box(-2.0, 2.0, shape=(n,), dtype=np.float64)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(m,), dtype=np.float64)
+        self._t = 0
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Rebuild the world; the robot's noise is seeded from ``self.np_random``."""
+        super().reset(seed=seed)
+        robot_seed = int(self.np_random.integers(0, 2**31 - 1))
+        x = self.robot.reset(seed=robot_seed)
+        self._t = 0
+        return x[0].numpy().copy(), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """One 10 ms control step."""
+        x = self.robot.step(np.asarray(action, dtype=np.float64)[None, :])
+        s = self.robot.state()
+        self._t += 1
+        reward = float(s.v[0]) * self.robot.control_dt
+        info = {"v": float(s.v[0]), "com": s.com[0].copy(), "omega_z": float(s.omega_z[0])}
+        obs = np.clip(x[0].numpy(), -2.0, 2.0)
+        return obs, reward, False, self._t >= self.max_steps, info
+
+    def render(self) -> np.ndarray | None:
+        """An RGB frame of the robot (``render_mode="rgb_array"``), else None."""
+        if self.render_mode != "rgb_array":
+            return None
+        from sims.render import render_live
+
+        return render_live(self.robot)
+
+    def close(self) -> None:
+        """Disconnect PyBullet."""
+        self.robot.close()
+
+
+def register_envs() -> None:
+    """Register ``gso/Armband-v0`` and ``gso/TwoWheeled-v0`` (idempotent)."""
+    for name, robot in (("gso/Armband-v0", "armband"), ("gso/TwoWheeled-v0", "twowheeled")):
+        if name not in gym.registry:
+            gym.register(
+                id=name,
+                entry_point="sims.gym_env:RobotEnv",
+                kwargs={"robot": robot},
+                max_episode_steps=None,
+            )
