@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import torch
 from torch import Tensor, nn
@@ -52,6 +54,8 @@ class Agent(nn.Module):
         self._device = torch.device(device) if device is not None else torch.device("cpu")
         self._lazy_batch = batch_size is None
         self.batch_size = batch_size or 1
+        self._t = 0  # python mirror of the buffer t (no device sync per step)
+        self._view_cache = None
 
     # --- state shared by all agents -------------------------------------------------------
     def _init_history(self) -> None:
@@ -66,6 +70,25 @@ class Agent(nn.Module):
         self.register_buffer("diag_tle", torch.zeros(B, **kw))
         self.register_buffer("diag_prediction_error", torch.zeros(B, **kw))
         self._unbatched = False
+        self._t = 0
+        self._view_cache = None
+
+    # --- the kernels' view of the state ------------------------------------------------------
+    def _state_arrays(self) -> dict[str, Tensor]:
+        """Name -> tensor of everything a learning kernel reads or updates in place."""
+        return {}
+
+    def _views(self, ops) -> SimpleNamespace:
+        """The state as arrays of ``ops``' kind: numpy views sharing memory, or the tensors."""
+        cache = self._view_cache
+        if cache is None or cache[0] is not ops:
+            arrays = {
+                k: (v.detach().numpy() if ops.name == "numpy" else v.detach())
+                for k, v in self._state_arrays().items()
+            }
+            cache = (ops, SimpleNamespace(**arrays))
+            self._view_cache = cache
+        return cache[1]
 
     def _build(self) -> None:
         """(Re)create parameters and buffers for ``self.batch_size`` robots."""
@@ -74,7 +97,7 @@ class Agent(nn.Module):
     def _resize(self, batch_size: int) -> None:
         if batch_size == self.batch_size:
             return
-        if not self._lazy_batch or int(self.t) != 0:
+        if not self._lazy_batch or self._t != 0:
             raise ValueError(
                 f"x has batch size {batch_size} but the agent was built for {self.batch_size} "
                 "robots (pass batch_size=... to the constructor)"
@@ -129,6 +152,7 @@ class Agent(nn.Module):
             self.x_prev.copy_(xb)
             self.y_prev.copy_(y)
             self.t.add_(1)
+            self._t += 1
         return self._out(y.clone())
 
     def _learn_and_act(self, x: Tensor) -> Tensor:
@@ -150,8 +174,16 @@ class Agent(nn.Module):
         tb = self._as_batch(target, "target", self.n_motors)
         if not bool(torch.isfinite(tb).all()):
             raise ValueError("target contains NaN or Inf")
-        self._resize(tb.shape[0]) if tb.shape[0] != self.batch_size else None
-        self.teach_target.copy_(tb.clamp(-0.95, 0.95).expand(self.batch_size, -1))
+        if tb.shape[0] != self.batch_size:
+            self._resize(tb.shape[0])
+        self._set_teaching(tb)
+
+    def _set_teaching(self, target: Tensor) -> None:
+        """Set a checked ``[B, m]`` (or ``[1, m]``) target: clip_0.95, pending for all robots."""
+        if target.shape[0] == self.batch_size:
+            torch.clamp(target, -0.95, 0.95, out=self.teach_target)
+        else:
+            self.teach_target.copy_(target.clamp(-0.95, 0.95).expand(self.batch_size, -1))
         self.teach_pending.fill_(True)
 
     def diagnostics(self) -> dict[str, Tensor]:
@@ -169,4 +201,7 @@ class Agent(nn.Module):
                 )
             self.batch_size = t.shape[0]
             self._build()
-        return super().load_state_dict(state_dict, strict=strict, assign=assign)
+        result = super().load_state_dict(state_dict, strict=strict, assign=assign)
+        self._t = int(self.t)
+        self._view_cache = None
+        return result

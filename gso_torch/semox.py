@@ -9,10 +9,12 @@ from ._checks import per_robot, positive_int
 from ._types import PerRobot
 from .agent import Agent
 from .controller import Controller
-from .linalg import clip, mv, outer, solve, solve_pinv
+from .kernels import NUMPY, ops_for, semox_learn
 from .models import LinearForwardModel
 
 __all__ = ["SeMoX"]
+
+KERNELS = ("auto", "numpy", "torch")
 
 
 class SeMoX(Agent):
@@ -42,6 +44,8 @@ class SeMoX(Agent):
         gamma_cont: γ for the continuity term (the ARMBAND runs used 0.005), per robot.
         root_error: bit 1 scales the controller step by f, bit 2 the model step by f_A (3: both).
         buffer_size: learning starts at call ``buffer_size + 1``.
+        kernel: ``"auto"`` (numpy views on CPU, torch elsewhere), ``"numpy"`` or ``"torch"``:
+            the array library that runs the closed-form step (equal results, tested).
         batch_size: B robots (None: set by the first call).
         nonfinite: ``"raise"`` or ``"hold"`` for NaN/Inf sensor values.
         dtype, device: as usual.
@@ -59,6 +63,7 @@ class SeMoX(Agent):
         root_error: int = 3,
         buffer_size: int = 50,
         *,
+        kernel: str = "auto",
         batch_size: int | None = None,
         nonfinite: str = "raise",
         dtype: torch.dtype = torch.float64,
@@ -67,6 +72,9 @@ class SeMoX(Agent):
         super().__init__(n_sensors, n_motors, batch_size, nonfinite=nonfinite, dtype=dtype, device=device)
         if root_error not in (0, 1, 2, 3):
             raise ValueError(f"root_error must be one of 0, 1, 2, 3, got {root_error!r}")
+        if kernel not in KERNELS:
+            raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
+        self.kernel = kernel
         self.c_init = float(c_init)
         self.root_error = root_error
         self.buffer_size = positive_int("buffer_size", buffer_size, minimum=0)
@@ -95,59 +103,25 @@ class SeMoX(Agent):
         """The controller bias (the reference's name for h)."""
         return self.controller.h
 
-    def _learn_and_act(self, x_now: Tensor) -> Tensor:
-        y_now = self.controller(x_now)
-        if int(self.t) >= self.learn_from:
-            self._learn(self.x_prev, self.y_prev, x_now, y_now)
-        return y_now
-
-    def _learn(self, x: Tensor, y_prev: Tensor, x_now: Tensor, y_now: Tensor) -> None:
-        # The closed form of motor_tle_descent_closed_form (tests hold the two equal), written
-        # with solves instead of explicit inverses and no intermediate dicts: this is the hot
-        # path of every ARMBAND run.
+    def _state_arrays(self) -> dict[str, Tensor]:
         K, M = self.controller, self.model
-        C, H, A, B = K.C, K.h, M.A, M.b
-        xi = x_now - (mv(A, y_prev) + B)
-        e = xi.abs().mean(-1)
-        self.error_mean.mul_(0.999).add_(0.001 * e)
-        pain = e > 5.0 * self.error_mean
+        return dict(
+            C=K.C, H=K.h, A=M.A, B=M.b, x=self.x_prev, y_prev=self.y_prev,
+            error_mean=self.error_mean, eps_c=self.eps_c, eps_a=self.eps_a,
+            gamma_cont=self.gamma_cont, gamma_teach=self.gamma_teach,
+            teach_target=self.teach_target, teach_pending=self.teach_pending,
+            reg_eye=self._reg_eye, diag_tle=self.diag_tle, diag_pe=self.diag_prediction_error,
+        )
 
-        eta = torch.tanh(solve_pinv(A, xi, 1e-3))
-        tZ = torch.tanh(clip(mv(C, x) + H, 3.0) + clip(eta, 1.0))
-        gp = 1.0 - tZ * tZ
-        zeta = eta / gp
-        R = C @ A
-        Rt = R.transpose(-1, -2)
-        chi = solve(R @ Rt + self._reg_eye, zeta)
-        v = clip(mv(Rt, chi), 3.0)
-        rho = 2.0 * tZ * chi * zeta
-        vv = (v * v).sum(-1)
-        # Guidance (Eq. 9) in motor space: P δ = (Lm Lmᵀ + 0.001 I)⁻¹ δ, Lm = G' R, with the
-        # continuity and teaching terms summed (ALGORITHM.md section 3).
-        delta = self.gamma_cont[:, None] * ((y_prev - y_now) * gp)
-        teach = self.teach_pending & (self.gamma_teach != 0)
-        if bool(teach.any()):
-            d_teach = self.gamma_teach[:, None] * ((self.teach_target - y_prev) * gp)
-            delta = delta + torch.where(teach[:, None], d_teach, torch.zeros_like(d_teach))
-            self.teach_pending.logical_and_(~teach)
-        Lm = gp.unsqueeze(-1) * R
-        p_delta = solve(Lm @ Lm.transpose(-1, -2) + self._reg_eye, delta)
-        eps_c = self.eps_c[:, None]
-        f = (0.1 / torch.sqrt(vv + 1e-6))[:, None] if self.root_error & 1 else 1.0
-        # C += clip_0.01(f ΔC + ΔC_g), H += clip_0.1(f ΔH + ΔH_g)
-        step_c = (eps_c * f).unsqueeze(-1) * (outer(chi, mv(A, v)) - outer(rho, x))
-        C.add_(clip(step_c + outer(eps_c * p_delta, x), 0.01))
-        H.add_(clip((eps_c * f) * -rho + eps_c * p_delta, 0.1))
-        # model (unless pain), A from before the controller step
-        if self.root_error & 2:
-            step_a = (self.eps_a * (0.1 / torch.sqrt((xi * xi).sum(-1) + 1e-6)))[:, None]
-        else:
-            step_a = self.eps_a[:, None]
-        step_a = torch.where(pain[:, None], 0.0, step_a)
-        A.add_(clip(step_a.unsqueeze(-1) * outer(xi, y_prev), 0.01))
-        B.add_(clip(0.2 * step_a * xi, 0.01))
-        self.diag_tle.copy_(vv)
-        self.diag_prediction_error.copy_((xi * xi).sum(-1))
+    def _learn_and_act(self, x_now: Tensor) -> Tensor:
+        o = ops_for(self.controller.C, self.kernel)
+        s = self._views(o)
+        xn = x_now.numpy() if o is NUMPY else x_now
+        y_now = o.tanh(o.mv(s.C, xn) + s.H)
+        if self._t >= self.learn_from:
+            s.x_now, s.y_now, s.root_error = xn, y_now, self.root_error
+            semox_learn(o, s)
+        return torch.from_numpy(y_now) if o is NUMPY else y_now
 
     def set_sensor_teaching(self, target) -> None:
         """Sensor teaching: ``y^G = clip_0.95(pinv(A)(x^G − b))`` with the current A, b."""

@@ -12,12 +12,12 @@ from ._checks import non_negative, per_robot
 from ._types import PerRobot
 from .agent import Agent
 from .controller import Controller
+from .kernels import NUMPY, ops_for, sox_learn
 from .linalg import clip, inv, mv, outer, pinv
 from .losses import (
     loop_jacobian,
     sensor_target_to_motor,
     time_loop_error,
-    tle_descent_closed_form,
 )
 from .models import ForwardModel, LinearForwardModel
 from .optim import guided_step, sensor_space_metric
@@ -25,6 +25,7 @@ from .optim import guided_step, sensor_space_metric
 __all__ = ["Sox"]
 
 BACKENDS = ("closed_form", "autograd")
+KERNELS = ("auto", "numpy", "torch")
 
 
 class Sox(Agent):
@@ -53,6 +54,8 @@ class Sox(Agent):
         backend: ``"closed_form"`` (fast, ALGORITHM.md formulas) or ``"autograd"`` (the losses of
             :mod:`gso_torch.losses` differentiated by autograd; required for non-linear models).
             The two are equal to rounding (tested).
+        kernel: for the closed form, ``"auto"`` (numpy views on CPU, torch elsewhere),
+            ``"numpy"`` or ``"torch"`` (equal results, tested).
         batch_size: B robots (None: set by the first call).
         nonfinite: ``"raise"`` or ``"hold"`` for NaN/Inf sensor values.
         dtype, device: as usual.
@@ -75,6 +78,7 @@ class Sox(Agent):
         extended_model: bool = True,
         model: ForwardModel | Callable[..., ForwardModel] | None = None,
         backend: str = "closed_form",
+        kernel: str = "auto",
         batch_size: int | None = None,
         nonfinite: str = "raise",
         dtype: torch.dtype = torch.float64,
@@ -94,6 +98,9 @@ class Sox(Agent):
         longest = max(_len(v) for v in self._hyper.values())
         if self._lazy_batch and longest > 1:  # per-robot values fix the batch size
             self.batch_size, self._lazy_batch = longest, False
+        if kernel not in KERNELS:
+            raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
+        self.kernel = kernel
         self.backend = backend
         self._build()
         if not isinstance(self.model, LinearForwardModel):
@@ -140,14 +147,38 @@ class Sox(Agent):
         mask = self.teach_pending & (self.gamma > 0)
         return mask if bool(mask.any()) else None
 
+    def _state_arrays(self) -> dict[str, Tensor]:
+        K, M = self.controller, self.model
+        if not isinstance(M, LinearForwardModel):
+            return {}
+        return dict(
+            C=K.C, h=K.h, A=M.A, S=M.S, b=M.b, x=self.x_prev, y_s=self.y_prev,
+            eps_c=self.eps_c, eps_a=self.eps_a, gamma=self.gamma, C0=self.C0, A0=self.A0,
+            teach_target=self.teach_target, diag_tle=self.diag_tle,
+            diag_pe=self.diag_prediction_error,
+        )
+
     def _learn_and_act(self, x_now: Tensor) -> Tensor:
-        y_now = self.controller(x_now)
-        if int(self.t) >= self.learn_from:
-            if self.backend == "closed_form":
-                self._learn_closed_form(self.x_prev, self.y_prev, x_now)
-            else:
+        if self.backend != "closed_form":
+            y_now = self.controller(x_now)
+            if self._t >= self.learn_from:
                 self._learn_autograd(self.x_prev, self.y_prev, x_now)
-        return y_now
+            return y_now
+        o = ops_for(self.controller.C, self.kernel)
+        s = self._views(o)
+        xn = x_now.numpy() if o is NUMPY else x_now
+        y_now = o.tanh(o.mv(s.C, xn) + s.h)
+        if self._t >= self.learn_from:
+            mask = self._guidance_mask()
+            s.guide = None if mask is None else (mask.numpy() if o is NUMPY else mask)
+            s.x_next = xn
+            s.damping, s.causeaware = self.damping, self.causeaware
+            if not self.extended_model:
+                s.S = None
+            sox_learn(o, s)
+            if mask is not None:
+                self.teach_pending.logical_and_(~mask)
+        return torch.from_numpy(y_now) if o is NUMPY else y_now
 
     def _model_step_linear(self, x: Tensor, xi: Tensor, y_hat: Tensor) -> None:
         M, d, eps_a = self.model, self.damping, self.eps_a[:, None]
@@ -156,23 +187,6 @@ class Sox(Agent):
         if self.extended_model:
             M.S.add_(clip(eps_a[..., None] * outer(xi, x) - 10.0 * d * M.S, 0.1))
         M.b.add_(clip(eps_a * xi - d * M.b, 0.1))
-
-    def _learn_closed_form(self, x: Tensor, y_s: Tensor, x_next: Tensor) -> None:
-        K, M = self.controller, self.model
-        S = M.S if self.extended_model else None
-        xi = x_next - M(y_s, x)
-        cf = tle_descent_closed_form(K.C, K.h, M.A, S, x, xi)
-        eta = mv(pinv(M.A), xi)
-        self._model_step_linear(x, xi, cf["y"] + self.causeaware * eta)
-        mask = self._guidance_mask()
-        guide, metric = None, None
-        if mask is not None:
-            metric = sensor_space_metric(M.A, cf["Linv"])
-            delta = (self.teach_target - y_s) * cf["gp"]
-            guide = [-2.0 * outer(delta, x), -2.0 * delta]
-        self._controller_step([-2.0 * cf["dC"], -2.0 * cf["dh"]], guide, metric, mask)
-        self.diag_tle.copy_((cf["v"] ** 2).sum(-1))
-        self.diag_prediction_error.copy_((xi * xi).sum(-1))
 
     def _learn_autograd(self, x: Tensor, y_s: Tensor, x_next: Tensor) -> None:
         K, M = self.controller, self.model

@@ -63,8 +63,8 @@ class GuidedAgent(nn.Module):
             if target is not None:
                 if self.teacher.space == "sensor":
                     ctrl.set_sensor_teaching(target)
-                else:
-                    ctrl.set_motor_teaching(target)
+                else:  # the teacher's target is [B, m] and finite (built from finite y)
+                    ctrl._set_teaching(target.to(ctrl.dtype))
         self.t.add_(1)
         return y
 

@@ -26,28 +26,38 @@ def closed_loop(agent, n, steps, B=None, seed=0, teach_roll=False):
     return np.array(ys)
 
 
-def make_agents(kind, B=None, gammas=None):
+def make_agents(kind, B=None, gammas=None, kernel="auto"):
     g = 0.003 if gammas is None else gammas
     if kind == "sox":
-        return Sox(6, 6, teaching=True, gamma=g, batch_size=B)
+        return Sox(6, 6, teaching=True, gamma=g, batch_size=B, kernel=kernel)
     if kind == "semox":
-        return SeMoX(6, 6, c_init=0.8, gamma_cont=0.005, gamma_teach=g, batch_size=B)
-    s = SeMoX(6, 6, c_init=0.8, gamma_cont=0.005, gamma_teach=g, batch_size=B)
+        return SeMoX(6, 6, c_init=0.8, gamma_cont=0.005, gamma_teach=g, batch_size=B, kernel=kernel)
+    s = SeMoX(6, 6, c_init=0.8, gamma_cont=0.005, gamma_teach=g, batch_size=B, kernel=kernel)
     return GuidedAgent(s, CrossMotorTeacher(6, k=1, threshold=0.2))
 
 
+@pytest.mark.parametrize("kernel", ["numpy", "torch"])
 @pytest.mark.parametrize("kind", ["sox", "semox", "cmc"])
-def test_batched_equals_looped_bitwise(kind):
+def test_batched_equals_looped_bitwise(kind, kernel):
     B, n, steps = 4, 6, 200
     gammas = [0.0, 0.001, 0.003, 0.01]
     rng = np.random.default_rng(1)
     xs = rng.uniform(-0.9, 0.9, (steps, B, n))
-    batched = make_agents(kind, B=B, gammas=gammas)
+    batched = make_agents(kind, B=B, gammas=gammas, kernel=kernel)
     yb = np.array([batched.step(torch.tensor(x)).numpy() for x in xs])
     for b in range(B):
-        single = make_agents(kind, gammas=gammas[b])
+        single = make_agents(kind, gammas=gammas[b], kernel=kernel)
         ys = np.array([single.step(torch.tensor(x[b])).numpy() for x in xs])
         np.testing.assert_array_equal(yb[:, b], ys)
+
+
+@pytest.mark.parametrize("kind", ["sox", "semox"])
+def test_numpy_and_torch_kernels_agree(kind):
+    ys = []
+    for kernel in ("numpy", "torch"):
+        a = make_agents(kind, kernel=kernel)
+        ys.append(closed_loop(a, 6, 300, seed=4))
+    np.testing.assert_allclose(ys[0], ys[1], atol=1e-10)
 
 
 def test_lazy_batch_from_first_call():
