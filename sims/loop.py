@@ -369,9 +369,12 @@ def _freeze_diverged(y: torch.Tensor, alive: np.ndarray, s: Series, t: int, why:
 def _progress(enabled: bool, duration: float):
     if not enabled or not sys.stderr.isatty():
         return None
+    import shutil
+
     from tqdm import tqdm
 
-    return tqdm(total=round(duration, 2), unit="sim s", dynamic_ncols=True, leave=True,
+    cols = shutil.get_terminal_size((100, 20)).columns  # a pty may report width 0
+    return tqdm(total=round(duration, 2), unit="sim s", leave=True, ncols=cols,
                 bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} sim s [{elapsed}<{remaining}{postfix}]")
 
 
