@@ -70,12 +70,6 @@ cs.store(
     node={"_target_": "conftest.FakeRobot", "wheeled": True},
 )
 
-# Stop-gap while conf/robot/ (the robots engineer's) is not written yet.
-if not (CONF / "robot" / "armband.yaml").exists():
-    cs.store(group="robot", name="armband", node={"_target_": "sims.robots.Armband", "segments": 13})
-if not (CONF / "robot" / "twowheeled.yaml").exists():
-    cs.store(group="robot", name="twowheeled", node={"_target_": "sims.robots.TwoWheeled"})
-
 
 @pytest.fixture
 def compose_cfg() -> Callable[..., DictConfig]:
