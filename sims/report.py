@@ -258,6 +258,41 @@ def _trajectories(runs: list[Run], path: Path) -> None:
     fig.savefig(path, dpi=120)
 
 
+def plot_run(run_dir: str | Path, path: str | Path | None = None) -> Path:
+    """One run's picture: v with its 10-s sliding mean (and D if k is taught) over time, and the
+    centre-of-mass trajectory. Written next to the run's ``metrics.json`` as ``run.png``."""
+    from matplotlib.figure import Figure
+
+    run_dir = Path(run_dir)
+    ts = dict(np.load(run_dir / "timeseries.npz"))
+    dt = float(ts["dt"])
+    fig = Figure(figsize=(11, 3.6), layout="constrained")
+    ax = fig.add_subplot(1, 3, (1, 2))
+    t = np.arange(ts["v"].size) * dt
+    stride = max(1, t.size // 5000)
+    ax.plot(t[::stride], ts["v"][::stride], lw=0.4, color="0.7", label="v")
+    sm = M.sliding_mean(ts["v"], max(1, int(round(10.0 / dt))))
+    ax.plot(t[: sm.size][::stride], sm[::stride], lw=1.0, label="10-s mean")
+    if "k" in ts:
+        ax.step(t[::stride], M.direction_signal(ts["k"])[::stride], "k--", lw=0.8, where="post",
+                label="D = 2k − 1")
+    ax.axhline(0, color="gray", lw=0.5)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("v (m/s)")
+    ax.legend(fontsize=7)
+    ax2 = fig.add_subplot(1, 3, 3)
+    xy = ts["com_xy"]
+    ax2.plot(xy[::stride, 0], xy[::stride, 1], lw=0.6)
+    ax2.plot(xy[:1, 0], xy[:1, 1], "go", ms=4)
+    ax2.set_aspect("equal", adjustable="datalim")
+    ax2.set_xlabel("x (m)")
+    ax2.set_ylabel("y (m)")
+    ax2.set_title("trajectory")
+    out = Path(path) if path is not None else run_dir / "run.png"
+    fig.savefig(out, dpi=100)
+    return out
+
+
 def report(sweep_dir: str | Path, out: str | Path | None = None) -> dict[str, Any]:
     """Write the figures and tables of the sweep in ``sweep_dir``.
 

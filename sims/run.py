@@ -176,6 +176,13 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
             close()
     m0 = json.loads((run_dirs[0] / "metrics.json").read_text())
     log.info("done: status %s, <v> %s, <|v|> %s", m0["status"], m0["mean_v"], m0["mean_abs_v"])
+    from .report import plot_run
+
+    plots = [plot_run(d) for d in run_dirs]
+    print(f"TensorBoard logs: {run_dir}" + ("/tb" if B == 1 else "/b*/tb"))
+    print(f"Plot: {plots[0]}" + (f" (and {len(plots) - 1} more)" if B > 1 else ""))
+    print(f"Metrics: {run_dirs[0] / 'metrics.json'}")
+    print(f"Open TensorBoard: tensorboard --logdir {run_dir}")
     return m0
 
 
