@@ -75,6 +75,12 @@ def test_armband_end_to_end(tmp_path: Path) -> None:
     assert "gamma_teach: 0.003" in cfg and "experiment_name" in cfg
     ck = torch.load(out / "checkpoint.pt", weights_only=False)
     assert ck["step"] == 300 and "agent" in ck
+    # the run's picture exists, is not blank, and the closing lines say where everything is
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(out / "run.png")
+    assert img.shape[0] > 100 and img[..., :3].std() > 0.05
+    assert f"Plot: {out / 'run.png'}" in r.stdout and "tensorboard --logdir" in r.stdout
 
 
 def _has_twowheeled() -> bool:
