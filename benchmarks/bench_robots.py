@@ -1,10 +1,12 @@
 """Issue 3 benchmark: simulated seconds per wall second of the robots, API vs bare physics.
 
 For ARMBAND (m = 13, 40) and TWOWHEELED, B = 1 and 16, open loop (travelling wave / constant
-wheel commands): ``api`` runs ``robot.step(y)`` (servo law, reads, commands, wiring); ``bare``
-runs only ``stepSimulation`` on the same world (same substeps, same bodies, no commands). The
-overhead is ``bare_rate / api_rate − 1``: what the robot API costs on top of the physics.
-Rates count simulated seconds of all B robots (B × simulated time) per wall second.
+wheel commands): ``api`` is the rate of ``robot.step(y)`` (servo law, reads, commands, wiring);
+``bare`` is the rate of the ``stepSimulation`` calls alone, timed inside the same run (same world,
+same trajectory). The overhead ``bare / api − 1`` is what the robot API costs on top of the
+physics. ``free`` is a second run of stepSimulation only, without any commands (the ring then
+sags into a heap: other contacts, so only a rough reference). Rates count simulated seconds of
+all B robots (B × simulated time) per wall second.
 
 Run: ``python -m benchmarks.bench_robots [--seconds 5]``.
 """
@@ -20,11 +22,20 @@ import numpy as np
 from sims.robots import Armband, TwoWheeled
 
 
-def _rates(make, m: int, batch: int, seconds: float) -> tuple[float, float]:
+def _rates(make, m: int, batch: int, seconds: float) -> tuple[float, float, float]:
     steps = int(seconds / 0.01)
     i = np.arange(m)
     robot = make(batch)
     robot.reset(seed=0)
+    step_simulation = robot.client.stepSimulation
+    in_physics = [0.0]
+
+    def timed() -> None:
+        t = time.perf_counter()
+        step_simulation()
+        in_physics[0] += time.perf_counter() - t
+
+    robot.client.stepSimulation = timed  # instance attribute shadows BulletClient's lookup
     t0 = time.perf_counter()
     for t in range(steps):
         y = (
@@ -34,14 +45,15 @@ def _rates(make, m: int, batch: int, seconds: float) -> tuple[float, float]:
         )
         robot.step(np.broadcast_to(y, (batch, m)))
     api = time.perf_counter() - t0
+    robot.client.stepSimulation = step_simulation
     robot.reset(seed=0)
     t0 = time.perf_counter()
     for _ in range(steps):
         robot.bare_step()
-    bare = time.perf_counter() - t0
+    free = time.perf_counter() - t0
     robot.close()
     sim = seconds * batch
-    return sim / api, sim / bare
+    return sim / api, sim / in_physics[0], sim / free
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -55,12 +67,13 @@ def main(argv: list[str] | None = None) -> None:
         ("ARMBAND m=40", 40, lambda b: Armband(segments=40, batch_size=b)),
         ("TWOWHEELED", 2, lambda b: TwoWheeled(batch_size=b)),
     ]
-    print(f"{'robot':<14} {'B':>3} {'api sim-s/s':>12} {'bare sim-s/s':>13} {'overhead':>9}")
+    print(f"{'robot':<14} {'B':>3} {'api':>8} {'bare':>8} {'overhead':>9} {'free':>8}  (sim-s/s)")
     for name, m, make in cases:
         for b in args.batches:
-            api, bare = _rates(make, m, b, args.seconds)
+            api, bare, free = _rates(make, m, b, args.seconds)
             print(
-                f"{name:<14} {b:>3} {api:>12.1f} {bare:>13.1f} {bare / api - 1:>8.0%}", flush=True
+                f"{name:<14} {b:>3} {api:>8.1f} {bare:>8.1f} {bare / api - 1:>8.0%} {free:>8.1f}",
+                flush=True,
             )
 
 

@@ -143,6 +143,8 @@ class Armband(BatchedRobot):
         self.segment_length = desc.segment_length
         self.arena_bounds = None
         self._bodies: list[int] = []
+        self._cache: tuple | None = None
+        self.speed_cap_hits = 0
         self.native_stops = True
         self._joints = list(range(m - 1))
         sv = desc.servo_spec
@@ -235,36 +237,45 @@ class Armband(BatchedRobot):
         ang = np.array([bw] + [s[7] for s in ls])
         return pos, quat, lin, ang
 
-    def _joint_angles(self, body: int) -> tuple[np.ndarray, np.ndarray]:
-        """Angles and velocities of all m joints (the closing one from the two plates' poses)."""
-        c = self.client
-        m = self.segments
-        js = c.getJointStates(body, self._joints)
-        q = np.empty(m)
-        qd = np.empty(m)
-        q[:-1] = [s[0] for s in js]
-        qd[:-1] = [s[1] for s in js]
-        _, q0 = c.getBasePositionAndOrientation(body)
-        _, w0 = c.getBaseVelocity(body)
-        ls = c.getLinkState(body, m - 2, computeLinkVelocity=1, computeForwardKinematics=1)
-        r0 = _quat_to_mats(np.asarray(q0))
-        rl = _quat_to_mats(np.asarray(ls[1]))
-        rel = rl.T @ r0
-        alpha = math.atan2(rel[0, 2], rel[0, 0])
-        theta = -alpha - 2.0 * math.pi / m
-        q[-1] = (theta + math.pi) % (2.0 * math.pi) - math.pi
-        axis = -rl[:, 1]
-        qd[-1] = float(np.dot(np.asarray(w0) - np.asarray(ls[7]), axis))
-        self._closing_axis = axis
-        return q, qd
+    def _read_joints(self) -> tuple[np.ndarray, np.ndarray, list[tuple[float, float, float]]]:
+        """Angles and velocities [B, m] of all joints, and the closing hinges' world axes.
+
+        All chain joints turn about the plates' common y axis, so the chain is planar by
+        construction and the closing joint's angle is exactly ``−Σ θ_j`` of the m − 1 chain
+        joints (wrapped to (−π, π]), its velocity ``−Σ θ̇_j``; its axis is plate 0's −y.
+        Raw pybullet calls with the client id (no BulletClient wrapper): this runs every
+        physics step; the result is cached until the next physics step.
+        """
+        if self._cache is not None and self._cache[0] == self._physics_steps:
+            return self._cache[1]
+        cid = self.client._client
+        joints = self._joints
+        bsz, m = self.batch_size, self.segments
+        q = np.empty((bsz, m))
+        qd = np.empty((bsz, m))
+        axes = []
+        for b, body in enumerate(self._bodies):
+            js = pybullet.getJointStates(body, joints, physicsClientId=cid)
+            q[b, :-1] = [s[0] for s in js]
+            qd[b, :-1] = [s[1] for s in js]
+            x, y, z, w = pybullet.getBasePositionAndOrientation(body, physicsClientId=cid)[1]
+            axes.append(
+                (-2.0 * (x * y - z * w), -(1.0 - 2.0 * (x * x + z * z)), -2.0 * (y * z + x * w))
+            )
+        closing = -q[:, :-1].sum(axis=1)
+        q[:, -1] = (closing + math.pi) % (2.0 * math.pi) - math.pi
+        qd[:, -1] = -qd[:, :-1].sum(axis=1)
+        self._cache = (self._physics_steps, (q, qd, axes))
+        return q, qd, axes
+
+    def joint_angles(self) -> np.ndarray:
+        """Joint angles [B, m], rad (θ = 0: regular polygon)."""
+        return self._read_joints()[0]
 
     def _read_sensors(self) -> np.ndarray:
         sv = self.description.servo_spec
-        out = np.empty((self.batch_size, self.segments))
-        for b, body in enumerate(self._bodies):
-            q, _ = self._joint_angles(body)
-            out[b] = 2.0 * (q - sv.theta_min) / self._span - 1.0
-        return np.clip(out, -1.0, 1.0)
+        q = self._read_joints()[0]
+        return np.clip(2.0 * (q - sv.theta_min) / self._span - 1.0, -1.0, 1.0)
 
     # ------------------------------------------------------------------ act
     def servo_torques(self, q: np.ndarray, qd: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -280,17 +291,24 @@ class Armband(BatchedRobot):
         return tau
 
     def _control_substep(self, y: np.ndarray) -> None:
-        c = self.client
+        cid = self.client._client
+        q, qd, axes = self._read_joints()
+        tau = self.servo_torques(q, qd, y)
+        chain = tau[:, :-1].tolist()
+        closing = tau[:, -1].tolist()
+        last = self.segments - 2
+        joints = self._joints
+        torque = pybullet.TORQUE_CONTROL
+        world = pybullet.WORLD_FRAME
         for b, body in enumerate(self._bodies):
-            q, qd = self._joint_angles(body)
-            tau = self.servo_torques(q, qd, y[b])
-            c.setJointMotorControlArray(
-                body, self._joints, pybullet.TORQUE_CONTROL, forces=tau[:-1].tolist()
+            pybullet.setJointMotorControlArray(
+                body, joints, torque, forces=chain[b], physicsClientId=cid
             )
-            t = (tau[-1] * self._closing_axis).tolist()
-            c.applyExternalTorque(body, -1, t, pybullet.WORLD_FRAME)
-            c.applyExternalTorque(
-                body, self.segments - 2, [-t[0], -t[1], -t[2]], pybullet.WORLD_FRAME
+            t, ax = closing[b], axes[b]
+            tv = [t * ax[0], t * ax[1], t * ax[2]]
+            pybullet.applyExternalTorque(body, -1, tv, world, physicsClientId=cid)
+            pybullet.applyExternalTorque(
+                body, last, [-tv[0], -tv[1], -tv[2]], world, physicsClientId=cid
             )
 
     def _after_control_step(self) -> None:
@@ -315,8 +333,7 @@ class Armband(BatchedRobot):
                     [[f * s[1]] for s in js],
                 )
                 self.speed_cap_hits += 1
-
-    speed_cap_hits: int = 0
+                self._physics_steps += 1  # velocities changed: drop cached reads
 
     # ------------------------------------------------------------------ state
     def _state(self) -> RobotState:

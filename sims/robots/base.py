@@ -126,6 +126,7 @@ class BatchedRobot:
         self._noise = np.zeros((self.batch_size, n_sensors))
         self._rngs: list[np.random.Generator] = []
         self._steps = 0
+        self._physics_steps = 0  # counts stepSimulation calls: lets subclasses cache reads
 
     # ------------------------------------------------------------------ client and world
     @property
@@ -171,6 +172,7 @@ class BatchedRobot:
         self._last_y = np.zeros((self.batch_size, self.n_motors))
         self._noise = np.zeros((self.batch_size, self.n_sensors))
         self._steps = 0
+        self._physics_steps += 1  # invalidate cached reads of the old world
         return self._observe()
 
     def step(self, y: torch.Tensor | np.ndarray) -> torch.Tensor:
@@ -188,9 +190,11 @@ class BatchedRobot:
         if not self._rngs:
             raise RuntimeError("call reset(seed) before step(y)")
         yy = self._check_motors(y)
+        step_simulation = self.client.stepSimulation
         for _ in range(self.physics.substeps):
             self._control_substep(yy)
-            self.client.stepSimulation()
+            step_simulation()
+            self._physics_steps += 1
         self._after_control_step()
         if self.gui:
             self._follow_camera()
@@ -210,6 +214,7 @@ class BatchedRobot:
         """One control step of bare physics (stepSimulation only; for benchmarks)."""
         for _ in range(self.physics.substeps):
             self.client.stepSimulation()
+            self._physics_steps += 1
 
     def get_physics_state(self) -> dict:
         """Snapshot (saveState) of the world within this process, plus wiring state."""
@@ -224,6 +229,7 @@ class BatchedRobot:
     def set_physics_state(self, snapshot: dict) -> None:
         """Restore a snapshot from :meth:`get_physics_state` (same process, same world)."""
         self.client.restoreState(stateId=snapshot["bullet"])
+        self._physics_steps += 1
         self._last_y = snapshot["last_y"].copy()
         self._noise = snapshot["noise"].copy()
         for r, st in zip(self._rngs, snapshot["rngs"], strict=True):

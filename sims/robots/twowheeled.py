@@ -202,19 +202,24 @@ class TwoWheeled(BatchedRobot):
     # ------------------------------------------------------------------ act / read
     def _control_substep(self, y: np.ndarray) -> None:
         w = self.description.wheel
+        cid = self.client._client
+        targets = (w.max_speed * y).tolist()
+        forces = [w.max_torque, w.max_torque]
         for b, body in enumerate(self._bodies):
-            self.client.setJointMotorControlArray(
+            pybullet.setJointMotorControlArray(
                 body,
                 self._wheels,
                 pybullet.VELOCITY_CONTROL,
-                targetVelocities=(w.max_speed * y[b]).tolist(),
-                forces=[w.max_torque, w.max_torque],
+                targetVelocities=targets[b],
+                forces=forces,
+                physicsClientId=cid,
             )
 
     def _read_sensors(self) -> np.ndarray:
         out = np.empty((self.batch_size, 2))
+        cid = self.client._client
         for b, body in enumerate(self._bodies):
-            js = self.client.getJointStates(body, self._wheels)
+            js = pybullet.getJointStates(body, self._wheels, physicsClientId=cid)
             out[b] = [js[0][1], js[1][1]]
         return np.clip(out / self.description.wheel.max_speed, -1.0, 1.0)
 

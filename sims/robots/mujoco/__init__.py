@@ -8,5 +8,6 @@ engine-agnostic descriptions (:mod:`sims.robots.description`). Importing this pa
 
 from ._engine import INSTALL_HINT, require_mujoco
 from .armband import MujocoArmband
+from .twowheeled import MujocoTwoWheeled
 
-__all__ = ["MujocoArmband", "INSTALL_HINT", "require_mujoco"]
+__all__ = ["MujocoArmband", "MujocoTwoWheeled", "INSTALL_HINT", "require_mujoco"]

@@ -58,7 +58,7 @@ def world_header(
         '  <compiler angle="radian" inertiafromgeom="auto" autolimits="true"/>\n'
         f'  <option timestep="{_f(physics.physics_dt)}" integrator="{integrator}" '
         f'iterations="{physics.solver_iterations}" gravity="0 0 {_f(-physics.gravity)}" '
-        f'{extra_option}/>\n'
+        f"{extra_option}/>\n"
         '  <visual><global offwidth="640" offheight="480"/></visual>\n'
         "  <asset>\n"
         '    <texture name="grid" type="2d" builtin="checker" width="256" height="256" '
@@ -148,7 +148,7 @@ def armband_mjcf(
             f'rgba="0.2 0.4 0.85 1" {geom_common}/>\n'
         )
         for k in range(depth + 1, 0, -1):
-            parts.append(f'{"  " * (k + 1)}</body>\n')
+            parts.append(f"{'  ' * (k + 1)}</body>\n")
     parts.append("  </worldbody>\n  <equality>\n")
     for b in range(len(lanes_y)):
         parts.append(
