@@ -40,6 +40,11 @@ def _view_distance(description: Description) -> float:
     return 3.0
 
 
+def _default_yaw(description: Description) -> float:
+    """ARMBAND: look along the ring axis (the ring's profile); TWOWHEELED: from behind-left."""
+    return 0.0 if isinstance(description, ArmbandDescription) else 30.0
+
+
 def camera_image(
     client: BulletClient,
     target: np.ndarray,
@@ -78,11 +83,12 @@ def render_live(
     *,
     width: int = 320,
     height: int = 240,
-    yaw: float = 0.0,
+    yaw: float | None = None,
     pitch: float = -20.0,
 ) -> np.ndarray:
     """A still image of robot ``b`` in its own world; the camera looks at its centre of mass."""
     com = robot.state().com[b]
+    yaw = _default_yaw(robot.description) if yaw is None else yaw
     return camera_image(
         robot.client,
         com,
@@ -193,8 +199,11 @@ class PoseRenderer:
                 )
                 self._links.append((c.createMultiBody(0.0, -1, vis), np.zeros(3), along_y))
 
-    def frame(self, poses: np.ndarray, *, yaw: float = 0.0, pitch: float = -20.0) -> np.ndarray:
+    def frame(
+        self, poses: np.ndarray, *, yaw: float | None = None, pitch: float = -20.0
+    ) -> np.ndarray:
         """Draw one frame of link poses [L, 7] (position + quaternion xyzw)."""
+        yaw = _default_yaw(self.description) if yaw is None else yaw
         poses = np.asarray(poses, dtype=np.float64)
         if poses.shape != (len(self._links), 7):
             raise ValueError(f"poses must have shape [{len(self._links)}, 7], got {poses.shape}")

@@ -69,7 +69,7 @@ def test_armband_13_wave_rolls_both_ways(d: int) -> None:
 
 @pytest.mark.parametrize("d", [1, -1])
 def test_armband_40_wave_rolls_both_ways(d: int) -> None:
-    check_rolling(run_wave(40, 0.25, d, 15.0), d)
+    check_rolling(run_wave(40, 0.25, d, 12.0), d)
 
 
 @pytest.mark.slow

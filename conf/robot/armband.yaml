@@ -3,7 +3,7 @@
 _target_: sims.robots.Armband  # class to build
 segments: 13  # m, number of plates (3 … 128).
 batch_size: 1  # B robots in one world.
-physics_dt: null  # Physics step, s (0.01 / integer); null: 0.005 up to m = 40, 0.0025 above.
+physics_dt: null  # Physics step, s (0.01 / integer); null: 0.005 up to m = 32, 0.0025 up to 82, 0.00125 above.
 solver_iterations: 50  # Constraint solver iterations per physics step.
 ground_friction: 0.8  # Coulomb friction coefficient plate-ground.
 servo_kp: 5.0  # PD gain at m = 13, N·m/rad.

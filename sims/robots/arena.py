@@ -98,6 +98,11 @@ def obstacle_layout(spec: ArenaSpec) -> list[Obstacle]:
     rng = np.random.default_rng(spec.obstacle_seed)
     lo, hi = spec.obstacle_size
     half = spec.size / 2
+    if spec.n_obstacles * (lo + spec.min_gap) ** 2 > (spec.size - spec.min_gap) ** 2:
+        raise ValueError(
+            f"n_obstacles={spec.n_obstacles} boxes cannot fit in arena_size={spec.size} "
+            f"with gaps of {spec.min_gap} m"
+        )
     for _attempt in range(50):  # restart from scratch when the boxes jam
         placed: list[Obstacle] = []
         tries = 0

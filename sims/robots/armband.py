@@ -29,9 +29,10 @@ __all__ = ["Armband", "auto_physics_dt", "STIFFNESS_STEP_LIMIT"]
 
 _ALL = 0x7FFFFFFF
 
-#: Largest ``kp · physics_dt²`` (N·m·s²/rad) that stayed intact in the calibration (docs/robots.md):
-#: kp 27 at 0.005 s and kp 55 at 0.0025 s held; kp 36 at 0.005 s and kp 120 at 0.0025 s blew up.
-STIFFNESS_STEP_LIMIT = 7e-4
+#: Largest ``kp · physics_dt²`` (N·m·s²/rad) allowed by :func:`auto_physics_dt` (docs/robots.md §3):
+#: kp 36 at 0.005 s (9e-4) and kp 120 at 0.0025 s (7.5e-4) blew up in open loop; kp 27 at 0.005 s
+#: (6.7e-4) rolled but blew up under chatter; 3.4e-4 and below held everything we tried.
+STIFFNESS_STEP_LIMIT = 5e-4
 
 
 def auto_physics_dt(description: ArmbandDescription) -> float:
@@ -68,7 +69,7 @@ class Armband(BatchedRobot):
         segments: m, number of plates (3 … 128).
         batch_size: B robots, side by side along +y (``lane_spacing`` apart; they never collide).
         physics_dt: Physics step, s (0.01 / integer). None: :func:`auto_physics_dt` (0.005 s,
-            2 substeps per control step, up to m = 40; 0.0025 s for larger rings).
+            2 substeps per control step, up to m = 32; 0.0025 s up to m = 82; 0.00125 s above).
         solver_iterations: Constraint solver iterations (1 … 1000).
         ground_friction: Coulomb friction of ground and plates.
         servo_kp: PD gain at m = 13, N·m/rad (scaled by (m/13)^servo_scaling_exponent).

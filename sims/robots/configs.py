@@ -23,7 +23,7 @@ class ArmbandConfig:
     batch_size: int = 1
     """B robots in one world."""
     physics_dt: float | None = None
-    """Physics step, s (0.01 / integer); null: 0.005 up to m = 40, 0.0025 above."""
+    """Physics step, s (0.01 / integer); null: 0.005 up to m = 32, 0.0025 up to 82, 0.00125 above."""
     solver_iterations: int = 50
     """Constraint solver iterations per physics step."""
     ground_friction: float = 0.8
