@@ -21,8 +21,16 @@ figure_every: 60.0      # simulated s between figures (C heat map, trajectory)
 checkpoint_every: 0.0   # simulated s between checkpoints; 0 = at the end only
 timeseries_every: 10    # decimation of x, y in timeseries.npz
 progress: true
+resume: false           # continue the run in hydra.run.dir from its checkpoint (docs/reliability.md)
+faults:                 # checked after each dump; a robot beyond a bound is stopped
+  max_param: 1000.0     # largest |C_ij|
+  max_prediction_error: 10000.0
+  max_closure_gap: 0.5  # m, ARMBAND's closing hinge
+  max_speed: 50.0       # m/s, centre of mass
+  min_free_mb: 50.0     # free disk space the run dir needs at the start
 
 hydra:
+  output_subdir: ${gso_hydra_subdir:${resume}}   # .hydra; none on resume (the run dir is kept)
   job:
     chdir: false
   run:

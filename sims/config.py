@@ -27,6 +27,7 @@ __all__ = [
     "ConfigError",
     "GuidanceConfig",
     "MeasureConfig",
+    "FaultConfig",
     "RunConfig",
     "SoxConfig",
     "SeMoXConfig",
@@ -72,6 +73,22 @@ class MeasureConfig:
 
 
 @dataclass
+class FaultConfig:
+    """Bounds of the fault checks run after each TensorBoard dump (docs/reliability.md)."""
+
+    max_param: float = 1e3
+    """Largest allowed |C_ij| of a robot's controller; beyond it the robot is stopped (diverged)."""
+    max_prediction_error: float = 1e4
+    """Largest allowed prediction error of a robot's forward model (diverged beyond it)."""
+    max_closure_gap: float = 0.5
+    """Largest allowed gap of the ring's closing hinge, m (physics blow-up beyond it)."""
+    max_speed: float = 50.0
+    """Largest allowed centre-of-mass speed, m/s (physics blow-up beyond it)."""
+    min_free_mb: float = 50.0
+    """Free space the run dir's disk must have at the start, MB."""
+
+
+@dataclass
 class RunConfig:
     """The top-level config of ``gso-run`` (groups: robot, controller, teacher, experiment)."""
 
@@ -85,6 +102,9 @@ class RunConfig:
     """The teacher (group ``teacher``; ``none`` for plain homeokinesis)."""
     guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
     measures: MeasureConfig = field(default_factory=MeasureConfig)
+    faults: FaultConfig = field(default_factory=FaultConfig)
+    resume: bool = False
+    """Continue the run in hydra.run.dir from its checkpoint.pt (skip it if it finished)."""
     duration: float = 60.0
     """Simulated seconds."""
     seed: int = 0
@@ -129,6 +149,8 @@ class SoxConfig:
     causeaware: float = 0.01
     extended_model: bool = True
     model: Any = None
+    nonfinite: str = "hold"
+    """NaN/Inf sensor values: "hold" the last finite value and count it, or "raise" (stop)."""
 
 
 @dataclass
@@ -142,6 +164,8 @@ class SeMoXConfig:
     gamma_teach: Any = "${gso_gamma:${guidance.gamma},${guidance.gammas}}"
     gamma_cont: float = 0.005
     root_error: int = 3
+    nonfinite: str = "hold"
+    """NaN/Inf sensor values: "hold" the last finite value and count it, or "raise" (stop)."""
 
 
 # --------------------------------------------------------------------------- teacher
@@ -254,12 +278,24 @@ def validate(cfg: DictConfig) -> None:
     if m.coverage_boxes < 1:
         _fail("measures.coverage_boxes", m.coverage_boxes, "an integer >= 1")
 
+    f = cfg.get("faults")
+    if f is not None:
+        for key in ("max_param", "max_prediction_error", "max_closure_gap", "max_speed"):
+            if not _number(f[key]) or f[key] <= 0:
+                _fail(f"faults.{key}", f[key], "a finite number > 0")
+        if not _number(f.min_free_mb) or f.min_free_mb < 0:
+            _fail("faults.min_free_mb", f.min_free_mb, "a number of MB >= 0")
+
     robot = cfg.robot
     segments = robot.get("segments") if isinstance(robot, DictConfig) else None
     if segments is not None and (not isinstance(segments, int) or segments < 3):
         _fail("robot.segments", segments, "an integer m >= 3")
+    if isinstance(robot, DictConfig):
+        _check_physics(robot, segments)
 
     ctrl = cfg.controller
+    if "nonfinite" in ctrl and ctrl.nonfinite not in ("hold", "raise"):
+        _fail("controller.nonfinite", ctrl.nonfinite, "'hold' (hold the last value, count it) or 'raise'")
     for key in ("eps_c", "eps_a", "gamma_cont", "c_init", "init_feedback", "damping"):
         if key in ctrl and (not _number(ctrl[key]) or ctrl[key] < 0):
             _fail(f"controller.{key}", ctrl[key], "a finite number >= 0")
@@ -281,6 +317,43 @@ def validate(cfg: DictConfig) -> None:
         _fail("teacher.threshold", t.threshold, "a finite number >= 0")
 
 
+def _check_physics(robot: DictConfig, segments: Any) -> None:
+    """physics_dt: divides the 10-ms control step, and (ARMBAND) within the servo stability limit."""
+    dt = robot.get("physics_dt")
+    if dt is None:
+        return
+    control_dt = 0.01
+    if not _number(dt) or dt <= 0 or dt > control_dt:
+        _fail("robot.physics_dt", dt, f"null (auto) or seconds in (0, {control_dt}]")
+    n = control_dt / dt
+    if abs(n - round(n)) > 1e-9:
+        _fail("robot.physics_dt", dt, f"null (auto) or {control_dt}/k for an integer k "
+              "(0.01, 0.005, 0.0025, ...): the control step must be whole substeps")
+    if not str(robot.get("_target_", "")).endswith("Armband"):
+        return
+    try:
+        from sims.robots.armband import STIFFNESS_STEP_LIMIT, auto_physics_dt
+        from sims.robots.description import armband_description
+    except ImportError:  # the robots package without the calibration: nothing to check against
+        return
+    try:
+        desc = armband_description(
+            int(segments if segments is not None else 13),
+            servo_kp=float(robot.get("servo_kp", 5.0)),
+            servo_scaling_exponent=float(robot.get("servo_scaling_exponent", 1.5)),
+        )
+    except (TypeError, ValueError):
+        return  # the robot's own checks name the bad key
+    kp = desc.servo_spec.kp
+    if kp * dt * dt > STIFFNESS_STEP_LIMIT:
+        limit = auto_physics_dt(desc)
+        raise ConfigError(
+            f"gso-run: invalid value robot.physics_dt={dt!r}: above the stable limit {limit:g} s "
+            f"for kp={kp:.3g} N·m/rad (m={desc.segments}; "
+            f"kp·dt² must be <= {STIFFNESS_STEP_LIMIT:g}); use physics_dt=null (auto) or <= {limit:g}"
+        )
+
+
 # --------------------------------------------------------------------------- registration
 
 
@@ -291,6 +364,11 @@ def _gso_gamma(gamma: float, gammas: Any) -> Any:
 def _gso_any_positive(gamma: float, gammas: Any) -> bool:
     values = list(gammas) if gammas is not None else [gamma]
     return any(float(v) > 0 for v in values)
+
+
+def _gso_hydra_subdir(resume: Any) -> str | None:
+    """Hydra's output_subdir: ``.hydra``, or none on ``resume=true`` (the run dir stays as it was)."""
+    return None if bool(resume) else ".hydra"
 
 
 def register() -> None:
@@ -310,7 +388,8 @@ def register() -> None:
         ("teacher", "cross_sensor", CrossSensorTeacherConfig),
     ):
         cs.store(group=f"schema/{group}", name=name, node=node)
-    for name, fn in (("gso_gamma", _gso_gamma), ("gso_any_positive", _gso_any_positive)):
+    for name, fn in (("gso_gamma", _gso_gamma), ("gso_any_positive", _gso_any_positive),
+                     ("gso_hydra_subdir", _gso_hydra_subdir)):
         if not OmegaConf.has_resolver(name):
             OmegaConf.register_new_resolver(name, fn)
     try:  # the robots' schemas (sims/robots/configs.py registers them on import)

@@ -9,8 +9,13 @@ everything else (TensorBoard, running measures, figures, progress bar) happens e
 from __future__ import annotations
 
 import json
+import logging
 import math
+import os
+import shutil
+import signal
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -21,9 +26,21 @@ import numpy as np
 import torch
 
 from . import metrics as M
+from .checkpoint import (
+    CHECKPOINT,
+    LAST_GOOD,
+    MOTORS,
+    MotorLog,
+    ResumeError,
+    rng_state,
+    set_rng_state,
+    write_checkpoint,
+)
 from .recorder import Recorder
 
 __all__ = ["RunSpec", "Series", "simulate", "compute_metrics", "floor_ranges"]
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -45,6 +62,8 @@ class RunSpec:
     coverage_boxes: int = 300
     hparams: list[dict[str, Any]] = field(default_factory=list)
     extra_checkpoint: dict[str, Any] = field(default_factory=dict)
+    faults: dict[str, float] = field(default_factory=dict)
+    """Bounds of the fault checks (keys of FAULT_DEFAULTS); missing keys take the defaults."""
 
 
 @dataclass
@@ -98,7 +117,8 @@ def _controller_matrix(agent: Any) -> torch.Tensor | None:
     return None
 
 
-def simulate(robot: Any, agent: Any, teacher: Any, spec: RunSpec) -> Series:
+def simulate(robot: Any, agent: Any, teacher: Any, spec: RunSpec,
+             resume: dict[str, Any] | None = None) -> Series:
     """Run the closed loop for ``spec.duration`` simulated seconds and write all outputs.
 
     Args:
@@ -106,10 +126,15 @@ def simulate(robot: Any, agent: Any, teacher: Any, spec: RunSpec) -> Series:
         agent: A batched agent (``step``, ``diagnostics``, ``state_dict``).
         teacher: The teacher (or ``None``); ``teacher.k_at(t)`` is logged if it exists.
         spec: Durations, output directories (one per robot) and logging settings.
+        resume: A checkpoint payload (``checkpoint.pt`` of this run): the world is rebuilt and the
+            recorded motor commands replayed, then the loop goes on from its step.
 
     Returns:
         The filled :class:`Series`; metrics.json, timeseries.npz, tb/ and checkpoint.pt have
         been written.
+
+    SIGINT and SIGTERM (main thread only) stop the loop at the end of the current step; the
+    checkpoint, metrics.json (status ``interrupted at t=...``) and TensorBoard are written.
     """
     B = robot.batch_size
     dt = float(robot.control_dt)
@@ -129,22 +154,42 @@ def simulate(robot: Any, agent: Any, teacher: Any, spec: RunSpec) -> Series:
         end=np.full(B, -1, dtype=np.int64),
         status=["completed"] * B,
     )
-    recs = [Recorder(d / "tb", step_seconds=dt) for d in spec.run_dirs]
     gammas = np.asarray(spec.gammas, dtype=np.float64)
     run_stats = _RunningStats(B, floor, spec.coverage_boxes)
     fig_steps = int(round(spec.figure_every / dt)) if spec.figure_every > 0 else 0
     ckpt_steps = int(round(spec.checkpoint_every / dt)) if spec.checkpoint_every > 0 else 0
     w10, w60 = int(round(10.0 / dt)), int(round(60.0 / dt))
-    bar = _progress(spec.progress, spec.duration)
     alive = np.ones(B, dtype=bool)
+    faults = {**FAULT_DEFAULTS, **(spec.faults or {})}
 
     offsets = np.array([_offset(robot, b) for b in range(B)])  # each robot's own arena/lane
+    spec.checkpoint_dir.mkdir(parents=True, exist_ok=True)
+    motors_path = spec.checkpoint_dir / MOTORS
     x = robot.reset(seed=spec.seed)
+    t0, last_dump, wall_before = 0, 0, 0.0
+    if resume is not None:
+        x = _restore(robot, agent, resume, s, run_stats, alive, motors_path, spec, T)
+        t0 = s.steps
+        last_dump = s.steps if s.steps == T else (s.steps // spec.log_every) * spec.log_every
+        wall_before = float(resume.get("wall_seconds", 0.0))
+    recs = [Recorder(d / "tb", step_seconds=dt, purge_step=last_dump + 1 if resume else None)
+            for d in spec.run_dirs]
+    motors = MotorLog(motors_path, B, robot.n_motors, capacity=max(spec.log_every, 1), start=t0)
+    mbuf = torch.from_numpy(motors.buf)
+    checks = _FaultChecks(agent, B, faults)
+    dead = None  # torch bool [B, 1] once a robot is stopped: its motors are held at zero
+    if not alive.all():
+        dead = torch.from_numpy(~alive)[:, None]
+    bar = _progress(spec.progress, spec.duration)
+    if bar is not None and t0:
+        bar.n = round(t0 * dt, 2)
+    stop = _StopSignals()
+    ctx = _LoopContext(agent, spec, s, motors, recs, x)
     wall0 = time.perf_counter()
-    last_dump = 0
-    t = 0
+    t = t0
     try:
-        for t in range(T):
+        stop.install()
+        for t in range(t0, T):
             # ---- the loop: agent, robot, state -> preallocated arrays
             y = agent.step(x)
             if t % every == 0:
@@ -152,6 +197,10 @@ def simulate(robot: Any, agent: Any, teacher: Any, spec: RunSpec) -> Series:
                 s.y[t // every] = y.detach().numpy()
             if not torch.isfinite(y).all():
                 y = _freeze_diverged(y, alive, s, t, "diverged (non-finite motor values)")
+                dead = torch.from_numpy(~alive)[:, None]
+            if dead is not None:
+                y = y.masked_fill(dead, 0.0)
+            mbuf[t - motors.start] = y
             x = robot.step(y)
             st = robot.state()
             s.v[t] = st.v
@@ -160,30 +209,51 @@ def simulate(robot: Any, agent: Any, teacher: Any, spec: RunSpec) -> Series:
             if has_k:
                 s.k[t] = teacher.k_at(t)
             s.steps = t + 1
-            # ---- decimated: logs, running measures, figures, checkpoints, progress
+            # ---- decimated: logs, running measures, faults, figures, checkpoints, progress
             if s.steps % spec.log_every == 0 or s.steps == T:
-                _dump(recs, s, last_dump, s.steps, run_stats, agent, gammas, w10, w60)
+                diag = _dump(recs, s, last_dump, s.steps, run_stats, agent, gammas, w10, w60)
                 last_dump = s.steps
+                motors.flush(s.steps)
+                if checks.run(diag, st, alive, s, ctx):
+                    dead = torch.from_numpy(~alive)[:, None]
+                    if not alive.any():
+                        log.error("all robots stopped at t=%.2fs; ending the run", s.steps * dt)
+                        break
                 if bar is not None:
                     _update_bar(bar, s, dt, wall0, w10)
             if fig_steps and s.steps % fig_steps == 0:
                 _figures(recs, agent, s, floor)
             if ckpt_steps and s.steps % ckpt_steps == 0:
-                _checkpoint(agent, spec, s)
-    except KeyboardInterrupt:
-        s.status = ["interrupted" if a else st_ for a, st_ in zip(alive, s.status, strict=True)]
+                ctx.x = x
+                _checkpoint(ctx, alive)
+            if stop.signum is not None:
+                break
+    except KeyboardInterrupt:  # a SIGINT that reached us outside the handler (not main thread)
+        stop.signum = signal.SIGINT
     except (ValueError, RuntimeError) as e:  # the robot refused (e.g. blew up): keep the data
         msg = f"error at t={s.steps * dt:.2f}s: {e}"
+        log.error("%s", msg)
         s.status = [msg if a else st_ for a, st_ in zip(alive, s.status, strict=True)]
     finally:
+        stop.restore()
         if bar is not None:
             bar.close()
-    wall = time.perf_counter() - wall0
+    wall = time.perf_counter() - wall0 + wall_before
+    interrupted = stop.signum is not None
+    if interrupted:
+        why = f"interrupted at t={s.steps * dt:.2f}s ({signal.Signals(stop.signum).name})"
+        log.warning("%s: checkpoint and outputs written; resume with resume=true", why)
+        s.status = [why if a else st_ for a, st_ in zip(alive, s.status, strict=True)]
+    ended = s.end.copy()
     s.end = np.where(s.end < 0, s.steps, s.end)
 
     if s.steps > 0:
         _figures(recs, agent, s, floor)
-    _checkpoint(agent, spec, s)
+    ctx.x = x
+    ctx.wall = wall
+    _checkpoint(ctx, alive, end=ended)
+    motors.close()
+    nonfinite = _nonfinite_counts(agent, B)
     for b, d in enumerate(spec.run_dirs):
         m = compute_metrics(s, b, robot, has_k, spec)
         m["wall_seconds"] = wall
@@ -191,11 +261,209 @@ def simulate(robot: Any, agent: Any, teacher: Any, spec: RunSpec) -> Series:
         m["batch_index"], m["batch_size"] = b, B
         m["gamma"] = float(gammas[b])
         m["seed"] = spec.seed + b
-        (d / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
+        m["nonfinite_sensor_values"] = nonfinite[b]
         _save_series(d / "timeseries.npz", s, b)
-        recs[b].hparams(spec.hparams[b] if spec.hparams else {"gamma": float(gammas[b])}, m)
+        _write_json(d / "metrics.json", m)
+        if not interrupted:
+            recs[b].hparams(spec.hparams[b] if spec.hparams else {"gamma": float(gammas[b])}, m)
         recs[b].close()
+    if all(st_ == "completed" for st_ in s.status):
+        motors_path.unlink(missing_ok=True)  # only needed to resume
     return s
+
+
+FAULT_DEFAULTS = {"max_param": 1e3, "max_prediction_error": 1e4, "max_closure_gap": 0.5,
+                  "max_speed": 50.0}
+
+
+class _StopSignals:
+    """SIGINT/SIGTERM handlers that only set a flag; the previous handlers come back after."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._prev: dict[int, Any] = {}
+
+    def _handler(self, signum, frame) -> None:  # noqa: ARG002
+        self.signum = signum
+
+    def install(self) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._prev[sig] = signal.signal(sig, self._handler)
+
+    def restore(self) -> None:
+        for sig, h in self._prev.items():
+            signal.signal(sig, h)
+        self._prev.clear()
+
+
+@dataclass
+class _LoopContext:
+    """What a checkpoint needs from the loop."""
+
+    agent: Any
+    spec: RunSpec
+    s: Series
+    motors: MotorLog
+    recs: list
+    x: Any
+    wall: float = 0.0
+    faulted: bool = False
+
+
+def _checkpoint(ctx: _LoopContext, alive: np.ndarray, end: np.ndarray | None = None) -> None:
+    """Motor rows fsynced, TensorBoard flushed, then checkpoint.pt written atomically."""
+    s, spec = ctx.s, ctx.spec
+    ctx.motors.sync(s.steps)
+    for r in ctx.recs:
+        r.flush()
+    n, nd = s.steps, (s.steps + s.every - 1) // s.every
+    x = ctx.x.detach().numpy() if isinstance(ctx.x, torch.Tensor) else np.asarray(ctx.x)
+    payload = {
+        "agent": ctx.agent.state_dict(),
+        "step": n,
+        "sim_seconds": n * s.dt,
+        "seed": spec.seed,
+        "gammas": list(map(float, spec.gammas)),
+        "run_dirs": [str(p) for p in spec.run_dirs],
+        "x": np.array(x, dtype=np.float64),
+        "series": {
+            "v": s.v[:n].copy(), "com_xy": s.com_xy[:n].copy(), "omega_z": s.omega_z[:n].copy(),
+            "k": None if s.k is None else s.k[:n].copy(),
+            "x": s.x[:nd].copy(), "y": s.y[:nd].copy(),
+        },
+        "alive": alive.copy(),
+        "end": (s.end if end is None else end).copy(),
+        "status": list(s.status),
+        "wall_seconds": ctx.wall,
+        "rng": rng_state(),
+        **spec.extra_checkpoint,
+    }
+    write_checkpoint(spec.checkpoint_dir / CHECKPOINT, payload)
+
+
+def _restore(robot, agent, ck: dict, s: Series, rs: _RunningStats, alive: np.ndarray,
+             motors_path: Path, spec: RunSpec, T: int) -> torch.Tensor:
+    """Replay the recorded motors on the rebuilt robot, check x, then restore agent and series."""
+    n = int(ck["step"])
+    B, m = robot.batch_size, robot.n_motors
+    if n > T:
+        raise ResumeError(f"gso-run: cannot resume: the checkpoint is at step {n}, the run has {T}")
+    rows = MotorLog.read(motors_path, n, B, m)
+    t0 = time.perf_counter()
+    x = None
+    for t in range(n):
+        x = robot.step(rows[t])
+    if n:
+        log.info("resume: replayed %d steps (%.1f s simulated) in %.1f s", n, n * s.dt,
+                 time.perf_counter() - t0)
+        got = x.detach().numpy()
+        want = np.asarray(ck["x"], dtype=np.float64)
+        if got.shape != want.shape or got.tobytes() != want.tobytes():
+            diff = float(np.nanmax(np.abs(got - want))) if got.shape == want.shape else math.nan
+            raise ResumeError(
+                f"gso-run: cannot resume: replaying {n} recorded motor steps did not reproduce the "
+                f"checkpoint's sensor values (max |dx| = {diff:.3g}); the robot, its config or the "
+                "PyBullet build differ from the run that wrote the checkpoint"
+            )
+    else:
+        x = robot.reset(seed=spec.seed)
+    agent.load_state_dict(ck["agent"])
+    set_rng_state(ck["rng"])
+    ser = ck["series"]
+    nd = ser["x"].shape[0]
+    s.v[:n], s.com_xy[:n], s.omega_z[:n] = ser["v"], ser["com_xy"], ser["omega_z"]
+    if s.k is not None:
+        s.k[:n] = ser["k"]
+    s.x[:nd], s.y[:nd] = ser["x"], ser["y"]
+    s.steps = n
+    s.end[:] = ck["end"]
+    alive[:] = ck["alive"]
+    s.status[:] = [st if not a else "completed" for st, a in zip(ck["status"], alive, strict=True)]
+    L = spec.log_every
+    for a in range(0, (n // L) * L if n < T else n, L):  # the dumps' slices, in their order
+        b = min(a + L, T)
+        d = M.direction_signal(s.k[a:b]) if s.k is not None else None
+        rs.update(s.v[a:b], d, s.com_xy[a:b])
+    return x
+
+
+class _FaultChecks:
+    """Per-robot checks after each dump: agent parameters, prediction error, physics."""
+
+    def __init__(self, agent: Any, B: int, bounds: dict[str, float]) -> None:
+        self.B = B
+        self.bounds = bounds
+        self.C = _controller_matrix(agent)
+        self.tensors = [v for v in agent.state_dict().values()
+                        if isinstance(v, torch.Tensor) and v.is_floating_point()
+                        and v.ndim >= 1 and v.shape[0] == B]
+
+    def run(self, diag: dict[str, np.ndarray], st: Any, alive: np.ndarray, s: Series,
+            ctx: _LoopContext) -> bool:
+        """Stop the robots that fail a check; True if any was stopped now."""
+        B, lim = self.B, self.bounds
+        why: list[str | None] = [None] * B
+        bad = np.zeros(B, dtype=bool)
+        for v in self.tensors:
+            bad |= ~torch.isfinite(v.reshape(B, -1)).all(1).numpy()
+        for b in np.flatnonzero(bad):
+            why[b] = "diverged: non-finite agent parameters"
+        if self.C is not None:
+            cmax = self.C.detach().abs().reshape(B, -1).amax(1).numpy()
+            for b in np.flatnonzero(cmax > lim["max_param"]):
+                why[b] = why[b] or f"diverged: max |C| = {cmax[b]:.3g} > faults.max_param = {lim['max_param']:g}"
+        pe = diag.get("prediction_error")
+        if pe is not None:
+            pe = np.broadcast_to(pe, (B,))
+            for b in np.flatnonzero(~(pe <= lim["max_prediction_error"])):
+                why[b] = why[b] or (f"diverged: prediction error {pe[b]:.3g} > "
+                                    f"faults.max_prediction_error = {lim['max_prediction_error']:g}")
+        com = np.asarray(st.com, dtype=np.float64)
+        for b in np.flatnonzero(~np.isfinite(com).all(1)):
+            why[b] = why[b] or "physics blow-up: non-finite centre of mass"
+        gap = getattr(st, "closure_gap", None)
+        if gap is not None:
+            gap = np.broadcast_to(np.asarray(gap, dtype=np.float64), (B,))
+            for b in np.flatnonzero(~(gap <= lim["max_closure_gap"])):
+                why[b] = why[b] or (f"physics blow-up: ring closure gap {gap[b]:.3g} m > "
+                                    f"faults.max_closure_gap = {lim['max_closure_gap']:g} m")
+        vel = getattr(st, "com_vel", None)
+        if vel is not None:
+            speed = np.linalg.norm(np.asarray(vel, dtype=np.float64).reshape(B, -1), axis=1)
+            for b in np.flatnonzero(~(speed <= lim["max_speed"])):
+                why[b] = why[b] or (f"physics blow-up: centre-of-mass speed {speed[b]:.3g} m/s > "
+                                    f"faults.max_speed = {lim['max_speed']:g} m/s")
+        new = [b for b in range(B) if why[b] is not None and alive[b]]
+        if not new:
+            return False
+        if not ctx.faulted:
+            ctx.faulted = True
+            ck = ctx.spec.checkpoint_dir / CHECKPOINT
+            if ck.exists():
+                shutil.copy2(ck, ctx.spec.checkpoint_dir / LAST_GOOD)
+        for b in new:
+            alive[b] = False
+            s.end[b] = s.steps
+            s.status[b] = f"{why[b]} at t={s.steps * s.dt:.2f}s"
+            log.error("robot %d stopped: %s (its data up to there is kept; last good checkpoint: %s)",
+                      b, s.status[b], ctx.spec.checkpoint_dir / LAST_GOOD)
+        return True
+
+
+def _nonfinite_counts(agent: Any, B: int) -> list[int]:
+    ctrl = getattr(agent, "controller", agent)
+    c = getattr(ctrl, "nonfinite_count", None)
+    if c is None:
+        return [0] * B
+    return [int(v) for v in np.broadcast_to(c.detach().reshape(-1).numpy(), (B,))]
+
+
+def _write_json(path: Path, obj: Any) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=2) + "\n")
+    os.replace(tmp, path)
 
 
 def compute_metrics(s: Series, b: int, robot: Any, has_k: bool, spec: RunSpec) -> dict[str, Any]:
@@ -286,7 +554,7 @@ class _RunningStats:
         return 100.0 * self.grid.mean(axis=1)
 
 
-def _dump(recs, s: Series, a: int, b: int, rs: _RunningStats, agent, gammas, w10, w60) -> None:
+def _dump(recs, s: Series, a: int, b: int, rs: _RunningStats, agent, gammas, w10, w60) -> dict:
     v = s.v[a:b]
     d = M.direction_signal(s.k[a:b]) if s.k is not None else None
     rs.update(v, d, s.com_xy[a:b])
@@ -311,6 +579,7 @@ def _dump(recs, s: Series, a: int, b: int, rs: _RunningStats, agent, gammas, w10
         for key, val in diag.items():
             r.record(f"learning/{key}", val[i] if val.size > 1 else val[0])
         r.dump(b)
+    return diag
 
 
 def _figures(recs, agent, s: Series, floor) -> None:
@@ -321,22 +590,6 @@ def _figures(recs, agent, s: Series, floor) -> None:
         if C is not None:
             r.heatmap("learning/C", C[i].detach().numpy(), n, title=f"C at t = {n * s.dt:.0f} s")
         r.trajectory("motion/trajectory", s.com_xy[:n:stride, i], n, bounds=floor)
-
-
-def _checkpoint(agent, spec: RunSpec, s: Series) -> None:
-    spec.checkpoint_dir.mkdir(parents=True, exist_ok=True)
-    payload = {
-        "agent": agent.state_dict(),
-        "step": s.steps,
-        "sim_seconds": s.steps * s.dt,
-        "seed": spec.seed,
-        "gammas": list(map(float, spec.gammas)),
-        "run_dirs": [str(p) for p in spec.run_dirs],
-        **spec.extra_checkpoint,
-    }
-    tmp = spec.checkpoint_dir / "checkpoint.pt.tmp"
-    torch.save(payload, tmp)
-    tmp.replace(spec.checkpoint_dir / "checkpoint.pt")
 
 
 def _save_series(path: Path, s: Series, b: int) -> None:
@@ -354,7 +607,10 @@ def _save_series(path: Path, s: Series, b: int) -> None:
     }
     if s.k is not None:
         arrays["k"] = s.k[:n]
-    np.savez_compressed(path, **arrays)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        np.savez_compressed(f, **arrays)
+    os.replace(tmp, path)
 
 
 def _freeze_diverged(y: torch.Tensor, alive: np.ndarray, s: Series, t: int, why: str) -> torch.Tensor:

@@ -24,15 +24,20 @@ class Recorder:
         logdir: Directory for the event files (created).
         step_seconds: Seconds per step (the control period); the TensorBoard step is the control
             step and the wall time axis is left to TensorBoard.
+        purge_step: Resuming a run: TensorBoard drops the events of earlier files at steps
+            ``>= purge_step`` (written after the checkpoint the run resumes from).
     """
 
-    def __init__(self, logdir: str | Path, step_seconds: float = 0.01) -> None:
+    def __init__(self, logdir: str | Path, step_seconds: float = 0.01,
+                 purge_step: int | None = None) -> None:
         from torch.utils.tensorboard import SummaryWriter
 
         self.logdir = Path(logdir)
         self.logdir.mkdir(parents=True, exist_ok=True)
         self.step_seconds = float(step_seconds)
-        self._writer = SummaryWriter(log_dir=str(self.logdir), flush_secs=30)
+        if purge_step is not None:
+            _wait_for_newer_name(self.logdir)
+        self._writer = SummaryWriter(log_dir=str(self.logdir), flush_secs=30, purge_step=purge_step)
         self._sums: dict[str, float] = {}
         self._counts: dict[str, int] = {}
 
@@ -134,6 +139,18 @@ class Recorder:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _wait_for_newer_name(logdir: Path) -> None:
+    """Event files are read in name order, and names start with the time in whole seconds: wait
+    (at most 1 s) until a new file sorts after the existing ones, so its purge applies to them."""
+    import time
+
+    stamps = [int(p.name.split(".")[3]) for p in logdir.glob("events.out.tfevents.*")
+              if len(p.name.split(".")) > 3 and p.name.split(".")[3].isdigit()]
+    if stamps:
+        while int(time.time()) <= max(stamps):
+            time.sleep(0.05)
 
 
 def _hp_value(v: Any) -> bool | int | float | str:

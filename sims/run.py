@@ -28,6 +28,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.utils import get_class, instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from . import checkpoint as _ck
 from . import config as _config  # registers schemas and resolvers
 from .loop import RunSpec, simulate
 
@@ -144,12 +145,22 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     _config.validate(cfg)
     run_dir = Path(run_dir)
     B = int(cfg.batch_size)
+    run_dirs = [run_dir] if B == 1 else [run_dir / f"b{b}" for b in range(B)]
+    resume = None
+    if cfg.get("resume", False):
+        done = _ck.finished_status(run_dir)
+        if done is not None:
+            print(f"gso-run: {run_dir} already completed (status: {done}); nothing to do")
+            return json.loads((run_dirs[0] / "metrics.json").read_text())
+        if (run_dir / _ck.CHECKPOINT).is_file():
+            resume = _load_resume(cfg, run_dir)
+    _ck.check_output_dir(run_dir, float(cfg.faults.min_free_mb) if "faults" in cfg else 50.0)
     run_cfgs = _run_configs(cfg, B)
     robot, agent, teacher = build(cfg)
-    run_dirs = [run_dir] if B == 1 else [run_dir / f"b{b}" for b in range(B)]
     for d, c in zip(run_dirs, run_cfgs, strict=True):
         d.mkdir(parents=True, exist_ok=True)
-        (d / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(c)))
+        if resume is None:
+            (d / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(c)))
     spec = RunSpec(
         duration=float(cfg.duration),
         seed=int(cfg.seed),
@@ -166,10 +177,15 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         coverage_boxes=int(cfg.measures.coverage_boxes),
         hparams=[_hparams(c) for c in run_cfgs],
         extra_checkpoint={"config": OmegaConf.to_container(cfg, resolve=True)},
+        faults=_faults(cfg),
     )
+    if resume is not None:
+        log.info("resuming %s from step %d (t=%.2fs)", run_dir, resume["step"], resume["sim_seconds"])
+        print(f"gso-run: resuming {run_dir} from t={resume['sim_seconds']:.2f}s "
+              f"(replaying {resume['step']} recorded motor steps first)")
     log.info("run dir %s: %d robot(s), %.0f simulated s", run_dir, B, spec.duration)
     try:
-        simulate(robot, agent, teacher, spec)
+        simulate(robot, agent, teacher, spec, resume=resume)
     finally:
         close = getattr(robot, "close", None)
         if close is not None:
@@ -184,6 +200,34 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     print(f"Metrics: {run_dirs[0] / 'metrics.json'}")
     print(f"Open TensorBoard: tensorboard --logdir {run_dir}")
     return m0
+
+
+def _faults(cfg: DictConfig) -> dict[str, float]:
+    f = cfg.get("faults")
+    if f is None:
+        return {}
+    keys = ("max_param", "max_prediction_error", "max_closure_gap", "max_speed")
+    return {k: float(f[k]) for k in keys if k in f}
+
+
+def _load_resume(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
+    """The checkpoint of ``run_dir``, checked against ``cfg`` (same config but resume/progress)."""
+    ck = _ck.load_checkpoint(run_dir / _ck.CHECKPOINT)
+    if ck.get("series") is None or ck.get("x") is None:
+        raise _ck.ResumeError(f"gso-run: cannot resume: {run_dir / _ck.CHECKPOINT} is from an older "
+                              "gso-run without the resume data; start the run again")
+    old = ck.get("config") or {}
+    new = OmegaConf.to_container(cfg, resolve=True)
+    diff = _ck.config_differences(old, new)
+    if diff:
+        raise _ck.ResumeError(
+            f"gso-run: cannot resume {run_dir}: its checkpoint was written with another config "
+            f"({'; '.join(diff[:5])}); give the same overrides (and the same sweep dir for -m)"
+        )
+    if not (run_dir / _ck.MOTORS).is_file() and int(ck["step"]) > 0:
+        raise _ck.ResumeError(f"gso-run: cannot resume: {run_dir / _ck.MOTORS} (the recorded motor "
+                              "commands the physics is replayed from) is missing")
+    return ck
 
 
 def remove_fresh_run_dir(run_dir: Path) -> bool:
@@ -217,6 +261,9 @@ def _task(cfg: DictConfig) -> None:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
         _config.validate(cfg)
+        f = cfg.get("faults")
+        if not (cfg.get("resume", False) and _ck.finished_status(run_dir) is not None):
+            _ck.check_output_dir(run_dir, float(f.min_free_mb) if f is not None else 50.0)
     except _config.ConfigError:
         logging.shutdown()
         remove_fresh_run_dir(run_dir)

@@ -8,3 +8,4 @@ eps_c: 0.1
 eps_a: 0.1
 gamma_cont: 0.005
 root_error: 3
+nonfinite: hold   # NaN/Inf sensor values: hold the last value and count it, or raise

@@ -8,3 +8,4 @@ eps_a: 0.1
 damping: 1.0e-5
 causeaware: 0.01
 extended_model: true
+nonfinite: hold   # NaN/Inf sensor values: hold the last value and count it, or raise

@@ -8,3 +8,4 @@ eps_c: 0.1
 eps_a: 0.1
 model:
   hidden: 32
+nonfinite: hold   # NaN/Inf sensor values: hold the last value and count it, or raise
