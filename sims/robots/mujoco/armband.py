@@ -31,10 +31,29 @@ from .base import (
     quat_wxyz_to_xyzw,
 )
 
-__all__ = ["MujocoArmband", "armband_mjcf", "INTEGRATORS"]
+__all__ = [
+    "MujocoArmband",
+    "armband_mjcf",
+    "auto_physics_dt",
+    "INTEGRATORS",
+    "STIFFNESS_STEP_LIMIT",
+]
 
 #: Integrators accepted by ``integrator=``.
 INTEGRATORS = ("implicit", "implicitfast", "RK4", "Euler")
+
+#: Largest ``kp · physics_dt²`` (N·m·s²/rad) of the default step: the reference ring (kp 5) at
+#: 0.01 s. The m = 40 ring (kp 27) exploded at 0.01 s under chatter (held only by the speed cap) and
+#: left the weld 0.07–0.12 m open at 0.005 s; at 0.0025 s it held (docs/mujoco.md).
+STIFFNESS_STEP_LIMIT = 5e-4
+
+
+def auto_physics_dt(description: ArmbandDescription) -> float:
+    """The largest step 0.01 / 2^k (s) with ``kp · dt² ≤ STIFFNESS_STEP_LIMIT``."""
+    dt = 0.01
+    while description.servo_spec.kp * dt * dt > STIFFNESS_STEP_LIMIT * (1 + 1e-9) and dt > 1e-4:
+        dt /= 2.0
+    return dt
 
 
 def _f(x: float) -> str:
@@ -83,8 +102,8 @@ def armband_mjcf(
     lanes_y: list[float],
     *,
     integrator: str = "implicit",
-    weld_solref: tuple[float, float] = (0.02, 1.0),
-    weld_solimp: tuple[float, float, float] = (0.95, 0.99, 0.001),
+    weld_solref: tuple[float, float] | None = None,
+    weld_solimp: tuple[float, float, float] = (0.99, 0.999, 0.001),
     contact_solref: tuple[float, float] = (0.02, 1.0),
 ) -> str:
     """MJCF text of B ARMBAND rings (robot b centred at y = ``lanes_y[b]``) on a ground plane.
@@ -93,7 +112,8 @@ def armband_mjcf(
         description: The ring (geometry, masses, servo, physics).
         lanes_y: World y of each ring's centre plane.
         integrator: MuJoCo integrator.
-        weld_solref: ``solref`` of the closing weld.
+        weld_solref: ``solref`` of the closing weld (None: timeconst 2 · physics_dt, the stiffest
+            MuJoCo integrates stably, damping ratio 1).
         weld_solimp: ``solimp`` of the closing weld.
         contact_solref: ``solref`` of the plate contacts (timeconst, dampratio).
 
@@ -103,6 +123,8 @@ def armband_mjcf(
     d = description
     m = d.segments
     p = d.plate
+    if weld_solref is None:
+        weld_solref = (2.0 * d.physics.physics_dt, 1.0)
     sv = d.servo_spec
     alpha = 2.0 * math.pi / m
     step_quat = _vec(math.cos(alpha / 2), 0.0, -math.sin(alpha / 2), 0.0)  # rot_y(−2π/m), wxyz
@@ -177,8 +199,8 @@ class MujocoArmband(MujocoBatchedRobot):
     Args:
         segments: m, number of plates (3 … 128).
         batch_size: B rings, side by side along +y (``lane_spacing`` apart; they never collide).
-        physics_dt: Physics step, s (0.01 / integer). None: 0.01 s (one step per control step;
-            the implicit integrator holds the ring at that step, docs/mujoco.md).
+        physics_dt: Physics step, s (0.01 / integer). None: :func:`auto_physics_dt` (0.01 s, one
+            step per control step, up to m = 13; 0.0025 s at m = 40; docs/mujoco.md).
         solver_iterations: Constraint solver iterations (1 … 1000).
         ground_friction: Coulomb friction of plates on the ground.
         servo_kp: PD gain at m = 13, N·m/rad (scaled by (m/13)^servo_scaling_exponent).
@@ -220,8 +242,12 @@ class MujocoArmband(MujocoBatchedRobot):
         kp = check_float("servo_kp", servo_kp, 0.0, 1e4, low_open=True)
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+        if physics_dt is None:
+            physics_dt = auto_physics_dt(
+                armband_description(m, servo_kp=kp, servo_scaling_exponent=p_exp)
+            )
         physics = PhysicsSpec(
-            physics_dt=check_physics_dt(0.01 if physics_dt is None else physics_dt),
+            physics_dt=check_physics_dt(physics_dt),
             solver_iterations=check_int("solver_iterations", solver_iterations, 1, 1000),
             ground_friction=check_float("ground_friction", ground_friction, 0.0, 10.0),
             speed_cap=None
@@ -330,7 +356,8 @@ class MujocoArmband(MujocoBatchedRobot):
         bsz, m = self.batch_size, self.segments
         ids = self._plate_ids
         flat = ids.reshape(-1)
-        pos = d.xpos[flat].reshape(bsz, m, 3)
+        pos = d.xipos[flat].reshape(bsz, m, 3)  # plate centres (plates 1 … m − 1: the COM)
+        pos[:, 0] = d.xpos[ids[:, 0]]  # plate 0's centre is its root half's frame
         quat = quat_wxyz_to_xyzw(d.xquat[flat]).reshape(bsz, m, 4)
         rot = d.xmat[flat].reshape(bsz, m, 3, 3)
         mj.mj_subtreeVel(self._model, d)

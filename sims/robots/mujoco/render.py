@@ -8,6 +8,8 @@ TWOWHEELED), so a frame is never blank.
 
 from __future__ import annotations
 
+import os
+import sys
 from typing import Any
 
 import numpy as np
@@ -15,7 +17,7 @@ import numpy as np
 from ..armband import _quat_to_mats
 from ..description import ArmbandDescription, TwoWheeledDescription
 
-__all__ = ["render_frame", "rasterise_poses"]
+__all__ = ["render_frame", "rasterise_poses", "gl_backend"]
 
 _BG = np.array([235, 235, 240], dtype=np.uint8)
 
@@ -101,6 +103,23 @@ def rasterise_poses(
     return img
 
 
+def gl_backend() -> str:
+    """The OpenGL platform ``mujoco`` chose when it was imported (``MUJOCO_GL``), or ``"none"``.
+
+    MuJoCo fixes it at import; a GLFW context without a display aborts the process (no Python
+    exception), so :func:`render_frame` only asks for one where it can exist.
+    """
+    gl = sys.modules.get("mujoco.rendering.classic.gl_context")
+    chosen = getattr(gl, "_MUJOCO_GL", None) if gl is not None else None
+    if chosen is None:
+        return "none"
+    if chosen in ("egl", "osmesa"):
+        return chosen
+    if chosen in ("", "glfw", "glx", "enable", "enabled", "on", "true", "1"):
+        return "glfw" if os.environ.get("DISPLAY") else "none"
+    return "none"
+
+
 def render_frame(
     robot: Any,
     b: int = 0,
@@ -124,7 +143,8 @@ def render_frame(
     if not (16 <= int(width) <= 640 and 16 <= int(height) <= 480):
         raise ValueError(f"width, height must be in 16…640 × 16…480, got {width} × {height}")
     state = robot.state()
-    if getattr(robot, "render_backend", None) != "raster":
+    robot.render_backend = getattr(robot, "render_backend", None)
+    if getattr(robot, "render_backend", None) != "raster" and gl_backend() != "none":
         try:
             mj = robot.mujoco
             key = (int(width), int(height))
