@@ -351,3 +351,19 @@ def test_too_many_obstacles() -> None:
     with pytest.raises(ValueError, match="n_obstacles"):
         robot.reset(seed=0)
     robot.close()
+
+
+def test_speed_cap_limits_link_speeds() -> None:
+    robot = Armband(segments=13, speed_cap=10.0)
+    robot.reset(seed=0)
+    robot.client.resetBaseVelocity(robot._bodies[0], [30.0, 0.0, 5.0], [0.0, 20.0, 0.0])
+    robot.step(np.zeros((1, 13)))
+    assert robot.speed_cap_hits >= 1
+    assert robot.link_speeds().max() <= 10.0 + 1e-9
+    free = Armband(segments=13, speed_cap=None)
+    free.reset(seed=0)
+    free.client.resetBaseVelocity(free._bodies[0], [30.0, 0.0, 5.0], [0.0, 20.0, 0.0])
+    free.step(np.zeros((1, 13)))
+    assert free.link_speeds().max() > 10.0
+    robot.close()
+    free.close()
