@@ -1,11 +1,11 @@
 # @package _global_
-# The demo (`make run`): ARMBAND m = 13, SeMoX + cross-motor coupling k = 1, γ_S = 0.003, 3 min.
+# The demo (`make run`): ARMBAND m = 13, SeMoX + cross-motor coupling k = 1, γ_S = 0.003, 4 min (it starts rolling after 1.5-2 min).
 defaults:
   - override /robot: armband
   - override /controller: semox
   - override /teacher: cross_motor
 experiment_name: demo
-duration: 180.0
+duration: 240.0
 seed: 1
 robot:
   segments: 13
