@@ -367,3 +367,27 @@ def test_speed_cap_limits_link_speeds() -> None:
     assert free.link_speeds().max() > 10.0
     robot.close()
     free.close()
+
+
+@pytest.mark.parametrize(("name", "cls"), [("armband", Armband), ("twowheeled", TwoWheeled)])
+def test_configs_match_constructors(name: str, cls: type) -> None:
+    import dataclasses
+    import inspect
+    from pathlib import Path
+
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+
+    from sims.robots.configs import ArmbandConfig, TwoWheeledConfig
+
+    schema = ArmbandConfig if name == "armband" else TwoWheeledConfig
+    yaml = OmegaConf.load(Path(__file__).parent.parent / "conf" / "robot" / f"{name}.yaml")
+    params = set(inspect.signature(cls.__init__).parameters) - {"self"}
+    assert set(yaml.keys()) - {"_target_"} == params
+    assert {f.name for f in dataclasses.fields(schema)} - {"_target_"} == params
+    for f in dataclasses.fields(schema):  # same defaults in schema, yaml and constructor
+        if f.name != "_target_":
+            assert yaml[f.name] == f.default == inspect.signature(cls).parameters[f.name].default
+    robot = instantiate(OmegaConf.merge(OmegaConf.structured(schema), yaml))
+    assert isinstance(robot, cls)
+    robot.close()
