@@ -602,3 +602,50 @@ def test_too_many_obstacles() -> None:
     with pytest.raises(ValueError, match="n_obstacles"):
         robot.reset(seed=0)
     robot.close()
+
+
+# ---------------------------------------------------------------- guided protocol (Fig. 5 set-up)
+def run_guided(k: int, seconds: float, seed: int = 0, batch: int = 2, m: int = 13) -> dict:
+    """SeMoX + cross-motor coupling (γ 0.003) on MuJoCo ARMBAND; robot b has noise seed seed + b.
+
+    Returns the speed series [T/10, B] (every 0.1 s), the worst closure gap and the onset
+    (``time_to_start``, 10-s window, 0.2 m/s) of each robot in the guided direction.
+    """
+    from gso_torch import GuidedAgent, SeMoX
+    from gso_torch.teachers import CrossMotorTeacher
+    from sims.metrics import time_to_start
+
+    torch.manual_seed(seed)
+    robot = MujocoArmband(segments=m, batch_size=batch)
+    ctrl = SeMoX(m, m, c_init=0.5, gamma_cont=0.005, gamma_teach=0.003, batch_size=batch)
+    agent = GuidedAgent(ctrl, CrossMotorTeacher(m, k=k, threshold=0.4))
+    x = robot.reset(seed=seed)
+    vs, gap = [], 0.0
+    with torch.no_grad():
+        for t in range(int(round(seconds / 0.01))):
+            x = robot.step(agent.step(x))
+            if t % 10 == 0:
+                s = robot.state()
+                vs.append(s.v.copy())
+                gap = max(gap, float(s.closure_gap.max()))
+    robot.close()
+    v = np.array(vs)
+    direction = 2 * k - 1
+    onset = [time_to_start(v[:, b], 0.1, direction) for b in range(batch)]
+    return {"v": v, "gap": gap, "onset": onset, "direction": direction}
+
+
+def test_guided_smoke() -> None:
+    r = run_guided(1, 10.0)
+    assert np.all(np.isfinite(r["v"])) and r["gap"] < 0.05
+    assert r["v"].shape == (100, 2)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("k", [1, 0])
+def test_guided_rolls_the_way_k_says(k: int) -> None:
+    r = run_guided(k, 600.0)
+    late = r["v"][-2000:].mean(axis=0)  # the last 200 s
+    print(f"k={k}: mean v last 200 s {late}, onset {r['onset']}, worst gap {r['gap']:.4f}")
+    assert r["gap"] < 0.05
+    assert np.all(r["direction"] * late > 0.1), late
