@@ -1,0 +1,111 @@
+"""Soak: 8 batched runs with checkpoints (and one interrupt + resume); memory flat, no fd leak.
+
+The slow test is the issue's: 8 batched ARMBAND robots, 30 simulated minutes, a checkpoint every
+simulated minute (``pytest -m slow tests/test_soak.py``, about half an hour on one core). The
+unmarked variant runs the same code on the fake ring for 30 simulated seconds.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import CONF
+from hydra import compose, initialize_config_dir
+
+import sims.run as R
+
+PAGE = os.sysconf("SC_PAGE_SIZE")
+
+
+def rss_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * PAGE / 1e6
+
+
+def n_fds() -> int:
+    """Open file descriptors, without matplotlib's font files (its font cache keeps them open
+    for the life of the process once the first figure is drawn: not a per-run leak)."""
+    n = 0
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            target = os.readlink(f"/proc/self/fd/{fd}")
+        except OSError:  # the fd of the listing itself
+            continue
+        n += "mpl-data/fonts" not in target
+    return n
+
+
+def cfg(*overrides: str):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose(config_name="config", overrides=list(overrides))
+
+
+def soak(tmp_path: Path, monkeypatch, args: tuple[str, ...], every: int, interrupt_at: int) -> dict:
+    """Run ``args`` with RSS and open fds sampled every ``every`` steps; SIGTERM at
+    ``interrupt_at``, then resume. Returns the samples of the resumed part and the fd counts."""
+    samples: list[tuple[int, float, int]] = []
+    orig = R.build
+
+    def sampling_build(c):
+        robot, agent, teacher = orig(c)
+        step, n = robot.step, [0]
+
+        def sampled(y):
+            n[0] += 1
+            if n[0] % every == 0:
+                samples.append((n[0], rss_mb(), n_fds()))
+            if n[0] == interrupt_at:
+                os.kill(os.getpid(), signal.SIGTERM)
+            return step(y)
+
+        robot.step = sampled
+        return robot, agent, teacher
+
+    monkeypatch.setattr(R, "build", sampling_build)
+    fds0 = n_fds()
+    R.run(cfg(*args), tmp_path)
+    status = json.loads((tmp_path / "b0" / "metrics.json").read_text())["status"]
+    assert status.startswith("interrupted")
+    fds_between = n_fds()
+    first = len(samples)
+    resume_from, interrupt_at = interrupt_at, -1
+    R.run(cfg(*args, "resume=true"), tmp_path)
+    fds1 = n_fds()
+    for b in range(8):
+        assert json.loads((tmp_path / f"b{b}" / "metrics.json").read_text())["status"] == "completed"
+    replayed = samples[first:]  # the resumed run: the replay (no outputs open yet), then the loop
+    return {"samples": [x for x in replayed if x[0] > resume_from], "fds": (fds0, fds_between, fds1)}
+
+
+def check_flat(res: dict, max_growth_mb: float) -> None:
+    fds0, fds_between, fds1 = res["fds"]
+    assert fds_between == fds0 and fds1 == fds0, res["fds"]  # every file and client closed
+    s = np.array(res["samples"], dtype=np.float64)
+    assert np.ptp(s[:, 2]) == 0, f"open files changed during the run: {sorted(set(s[:, 2]))}"
+    # memory: no growth per step. Checkpoints and figures make transient peaks of a few MB
+    # (and matplotlib fills its caches at the first figures), so compare the medians of the
+    # second and the last quarter of the run.
+    q = len(s) // 4
+    growth = np.median(s[-q:, 1]) - np.median(s[q : 2 * q, 1])
+    steps = s[-1, 0] - s[q, 0]
+    assert growth < max_growth_mb, f"RSS grew {growth:.1f} MB over {steps:.0f} steps"
+
+
+def test_soak_short(tmp_path, monkeypatch) -> None:
+    args = ("robot=fake_ring", "batch_size=8", "duration=30", "checkpoint_every=3",
+            "figure_every=3", "progress=false")
+    res = soak(tmp_path, monkeypatch, args, every=25, interrupt_at=567)
+    check_flat(res, max_growth_mb=4.0)
+
+
+@pytest.mark.slow
+def test_soak_armband_8x30min(tmp_path, monkeypatch) -> None:
+    args = ("robot=armband", "robot.segments=13", "teacher.k=1", "guidance.gamma=0.003",
+            "batch_size=8", "duration=1800", "checkpoint_every=60", "progress=false")
+    res = soak(tmp_path, monkeypatch, args, every=1000, interrupt_at=54321)
+    check_flat(res, max_growth_mb=20.0)
