@@ -105,8 +105,8 @@ def test_model_matches_description(m: int) -> None:
 
 
 # ---------------------------------------------------------------- cross-engine agreement
-#: PyBullet's ring rolls 5–13 % faster one way than the other (0.5 Hz, D = +1); MuJoCo's is
-#: symmetric and matches the slower direction: measured in docs/mujoco.md.
+#: PyBullet's ring rolls 5–13 % faster with D = +1 than with D = −1; MuJoCo's is symmetric (it rolls
+#: without slip) and matches the slower direction: measured in docs/mujoco.md.
 _PB_FAST = pytest.mark.xfail(
     reason="PyBullet's D=+1 at 0.5 Hz is 13 % faster than its own D=-1 and than MuJoCo "
     "(docs/mujoco.md); agreement 15 %",
@@ -130,7 +130,7 @@ def test_wave_speed_agrees_with_pybullet(f: float, d: int) -> None:
 def test_wave_speed_agrees_with_pybullet_40(d: int) -> None:
     mj = mean_speed(MujocoArmband(segments=40), 40, 0.25, d)
     pb = mean_speed(Armband(segments=40), 40, 0.25, d)
-    assert abs(mj - pb) <= 0.12 * abs(pb), (mj, pb)
+    assert abs(mj - pb) <= 0.10 * abs(pb), (mj, pb)
 
 
 # ---------------------------------------------------------------- ARMBAND behaviour
