@@ -87,7 +87,7 @@ def render_live(
     pitch: float = -20.0,
 ) -> np.ndarray:
     """A still image of robot ``b`` in its own world; the camera looks at its centre of mass."""
-    com = robot.state().com[b]
+    com = robot.state().com[b] + robot.origins[b]  # state() is relative to the robot's lane
     yaw = _default_yaw(robot.description) if yaw is None else yaw
     return camera_image(
         robot.client,

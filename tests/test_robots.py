@@ -236,6 +236,9 @@ def test_state_fields_and_attributes() -> None:
     assert robot.n_sensors == robot.n_motors == 13
     assert robot.control_dt == 0.01 and robot.segment_length == 0.4
     assert robot.arena_bounds is None and robot.description.segments == 13
+    # positions are relative to each robot's lane: both robots start at the same coordinates
+    np.testing.assert_allclose(s.com[0], s.com[1], atol=1e-9)
+    np.testing.assert_allclose(robot.origins[1] - robot.origins[0], [0.0, robot.lane_spacing, 0.0])
     robot.close()
 
 

@@ -312,6 +312,14 @@ class Armband(BatchedRobot):
                 body, last, [-tv[0], -tv[1], -tv[2]], world, physicsClientId=cid
             )
 
+    @property
+    def origins(self) -> np.ndarray:
+        """World position [B, 3] of each robot's own frame (its lane); ``state()`` is relative."""
+        lanes = self.lane_offset + np.arange(self.batch_size)
+        out = np.zeros((self.batch_size, 3))
+        out[:, 1] = lanes * self.lane_spacing
+        return out
+
     def link_speeds(self) -> np.ndarray:
         """Linear speeds [B, m] of all plate centres, m/s (base plate first).
 
@@ -383,4 +391,7 @@ class Armband(BatchedRobot):
                 z = pos[0] + rot[0] @ np.array([-half_seg, side * hw, 0.0])
                 g = max(g, float(np.linalg.norm(a - z)))
             gap[b] = g
+        org = self.origins
+        com -= org
+        poses[:, :, :3] -= org[:, None, :]
         return RobotState(com, vel, v, wz, heading, poses, gap)

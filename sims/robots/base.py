@@ -21,6 +21,10 @@ __all__ = ["RobotState", "BatchedRobot", "check_int", "check_float"]
 class RobotState:
     """What the metrics need, for B robots (numpy arrays, float64).
 
+    Positions are relative to each robot's own frame (``robot.origins[b]``: its lane, or its
+    arena's centre), so every robot of a batch starts at the same coordinates and
+    ``robot.arena_bounds`` applies to all of them.
+
     Attributes:
         com: Centre of mass, m, [B, 3].
         com_vel: Centre-of-mass velocity, m/s, [B, 3].
@@ -289,9 +293,14 @@ class BatchedRobot:
 
     def _follow_camera(self) -> None:
         """GUI only: keep the camera on robot 0's centre of mass."""
-        com = self._state().com[0]
+        com = self._state().com[0] + self.origins[0]
         cam = self.client.getDebugVisualizerCamera()
         self.client.resetDebugVisualizerCamera(cam[10], cam[8], cam[9], com.tolist())
+
+    @property
+    def origins(self) -> np.ndarray:
+        """World position [B, 3] of each robot's own frame."""
+        return np.zeros((self.batch_size, 3))
 
     def _after_control_step(self) -> None:
         """Hook run after the substeps of each control step (speed cap)."""

@@ -115,6 +115,13 @@ class TwoWheeled(BatchedRobot):
         self._offsets: list[tuple[float, float]] = []
         self._wheels = [0, 1]
 
+    @property
+    def origins(self) -> np.ndarray:
+        """World position [B, 3] of each robot's arena centre; ``state()`` is relative to it."""
+        out = np.zeros((self.batch_size, 3))
+        out[:, :2] = [self.robot_offset(b) for b in range(self.batch_size)]
+        return out
+
     def robot_offset(self, b: int) -> tuple[float, float]:
         """World (x, y) of robot b's start point (its arena's centre)."""
         b = self.lane_offset + b
@@ -254,4 +261,7 @@ class TwoWheeled(BatchedRobot):
             poses[b, 0] = list(axle) + list(bq)
             poses[b, 1] = list(ls[0][0]) + list(ls[0][1])
             poses[b, 2] = list(ls[1][0]) + list(ls[1][1])
+        org = self.origins
+        com -= org
+        poses[:, :, :3] -= org[:, None, :]
         return RobotState(com, vel, v, wz, heading, poses, np.zeros(bsz))
