@@ -252,7 +252,7 @@ def simulate(robot: Any, agent: Any, teacher: Any, spec: RunSpec,
         _figures(recs, agent, s, floor)
     ctx.x = x
     ctx.wall = wall
-    _checkpoint(ctx, alive, end=ended)
+    _checkpoint(ctx, alive, end=ended, final=True)
     motors.close()
     nonfinite = _nonfinite_counts(agent, B)
     for b, d in enumerate(spec.run_dirs):
@@ -313,8 +313,13 @@ class _LoopContext:
     faulted: bool = False
 
 
-def _checkpoint(ctx: _LoopContext, alive: np.ndarray, end: np.ndarray | None = None) -> None:
-    """Motor rows fsynced, TensorBoard flushed, then checkpoint.pt written atomically."""
+def _checkpoint(ctx: _LoopContext, alive: np.ndarray, end: np.ndarray | None = None,
+                final: bool = False) -> None:
+    """Motor rows fsynced, TensorBoard flushed, then checkpoint.pt written atomically.
+
+    The final checkpoint of a run whose robots all completed has no series (``None``): the run
+    is not resumed (its motor log is deleted) and timeseries.npz holds them.
+    """
     s, spec = ctx.s, ctx.spec
     ctx.motors.sync(s.steps)
     for r in ctx.recs:
@@ -329,10 +334,10 @@ def _checkpoint(ctx: _LoopContext, alive: np.ndarray, end: np.ndarray | None = N
         "gammas": list(map(float, spec.gammas)),
         "run_dirs": [str(p) for p in spec.run_dirs],
         "x": np.array(x, dtype=np.float64),
-        "series": {
-            "v": s.v[:n].copy(), "com_xy": s.com_xy[:n].copy(), "omega_z": s.omega_z[:n].copy(),
-            "k": None if s.k is None else s.k[:n].copy(),
-            "x": s.x[:nd].copy(), "y": s.y[:nd].copy(),
+        "series": None if final and all(st == "completed" for st in s.status) else {
+            "v": s.v[:n], "com_xy": s.com_xy[:n], "omega_z": s.omega_z[:n],
+            "k": None if s.k is None else s.k[:n],
+            "x": s.x[:nd], "y": s.y[:nd],
         },
         "alive": alive.copy(),
         "end": (s.end if end is None else end).copy(),

@@ -214,8 +214,8 @@ def _load_resume(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """The checkpoint of ``run_dir``, checked against ``cfg`` (same config but resume/progress)."""
     ck = _ck.load_checkpoint(run_dir / _ck.CHECKPOINT)
     if ck.get("series") is None or ck.get("x") is None:
-        raise _ck.ResumeError(f"gso-run: cannot resume: {run_dir / _ck.CHECKPOINT} is from an older "
-                              "gso-run without the resume data; start the run again")
+        raise _ck.ResumeError(f"gso-run: cannot resume: {run_dir / _ck.CHECKPOINT} holds no resume "
+                              "data (a completed run's, or an older gso-run's); start the run again")
     old = ck.get("config") or {}
     new = OmegaConf.to_container(cfg, resolve=True)
     diff = _ck.config_differences(old, new)

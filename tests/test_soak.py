@@ -105,7 +105,11 @@ def test_soak_short(tmp_path, monkeypatch) -> None:
 
 @pytest.mark.slow
 def test_soak_armband_8x30min(tmp_path, monkeypatch) -> None:
+    """``GSO_SOAK_DURATION=120`` gives a shorter variant on the real robot (default 1800 s)."""
+    duration = float(os.environ.get("GSO_SOAK_DURATION", "1800"))
+    steps = int(duration * 100)
     args = ("robot=armband", "robot.segments=13", "teacher.k=1", "guidance.gamma=0.003",
-            "batch_size=8", "duration=1800", "checkpoint_every=60", "progress=false")
-    res = soak(tmp_path, monkeypatch, args, every=1000, interrupt_at=54321)
+            "batch_size=8", f"duration={duration:g}", f"checkpoint_every={duration / 30:g}",
+            f"figure_every={duration / 30:g}", "progress=false")
+    res = soak(tmp_path, monkeypatch, args, every=max(1, steps // 200), interrupt_at=int(steps * 0.3) + 21)
     check_flat(res, max_growth_mb=20.0)
