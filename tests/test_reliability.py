@@ -66,16 +66,8 @@ class NanRobot(FakeRobot):
         return x
 
 
-class ExplodingRobot(FakeRobot):
-    """Robot 1's ring opens (closure gap 1 m) from step 120 on."""
-
-    def reset(self, seed: int = 0) -> torch.Tensor:
-        self._n = 0
-        return super().reset(seed)
-
-    def step(self, y):
-        self._n += 1
-        return super().step(y)
+class ExplodingRobot(KillRobot):
+    """Robot 1's ring opens (closure gap 1 m) from step 120 on (and it can be killed)."""
 
     def state(self):
         st = super().state()
@@ -313,6 +305,18 @@ def test_physics_blow_up_stops_that_robot_only(tmp_path) -> None:
     good = torch.load(tmp_path / "checkpoint_last_good.pt", weights_only=False)
     assert good["step"] == 100 and list(good["status"]) == ["completed", "completed"]
     assert (tmp_path / "motors.f64").exists()  # kept: the last good checkpoint can be resumed
+
+
+def test_resume_after_a_fault_keeps_the_stopped_robot_stopped(tmp_path, monkeypatch) -> None:
+    args = ("robot=explode_ring", "batch_size=2", "duration=2", "progress=false", "figure_every=0",
+            "checkpoint_every=0.5")
+    R.run(cfg(*args), tmp_path / "ref")
+    kill_at(monkeypatch, 163)
+    R.run(cfg(*args), tmp_path / "run")
+    monkeypatch.delenv("GSO_TEST_KILL_STEP")
+    R.run(cfg(*args, "resume=true"), tmp_path / "run")
+    for b in range(2):
+        assert_same_run(tmp_path / "ref" / f"b{b}", tmp_path / "run" / f"b{b}")
 
 
 def test_diverging_agent_is_stopped_with_its_last_good_checkpoint(tmp_path) -> None:
