@@ -94,8 +94,8 @@ def test_model_matches_description(m: int) -> None:
     np.testing.assert_allclose(model.jnt_range[1 : m + 1], [[sv.stop_low, sv.stop_high]] * m)
     total = robot.description.plate.mass * m
     assert model.body_subtreemass[1] == pytest.approx(total)
-    assert model.opt.timestep == {13: 0.01, 40: 0.0025}[m]
-    assert robot.physics.substeps == {13: 1, 40: 4}[m]
+    assert model.opt.timestep == {13: 0.005, 40: 0.0025}[m]
+    assert robot.physics.substeps == {13: 2, 40: 4}[m]
     x = robot.reset(seed=0)
     s = robot.state()
     assert s.closure_gap.max() < 1e-9  # built closed
@@ -109,7 +109,7 @@ def test_model_matches_description(m: int) -> None:
 #: without slip) and matches the slower direction: measured in docs/mujoco.md.
 _PB_FAST = pytest.mark.xfail(
     reason="PyBullet's D=+1 at 0.5 Hz is 13 % faster than its own D=-1 and than MuJoCo "
-    "(docs/mujoco.md); agreement 15 %",
+    "(docs/mujoco.md); agreement 14–15 %",
     strict=False,
 )
 
@@ -169,7 +169,7 @@ def run_chatter(seconds: float, m: int = 13) -> float:
     robot.reset(seed=3)
     rng = np.random.default_rng(0)
     worst = 0.0
-    top = robot.description.circumradius + 0.5  # no flight
+    top = max(2.0, robot.description.circumradius + 0.5)  # no flight (PyBullet test: 2.0)
     for t in range(int(seconds / 0.01)):
         robot.step(rng.uniform(-1.0, 1.0, (1, m)))
         if t % 10 == 0:
@@ -497,6 +497,12 @@ def test_factory_and_hydra_configs(compose_cfg) -> None:
         make_robot("armband", "ode")
     with pytest.raises(ValueError, match="kind"):
         make_robot("hexapod")
+    # the factory as a Hydra target with an engine key (the proposed PyBullet-side integration)
+    for engine, cls in (("mujoco", MujocoArmband), ("pybullet", Armband)):
+        node = {"_target_": "sims.robots.mujoco.armband", "engine": engine, "segments": 5}
+        robot = instantiate(node, batch_size=2, _convert_="all")
+        assert isinstance(robot, cls) and robot.batch_size == 2
+        robot.close()
     for name, cls in (("armband_mujoco", MujocoArmband), ("twowheeled_mujoco", MujocoTwoWheeled)):
         cfg = compose_cfg(f"robot={name}", hydra=False)
         robot = instantiate(cfg.robot, batch_size=2, _convert_="all")

@@ -3,7 +3,7 @@
 _target_: sims.robots.mujoco.MujocoArmband  # class to build
 segments: 13  # m, number of plates (3 … 128).
 batch_size: 1  # B robots in one model.
-physics_dt: null  # Physics step, s (0.01 / integer); null: 0.01 up to m = 13, else kp·dt² ≤ 5e-4 (0.0025 at m = 40).
+physics_dt: null  # Physics step, s (0.01 / integer); null: largest 0.01/2^k with kp·dt² ≤ 1.75e-4 (0.005 at m = 13, 0.0025 at m = 40).
 solver_iterations: 50  # Constraint solver iterations per physics step.
 ground_friction: 0.8  # Coulomb friction coefficient plate-ground.
 servo_kp: 5.0  # PD gain at m = 13, N·m/rad (MuJoCo position actuator kp).

@@ -42,14 +42,18 @@ __all__ = [
 #: Integrators accepted by ``integrator=``.
 INTEGRATORS = ("implicit", "implicitfast", "RK4", "Euler")
 
-#: Largest ``kp · physics_dt²`` (N·m·s²/rad) of the default step: the reference ring (kp 5) at
-#: 0.01 s. The m = 40 ring (kp 27) exploded at 0.01 s under chatter (held only by the speed cap) and
-#: left the weld 0.07–0.12 m open at 0.005 s; at 0.0025 s it held (docs/mujoco.md).
-STIFFNESS_STEP_LIMIT = 5e-4
+#: Largest ``kp · physics_dt²`` (N·m·s²/rad) of the default step (docs/mujoco.md). The reference
+#: ring (kp 5) at 0.01 s (5e-4) broke up after 27–36 s of random commands; at 0.005 s (1.25e-4) it
+#: held 10 minutes (gap 0.009 m). The m = 40 ring (kp 27) exploded at 0.01 s, left the weld
+#: 0.07–0.12 m open at 0.005 s (6.7e-4) and held at 0.0025 s (1.7e-4).
+STIFFNESS_STEP_LIMIT = 1.75e-4
 
 
 def auto_physics_dt(description: ArmbandDescription) -> float:
-    """The largest step 0.01 / 2^k (s) with ``kp · dt² ≤ STIFFNESS_STEP_LIMIT``."""
+    """The largest step 0.01 / 2^k (s) with ``kp · dt² ≤ STIFFNESS_STEP_LIMIT``.
+
+    0.005 s (2 substeps per control step) up to m = 15, 0.0025 s up to m = 40 (kp 26.9).
+    """
     dt = 0.01
     while description.servo_spec.kp * dt * dt > STIFFNESS_STEP_LIMIT * (1 + 1e-9) and dt > 1e-4:
         dt /= 2.0
@@ -199,8 +203,8 @@ class MujocoArmband(MujocoBatchedRobot):
     Args:
         segments: m, number of plates (3 … 128).
         batch_size: B rings, side by side along +y (``lane_spacing`` apart; they never collide).
-        physics_dt: Physics step, s (0.01 / integer). None: :func:`auto_physics_dt` (0.01 s, one
-            step per control step, up to m = 13; 0.0025 s at m = 40; docs/mujoco.md).
+        physics_dt: Physics step, s (0.01 / integer). None: :func:`auto_physics_dt` (0.005 s at
+            m = 13, 0.0025 s at m = 40; docs/mujoco.md).
         solver_iterations: Constraint solver iterations (1 … 1000).
         ground_friction: Coulomb friction of plates on the ground.
         servo_kp: PD gain at m = 13, N·m/rad (scaled by (m/13)^servo_scaling_exponent).
