@@ -154,6 +154,7 @@ class Armband(BatchedRobot):
     # ------------------------------------------------------------------ build
     def _build_world(self) -> None:
         c = self.client
+        self.speed_cap_hits = 0  # counts interventions of the speed cap since the last reset
         plane = c.createCollisionShape(pybullet.GEOM_PLANE)
         ground = c.createMultiBody(0.0, plane)
         c.changeDynamics(ground, -1, lateralFriction=1.0)  # combined = product: links carry mu
