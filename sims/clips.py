@@ -1,0 +1,70 @@
+"""Short rendered clips of guided runs (GIFs for docs/reproduction), from the experiment configs.
+
+    python -m sims.clips rolling  docs/reproduction/armband_rolling.gif
+    python -m sims.clips switch   docs/reproduction/armband_switch.gif
+
+``rolling``: ARMBAND m = 13, k = 1, γ_S = 0.003 (the demo's configs); the clip shows 30 simulated
+seconds once the ring rolls. ``switch``: k switched 0 ↔ 1 every 90 s; the clip spans a switch.
+The run records link poses every few control steps; :func:`sims.render.render_poses` draws them.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+from hydra import compose, initialize_config_dir
+
+from . import config as _config  # noqa: F401  (registers the schemas)
+from .render import render_poses
+from .run import build, config_dir
+
+CLIPS = {
+    # name: (overrides, simulated seconds, clip window (s), seconds between frames)
+    "rolling": (["teacher.k=1", "guidance.gamma=0.003"], 210.0, (170.0, 200.0), 0.2),
+    "switch": (["teacher.k=0", "teacher.switch_every=9000", "guidance.gamma=0.003"], 300.0,
+               (165.0, 255.0), 0.5),
+}
+
+
+def record(overrides: list[str], seconds: float, window: tuple[float, float], every_s: float):
+    """Run the configured ARMBAND; return (description, poses [T, L, 7], v over the window)."""
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["experiment=demo", "seed=1", *overrides])
+    robot, agent, _ = build(cfg)
+    torch.set_num_threads(1)
+    dt = robot.control_dt
+    every = max(1, int(round(every_s / dt)))
+    x = robot.reset(seed=int(cfg.seed))
+    poses, vs = [], []
+    for t in range(int(seconds / dt)):
+        x = robot.step(agent.step(x))
+        if window[0] <= t * dt < window[1] and t % every == 0:
+            st = robot.state()
+            poses.append(st.link_poses[0].copy())
+            vs.append(float(st.v[0]))
+    desc = robot.description
+    robot.close()
+    return desc, np.array(poses), np.array(vs)
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("clip", choices=sorted(CLIPS))
+    p.add_argument("path", type=Path, help=".gif or .mp4")
+    p.add_argument("--width", type=int, default=240)
+    p.add_argument("--height", type=int, default=180)
+    args = p.parse_args(argv)
+    overrides, seconds, window, every_s = CLIPS[args.clip]
+    desc, poses, vs = record(overrides, seconds, window, every_s)
+    render_poses(desc, poses, args.path, fps=min(25.0, 5.0 / every_s), width=args.width,
+                 height=args.height)
+    print(f"{args.path}: {len(poses)} frames of t = {window[0]:g}-{window[1]:g} s, "
+          f"mean v {vs.mean():+.2f} m/s (first half {vs[: len(vs) // 2].mean():+.2f}, "
+          f"second half {vs[len(vs) // 2:].mean():+.2f})")
+
+
+if __name__ == "__main__":
+    main()
