@@ -4,7 +4,7 @@
     python -m sims.clips switch   docs/reproduction/armband_switch.gif
 
 ``rolling``: ARMBAND m = 13, k = 1, γ_S = 0.003 (the demo's configs); the clip shows 30 simulated
-seconds once the ring rolls. ``switch``: k switched 0 ↔ 1 every 90 s; the clip spans a switch.
+seconds once the ring rolls. ``switch``: k = 0 (backward) until 150 s, then k = 1; the clip spans the switch.
 The run records link poses every few control steps; :func:`sims.render.render_poses` draws them.
 """
 
@@ -24,8 +24,8 @@ from .run import build, config_dir
 CLIPS = {
     # name: (overrides, simulated seconds, clip window (s), seconds between frames)
     "rolling": (["teacher.k=1", "guidance.gamma=0.003"], 210.0, (170.0, 200.0), 0.2),
-    "switch": (["teacher.k=0", "teacher.switch_every=9000", "guidance.gamma=0.003"], 300.0,
-               (165.0, 255.0), 0.5),
+    "switch": (["teacher.k=0", "teacher.switch_every=15000", "guidance.gamma=0.003"], 230.0,
+               (140.0, 230.0), 0.5),
 }
 
 
