@@ -18,7 +18,7 @@ guidance:
   gammas: null          # per-robot γ of a batched run (length batch_size)
 log_every: 10           # control steps per TensorBoard dump (0.1 s)
 figure_every: 60.0      # simulated s between figures (C heat map, trajectory)
-checkpoint_every: 0.0   # simulated s between checkpoints; 0 = at the end only
+checkpoint_every: 300.0 # simulated s between checkpoints (SIGKILL loses at most this); 0 = at the end only
 timeseries_every: 10    # decimation of x, y in timeseries.npz
 progress: true
 resume: false           # continue the run in hydra.run.dir from its checkpoint (docs/reliability.md)

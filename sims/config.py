@@ -115,7 +115,7 @@ class RunConfig:
     """Control steps between two TensorBoard dumps (10 = 0.1 s)."""
     figure_every: float = 60.0
     """Simulated seconds between two figures (C heat map, trajectory); 0 = only at the end."""
-    checkpoint_every: float = 0.0
+    checkpoint_every: float = 300.0
     """Simulated seconds between checkpoints; 0 = only at the end."""
     timeseries_every: int = 10
     """Decimation of x and y in timeseries.npz (t, v, com, k, omega_z are kept at full rate)."""
@@ -291,6 +291,9 @@ def validate(cfg: DictConfig) -> None:
     if segments is not None and (not isinstance(segments, int) or segments < 3):
         _fail("robot.segments", segments, "an integer m >= 3")
     if isinstance(robot, DictConfig):
+        engines = ("pybullet", "mujoco")
+        if robot.get("engine", "pybullet") not in engines:
+            _fail("robot.engine", robot.get("engine"), " or ".join(engines))
         _check_physics(robot, segments)
 
     ctrl = cfg.controller
@@ -329,8 +332,9 @@ def _check_physics(robot: DictConfig, segments: Any) -> None:
     if abs(n - round(n)) > 1e-9:
         _fail("robot.physics_dt", dt, f"null (auto) or {control_dt}/k for an integer k "
               "(0.01, 0.005, 0.0025, ...): the control step must be whole substeps")
-    if not str(robot.get("_target_", "")).endswith("Armband"):
-        return
+    target = str(robot.get("_target_", "")).lower()
+    if not target.endswith("armband") or robot.get("engine", "pybullet") != "pybullet" or "mujoco" in target:
+        return  # the stiffness limit below is PyBullet's ARMBAND calibration
     try:
         from sims.robots.armband import STIFFNESS_STEP_LIMIT, auto_physics_dt
         from sims.robots.description import armband_description

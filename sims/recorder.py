@@ -99,7 +99,8 @@ class Recorder:
             (x0, x1), (y0, y1) = bounds
             ax.set_xlim(x0, x1)
             ax.set_ylim(y0, y1)
-        ax.set_aspect("equal", adjustable="datalim")
+        # with fixed arena limits adjust the box ("datalim" would override the limits)
+        ax.set_aspect("equal", adjustable="box" if bounds is not None else "datalim")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         self.figure(key, fig, step)

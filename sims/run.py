@@ -115,7 +115,8 @@ def _run_configs(cfg: DictConfig, B: int) -> list[dict[str, Any]]:
 
 def _hparams(c: dict[str, Any]) -> dict[str, Any]:
     keys = {
-        "robot": c["robot"].get("_target_", "").rsplit(".", 1)[-1],
+        "robot": c["robot"].get("_target_", "").rsplit(".", 1)[-1].lower(),
+        "engine": c["robot"].get("engine"),
         "segments": c["robot"].get("segments"),
         "controller": c["controller"].get("_target_", "").rsplit(".", 1)[-1],
         "teacher": (c["teacher"].get("_target_") or "none").rsplit(".", 1)[-1],

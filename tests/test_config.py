@@ -47,7 +47,7 @@ def test_experiment_composes_and_validates(compose_cfg, name: str) -> None:
     if name.endswith("_quick"):
         assert cfg.duration <= 30
     robot = cfg.robot._target_
-    assert robot.endswith("TwoWheeled" if base == "fig2" else "Armband")
+    assert robot.lower().endswith("twowheeled" if base == "fig2" else "armband")
 
 
 def test_paper_parameters(compose_cfg) -> None:

@@ -497,12 +497,16 @@ def test_factory_and_hydra_configs(compose_cfg) -> None:
         make_robot("armband", "ode")
     with pytest.raises(ValueError, match="kind"):
         make_robot("hexapod")
-    # the factory as a Hydra target with an engine key (the proposed PyBullet-side integration)
+    # robot=armband robot.engine=... picks the engine through the factory
     for engine, cls in (("mujoco", MujocoArmband), ("pybullet", Armband)):
-        node = {"_target_": "sims.robots.mujoco.armband", "engine": engine, "segments": 5}
-        robot = instantiate(node, batch_size=2, _convert_="all")
+        cfg = compose_cfg("robot=armband", f"robot.engine={engine}", "robot.segments=5", hydra=False)
+        robot = instantiate(cfg.robot, batch_size=2, _convert_="all")
         assert isinstance(robot, cls) and robot.batch_size == 2
         robot.close()
+    cfg = compose_cfg("robot=twowheeled", "robot.engine=mujoco", hydra=False)
+    robot = instantiate(cfg.robot, batch_size=1, _convert_="all")
+    assert isinstance(robot, MujocoTwoWheeled)
+    robot.close()
     for name, cls in (("armband_mujoco", MujocoArmband), ("twowheeled_mujoco", MujocoTwoWheeled)):
         cfg = compose_cfg(f"robot={name}", hydra=False)
         robot = instantiate(cfg.robot, batch_size=2, _convert_="all")
@@ -533,7 +537,8 @@ def test_same_parameters_and_config_keys_as_pybullet() -> None:
         a = yaml.safe_load((conf / f"{name}.yaml").read_text())
         b = yaml.safe_load((conf / f"{name}_mujoco.yaml").read_text())
         assert b["_target_"] == f"sims.robots.mujoco.{mj_cls.__name__}"
-        assert set(a) - {"physics_dt"} <= set(b) and set(b) - set(a) == {"integrator"}
+        assert a["engine"] == "pybullet"  # robot.engine=mujoco switches the shared config
+        assert set(a) - {"physics_dt", "engine"} <= set(b) and set(b) - set(a) == {"integrator"}
 
 
 def test_missing_mujoco_says_how_to_install(monkeypatch) -> None:

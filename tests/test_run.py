@@ -134,6 +134,7 @@ def test_batched_run_matches_metrics_per_robot(compose_cfg, tmp_path: Path) -> N
         ("robot.segments=2", "robot.segments"),
         ("teacher.k=2", "teacher.k"),
         ("duration=0", "duration"),
+        ("robot.engine=ode", "robot.engine"),
     ],
 )
 def test_bad_input_exits_cleanly(tmp_path: Path, override: str, key: str) -> None:

@@ -1,6 +1,7 @@
 # ARMBAND (ring of hinged plates): `robot=armband robot.segments=13`. Units in the comments.
 # Schema: sims.robots.configs.ArmbandConfig
-_target_: sims.robots.Armband  # class to build
+_target_: sims.robots.engines.armband  # the factory: builds the robot in `engine`
+engine: pybullet  # physics engine: pybullet or mujoco (pip install gso-torch[mujoco]; docs/mujoco.md)
 segments: 13  # m, number of plates (3 … 128).
 batch_size: 1  # B robots in one world.
 physics_dt: null  # Physics step, s (0.01 / integer); null: 0.005 up to m = 32, 0.0025 up to 82, 0.00125 above.

@@ -1,6 +1,7 @@
 # TWOWHEELED (Nimm2) in a walled arena with obstacles or on a plane: `robot=twowheeled`.
 # Schema: sims.robots.configs.TwoWheeledConfig
-_target_: sims.robots.TwoWheeled  # class to build
+_target_: sims.robots.engines.twowheeled  # the factory: builds the robot in `engine`
+engine: pybullet  # physics engine: pybullet or mujoco (pip install gso-torch[mujoco]; docs/mujoco.md)
 batch_size: 1  # B robots, each in its own arena copy.
 arena: obstacles  # 'obstacles' (walled square with boxes) or 'plane'.
 arena_size: 10.0  # Inner side of the walled square, m.

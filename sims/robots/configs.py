@@ -17,7 +17,9 @@ __all__ = ["ArmbandConfig", "TwoWheeledConfig", "register"]
 class ArmbandConfig:
     """Schema of ``conf/robot/armband.yaml`` (units in the field docs)."""
 
-    _target_: str = "sims.robots.Armband"
+    _target_: str = "sims.robots.engines.armband"
+    engine: str = "pybullet"
+    """Physics engine: ``pybullet`` or ``mujoco``."""
     segments: int = 13
     """m, number of plates (3 … 128)."""
     batch_size: int = 1
@@ -56,7 +58,9 @@ class ArmbandConfig:
 class TwoWheeledConfig:
     """Schema of ``conf/robot/twowheeled.yaml`` (units in the field docs)."""
 
-    _target_: str = "sims.robots.TwoWheeled"
+    _target_: str = "sims.robots.engines.twowheeled"
+    engine: str = "pybullet"
+    """Physics engine: ``pybullet`` or ``mujoco``."""
     batch_size: int = 1
     """B robots, each in its own arena copy."""
     arena: str = "obstacles"

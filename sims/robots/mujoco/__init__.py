@@ -7,9 +7,9 @@ engine-agnostic descriptions (:mod:`sims.robots.description`). Importing this pa
 picks the engine (``engine="pybullet"`` or ``"mujoco"``). See docs/mujoco.md.
 """
 
+from ..engines import ENGINES, armband, make_robot, twowheeled
 from ._engine import INSTALL_HINT, require_mujoco
 from .armband import MujocoArmband
-from .factory import ENGINES, armband, make_robot, twowheeled
 from .render import rasterise_poses, render_frame
 from .twowheeled import MujocoTwoWheeled
 

@@ -1,7 +1,8 @@
-"""Engine selection: one call that builds a robot in PyBullet or in MuJoCo.
+"""Engine selection: one call that builds a robot in PyBullet (default) or in MuJoCo.
 
-For Hydra: ``_target_: sims.robots.mujoco.armband`` plus an ``engine`` key lets
-``robot.engine=mujoco`` pick the engine with the rest of the config unchanged.
+The Hydra robot configs target :func:`armband` and :func:`twowheeled` with an ``engine`` key, so
+``gso-run robot=armband robot.engine=mujoco`` builds the same robot description in MuJoCo with the
+rest of the config unchanged (``pip install gso-torch[mujoco]``; docs/mujoco.md).
 """
 
 from __future__ import annotations
@@ -31,12 +32,12 @@ def make_robot(kind: str, engine: str = "pybullet", **kwargs: Any) -> Any:
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
     if engine == "mujoco":
-        from .armband import MujocoArmband
-        from .twowheeled import MujocoTwoWheeled
+        from .mujoco.armband import MujocoArmband
+        from .mujoco.twowheeled import MujocoTwoWheeled
 
         return (MujocoArmband if kind == "armband" else MujocoTwoWheeled)(**kwargs)
-    from ..armband import Armband
-    from ..twowheeled import TwoWheeled
+    from .armband import Armband
+    from .twowheeled import TwoWheeled
 
     return (Armband if kind == "armband" else TwoWheeled)(**kwargs)
 
