@@ -169,6 +169,32 @@ def time_to_start(
     return float(hits[0] * dt) if hits.size else None
 
 
+def second_half_mean(v: np.ndarray) -> float:
+    """Mean of v over the second half of the run (REPRODUCTION.md's reference speed measure)."""
+    v = _as_1d(v, "v")
+    if v.size == 0:
+        raise ValueError("v must not be empty")
+    return float(v[v.size // 2 :].mean())
+
+
+def windows_against(
+    v: np.ndarray, dt: float, direction: np.ndarray, *, window_s: float = 10.0, min_speed: float = 0.1
+) -> float:
+    """Fraction of the run's non-overlapping ``window_s`` windows in which the robot moves against
+    the guided direction: mean of ``v·D`` over the window below ``−min_speed`` (m/s).
+
+    REPRODUCTION.md: in the reference simulation ≤ 1 % of 10-s windows went against k.
+    """
+    v = _as_1d(v, "v")
+    d = np.broadcast_to(np.asarray(direction, dtype=np.float64), v.shape)
+    w = max(1, int(round(window_s / dt)))
+    n = v.size // w
+    if n == 0:
+        return 0.0
+    means = (v[: n * w] * d[: n * w]).reshape(n, w).mean(axis=1)
+    return float((means < -min_speed).mean())
+
+
 def _as_1d(a: np.ndarray, name: str) -> np.ndarray:
     a = np.asarray(a, dtype=np.float64)
     if a.ndim != 1:

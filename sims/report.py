@@ -37,8 +37,10 @@ SWEPT = {
     "fig6a": ("teacher.connections", "l (cross-motor connections)"),
     "fig6b": ("robot.segments", "m (segments)"),
 }
-COLUMNS = ("mean_v", "mean_abs_v", "rho_vk", "dist", "tts", "area_coverage",
-           "coverage_rel_pct", "mean_abs_omega_z")
+COLUMNS = ("mean_v", "mean_abs_v", "mean_v_2nd_half", "against_k_pct", "rho_vk", "dist", "tts",
+           "area_coverage", "coverage_rel_pct", "mean_abs_omega_z")
+#: columns derived from a run's time series (not in metrics.json)
+DERIVED = ("mean_v_2nd_half", "against_k_pct")
 
 
 @dataclass
@@ -116,6 +118,20 @@ def _stats(values: list[Any]) -> tuple[float, float, int]:
     return float(x.mean()), float(x.std(ddof=1)) if x.size > 1 else 0.0, int(x.size)
 
 
+def _derived(run: Run) -> dict[str, float | None]:
+    """Second-half mean speed and the % of 10-s windows moving against D = 2k − 1 (ARMBAND runs
+    with a cross-motor teacher; None otherwise)."""
+    if run.metrics.get("dist") is None or (run.path / "timeseries.npz").exists() is False:
+        return {}
+    ts = run.series()
+    if ts["v"].size == 0:
+        return {}
+    out: dict[str, float | None] = {"mean_v_2nd_half": M.second_half_mean(ts["v"])}
+    if "k" in ts:
+        out["against_k_pct"] = 100.0 * M.windows_against(ts["v"], float(ts["dt"]), M.direction_signal(ts["k"]))
+    return out
+
+
 def summarize(runs: list[Run], key: str) -> list[dict[str, Any]]:
     """One row per value of ``key``: n, mean and std of each measure, statuses.
 
@@ -136,6 +152,8 @@ def summarize(runs: list[Run], key: str) -> list[dict[str, Any]]:
                 vals = [100.0 * r.metrics["area_coverage"] / base_cov
                         if r.metrics.get("area_coverage") is not None and base_cov > 0 else None
                         for r in rs]
+            elif col in DERIVED:
+                vals = [_derived(r).get(col) for r in rs]
             else:
                 vals = [r.metrics.get(col) for r in rs]
             mean, std, n = _stats(vals)

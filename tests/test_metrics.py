@@ -113,3 +113,16 @@ def test_bad_input() -> None:
         metrics.rho_vk(np.zeros(3), np.zeros(4))
     with pytest.raises(ValueError, match="shape"):
         metrics.area_coverage(np.zeros(3), (0, 1), (0, 1))
+
+
+def test_second_half_mean_and_windows_against():
+    from sims.metrics import second_half_mean, windows_against
+
+    v = np.concatenate([np.zeros(100), np.ones(100)])
+    assert second_half_mean(v) == 1.0
+    dt = 0.1  # 10-s windows are 100 samples
+    v = np.concatenate([np.full(100, 0.5), np.full(100, -0.5), np.full(100, -0.05), np.full(100, 0.5)])
+    assert windows_against(v, dt, 1.0) == 0.25  # one window against, one too slow to count
+    assert windows_against(v, dt, -1.0) == 0.5
+    d = np.concatenate([np.ones(200), -np.ones(200)])
+    assert windows_against(v, dt, d) == 0.5
