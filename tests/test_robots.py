@@ -386,10 +386,12 @@ def test_configs_match_constructors(name: str, cls: type) -> None:
     schema = ArmbandConfig if name == "armband" else TwoWheeledConfig
     yaml = OmegaConf.load(Path(__file__).parent.parent / "conf" / "robot" / f"{name}.yaml")
     params = set(inspect.signature(cls.__init__).parameters) - {"self"}
-    assert set(yaml.keys()) - {"_target_"} == params
-    assert {f.name for f in dataclasses.fields(schema)} - {"_target_"} == params
+    factory = {"_target_", "engine"}  # the engine factory's keys (sims.robots.engines)
+    assert yaml.engine == "pybullet"
+    assert set(yaml.keys()) - factory == params
+    assert {f.name for f in dataclasses.fields(schema)} - factory == params
     for f in dataclasses.fields(schema):  # same defaults in schema, yaml and constructor
-        if f.name != "_target_":
+        if f.name not in factory:
             assert yaml[f.name] == f.default == inspect.signature(cls).parameters[f.name].default
     robot = instantiate(OmegaConf.merge(OmegaConf.structured(schema), yaml))
     assert isinstance(robot, cls)

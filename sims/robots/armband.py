@@ -362,36 +362,28 @@ class Armband(BatchedRobot):
 
     # ------------------------------------------------------------------ state
     def _state(self) -> RobotState:
-        bsz, m = self.batch_size, self.segments
-        com = np.empty((bsz, 3))
-        vel = np.empty((bsz, 3))
-        v = np.empty(bsz)
-        wz = np.empty(bsz)
-        heading = np.empty(bsz)
-        poses = np.empty((bsz, m, 7))
-        gap = np.empty(bsz)
+        # One getLinkStates call per robot, then the arithmetic for all B robots at once.
+        reads = [self._plates(body, True) for body in self._bodies]
+        pos, quat, lin, ang = (np.stack([r[k] for r in reads]) for k in range(4))  # [B, m, .]
+        rot = _quat_to_mats(quat)  # [B, m, 3, 3]
+        com = pos.mean(axis=1)
+        vel = lin.mean(axis=1)
+        axis = rot[:, :, :, 1].mean(axis=1)  # the ring axis, [B, 3]
+        d = np.stack([axis[:, 1], -axis[:, 0], np.zeros(len(axis))], axis=1)
+        nd = np.linalg.norm(d, axis=1, keepdims=True)
+        d = np.where(nd > 1e-12, d / np.maximum(nd, 1e-300), np.array([1.0, 0.0, 0.0]))
+        v = self.description.roll_sign * np.einsum("bi,bi->b", vel, d)
+        heading = np.arctan2(d[:, 1], d[:, 0])
+        wz = ang[:, :, 2].mean(axis=1)
+        poses = np.concatenate([pos, quat], axis=2)
+        # closure gap: the closing hinge's two band edges, on the last and the first plate
         half_seg = self.description.segment_length / 2
         hw = self.description.plate.width / 2
-        for b, body in enumerate(self._bodies):
-            pos, quat, lin, ang = self._plates(body, True)
-            rot = _quat_to_mats(quat)
-            com[b] = pos.mean(axis=0)
-            vel[b] = lin.mean(axis=0)
-            axis = rot[:, :, 1].mean(axis=0)
-            d = np.array([axis[1], -axis[0], 0.0])
-            nd = np.linalg.norm(d)
-            d = d / nd if nd > 1e-12 else np.array([1.0, 0.0, 0.0])
-            v[b] = self.description.roll_sign * float(vel[b] @ d)
-            heading[b] = math.atan2(d[1], d[0])
-            wz[b] = float(ang[:, 2].mean())
-            poses[b, :, :3] = pos
-            poses[b, :, 3:] = quat
-            g = 0.0
-            for side in (-1.0, 1.0):
-                a = pos[-1] + rot[-1] @ np.array([half_seg, side * hw, 0.0])
-                z = pos[0] + rot[0] @ np.array([-half_seg, side * hw, 0.0])
-                g = max(g, float(np.linalg.norm(a - z)))
-            gap[b] = g
+        gap = np.zeros(len(pos))
+        for side in (-1.0, 1.0):
+            a = pos[:, -1] + rot[:, -1] @ np.array([half_seg, side * hw, 0.0])
+            z = pos[:, 0] + rot[:, 0] @ np.array([-half_seg, side * hw, 0.0])
+            gap = np.maximum(gap, np.linalg.norm(a - z, axis=1))
         org = self.origins
         com -= org
         poses[:, :, :3] -= org[:, None, :]

@@ -7,7 +7,6 @@ so the controller reads the same kind of signal from either engine.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -15,6 +14,7 @@ import torch
 
 from ..base import RobotState, check_int
 from ..description import PhysicsSpec, WiringSpec
+from ..io import check_motors, wire_sensors
 from ._engine import require_mujoco
 
 __all__ = ["MujocoBatchedRobot", "quat_wxyz_to_xyzw"]
@@ -181,39 +181,12 @@ class MujocoBatchedRobot:
 
     # ------------------------------------------------------------------ helpers
     def _check_motors(self, y: torch.Tensor | np.ndarray) -> np.ndarray:
-        if isinstance(y, torch.Tensor):
-            arr = y.detach().to("cpu", torch.float64).numpy()
-        else:
-            try:
-                arr = np.asarray(y, dtype=np.float64)
-            except (TypeError, ValueError):
-                raise ValueError(f"y must be a numeric array, got {type(y).__name__}") from None
-        if arr.ndim == 1 and self.batch_size == 1:
-            arr = arr[None, :]
-        if arr.shape != (self.batch_size, self.n_motors):
-            raise ValueError(
-                f"y must have shape [{self.batch_size}, {self.n_motors}], got {list(arr.shape)}"
-            )
-        if not np.all(np.isfinite(arr)):
-            raise ValueError("y contains NaN or inf")
-        return np.clip(arr, -1.0, 1.0)
+        return check_motors(y, self.batch_size, self.n_motors)
 
     def _observe(self) -> torch.Tensor:
-        s = self._read_sensors()
-        w = self.wiring
-        if w.enabled:
-            if w.noise_strength > 0.0:
-                u = np.stack([r.uniform(-1.0, 1.0, self.n_sensors) for r in self._rngs])
-                if w.noise == "coloured":
-                    self._noise = (
-                        self._noise + math.sqrt(0.1) * u * w.noise_strength - 0.1 * self._noise
-                    )
-                else:
-                    self._noise = w.noise_strength * u
-                s = s + self._noise
-            if w.efference_weight > 0.0:
-                s = w.efference_weight * self._last_y + (1.0 - w.efference_weight) * s
-        return torch.from_numpy(np.ascontiguousarray(s, dtype=np.float64))
+        x, self._noise = wire_sensors(self._read_sensors(), self.wiring, self._noise, self._rngs,
+                                      self._last_y)
+        return x
 
     def _body_lin_vel(self, bodies: np.ndarray) -> np.ndarray:
         """World linear velocity of the centres of mass of ``bodies`` [k] -> [k, 3]."""
