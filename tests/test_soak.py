@@ -86,7 +86,13 @@ def check_flat(res: dict, max_growth_mb: float) -> None:
     fds0, fds_between, fds1 = res["fds"]
     assert fds_between == fds0 and fds1 == fds0, res["fds"]  # every file and client closed
     s = np.array(res["samples"], dtype=np.float64)
-    assert np.ptp(s[:, 2]) == 0, f"open files changed during the run: {sorted(set(s[:, 2]))}"
+    # open files during the run: checkpoint temp files and writer threads come and go (a sample
+    # can land while one is open), but no leak: the level a run sits at does not rise, and the
+    # transients stay a few files above it
+    q = max(1, len(s) // 4)
+    fds = s[:, 2]
+    assert np.median(fds[-q:]) <= np.median(fds[:q]), f"open files grew: {fds.tolist()}"
+    assert fds.max() - fds.min() <= 4, f"open files changed by more than transients: {fds.tolist()}"
     # memory: no growth per step. Checkpoints and figures make transient peaks of a few MB
     # (and matplotlib fills its caches at the first figures), so compare the medians of the
     # second and the last quarter of the run.
