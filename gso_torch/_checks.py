@@ -42,3 +42,12 @@ def per_robot(
     if not bool(torch.isfinite(t).all()) or bool((t < 0).any()):
         raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
     return t
+
+
+def batch_len(v: PerRobot) -> int:
+    """How many robots a per-robot hyperparameter names (1 for a plain number)."""
+    if isinstance(v, Tensor):
+        return max(v.numel(), 1)
+    if isinstance(v, (list, tuple)):
+        return max(len(v), 1)
+    return 1

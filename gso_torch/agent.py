@@ -186,9 +186,26 @@ class Agent(nn.Module):
             self.teach_target.copy_(target.clamp(-0.95, 0.95).expand(self.batch_size, -1))
         self.teach_pending.fill_(True)
 
+    def set_sensor_teaching(self, target: Tensor | np.ndarray) -> None:
+        """Sensor teaching: ``y^G = clip_0.95(pinv(A)(x^G − b))`` with the current A, b
+        (ALGORITHM.md section 2.3), used as a motor target by the next learning step."""
+        from .losses import sensor_target_to_motor
+
+        xb = self._as_batch(target, "target", self.n_sensors)
+        if not bool(torch.isfinite(xb).all()):
+            raise ValueError("target contains NaN or Inf")
+        with torch.no_grad():
+            y_target = sensor_target_to_motor(self.model.A, self.model.b, xb.expand(self.batch_size, -1))
+        self.set_motor_teaching(y_target)
+
     def diagnostics(self) -> dict[str, Tensor]:
         """Per-robot values ``[B]`` of the last learning step: tle, prediction_error, norm_C, norm_A."""
-        raise NotImplementedError
+        return dict(
+            tle=self.diag_tle.clone(),
+            prediction_error=self.diag_prediction_error.clone(),
+            norm_C=torch.linalg.matrix_norm(self.controller.C.detach()),
+            norm_A=torch.linalg.matrix_norm(self.model.A.detach()),
+        )
 
     def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):  # type: ignore[override]
         t = state_dict.get("x_prev")

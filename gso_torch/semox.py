@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from ._checks import per_robot, positive_int
+from ._checks import batch_len, per_robot, positive_int
 from ._types import PerRobot
 from .agent import Agent
 from .controller import Controller
@@ -80,9 +80,7 @@ class SeMoX(Agent):
         self.buffer_size = positive_int("buffer_size", buffer_size, minimum=0)
         self.learn_from = self.buffer_size + 1
         self._hyper = dict(eps_c=eps_c, eps_a=eps_a, gamma_teach=gamma_teach, gamma_cont=gamma_cont)
-        from .sox import _len
-
-        longest = max(_len(v) for v in self._hyper.values())
+        longest = max(batch_len(v) for v in self._hyper.values())
         if self._lazy_batch and longest > 1:
             self.batch_size, self._lazy_batch = longest, False
         self._build()
@@ -122,23 +120,3 @@ class SeMoX(Agent):
             s.x_now, s.y_now, s.root_error = xn, y_now, self.root_error
             semox_learn(o, s)
         return torch.from_numpy(y_now) if o is NUMPY else y_now
-
-    def set_sensor_teaching(self, target) -> None:
-        """Sensor teaching: ``y^G = clip_0.95(pinv(A)(x^G − b))`` with the current A, b."""
-        from .losses import sensor_target_to_motor
-
-        xb = self._as_batch(target, "target", self.n_sensors)
-        if not bool(torch.isfinite(xb).all()):
-            raise ValueError("target contains NaN or Inf")
-        with torch.no_grad():
-            yG = sensor_target_to_motor(self.model.A, self.model.b, xb.expand(self.batch_size, -1))
-        self.set_motor_teaching(yG)
-
-    def diagnostics(self) -> dict[str, Tensor]:
-        return dict(
-            tle=self.diag_tle.clone(),
-            prediction_error=self.diag_prediction_error.clone(),
-            norm_C=torch.linalg.matrix_norm(self.controller.C.detach()),
-            norm_A=torch.linalg.matrix_norm(self.model.A.detach()),
-        )
-

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import numpy as np
 import torch
 from torch import Tensor
 
-from ._checks import non_negative, per_robot
+from ._checks import batch_len, non_negative, per_robot
 from ._types import PerRobot
 from .agent import Agent
 from .controller import Controller
@@ -16,7 +15,6 @@ from .kernels import NUMPY, ops_for, sox_learn
 from .linalg import clip, inv, mv, outer, pinv
 from .losses import (
     loop_jacobian,
-    sensor_target_to_motor,
     time_loop_error,
 )
 from .models import ForwardModel, LinearForwardModel
@@ -95,7 +93,7 @@ class Sox(Agent):
         self.extended_model = bool(extended_model)
         self.__dict__["_model_factory"] = model  # not a submodule: self.model is built from it
         self._hyper = dict(gamma=gamma, eps_c=eps_c, eps_a=eps_a)
-        longest = max(_len(v) for v in self._hyper.values())
+        longest = max(batch_len(v) for v in self._hyper.values())
         if self._lazy_batch and longest > 1:  # per-robot values fix the batch size
             self.batch_size, self._lazy_batch = longest, False
         if kernel not in KERNELS:
@@ -132,15 +130,6 @@ class Sox(Agent):
         self._init_history()
 
     # ----------------------------------------------------------------------------------------
-    def set_sensor_teaching(self, target: Tensor | np.ndarray) -> None:
-        """Sensor teaching: ``y^G = clip_0.95(pinv(A)(x^G − b))`` with the current A, b."""
-        xb = self._as_batch(target, "target", self.n_sensors)
-        if not bool(torch.isfinite(xb).all()):
-            raise ValueError("target contains NaN or Inf")
-        with torch.no_grad():
-            y_target = sensor_target_to_motor(self.model.A, self.model.b, xb.expand(self.batch_size, -1))
-        self.set_motor_teaching(y_target)
-
     def _guidance_mask(self) -> Tensor | None:
         if not self.teaching:
             return None
@@ -253,20 +242,3 @@ class Sox(Agent):
         )
         if mask is not None:
             self.teach_pending.logical_and_(~mask)
-
-    def diagnostics(self) -> dict[str, Tensor]:
-        return dict(
-            tle=self.diag_tle.clone(),
-            prediction_error=self.diag_prediction_error.clone(),
-            norm_C=torch.linalg.matrix_norm(self.controller.C.detach()),
-            norm_A=torch.linalg.matrix_norm(self.model.A.detach()),
-        )
-
-
-def _len(v: PerRobot) -> int:
-    if isinstance(v, Tensor):
-        return max(v.numel(), 1)
-    if isinstance(v, (list, tuple)):
-        return max(len(v), 1)
-    return 1
-
