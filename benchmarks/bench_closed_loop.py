@@ -5,7 +5,7 @@ For ARMBAND m = 13 and 40 at B = 1, 16, 64 (``--quick``: m = 13, B = 1 and 16):
 - ``bare``: the ``stepSimulation`` calls alone, timed inside the closed-loop run (the same world
   on the same trajectory: bare physics without our servo law, agent, metrics or logs);
 - ``closed``: robot + batched SeMoX agent + cross-motor teacher + series/metrics + TensorBoard
-  logging, i.e. :func:`sims.loop.simulate` with the experiment's settings, writing to a temp dir;
+  logging, i.e. :func:`sims.runner.loop.simulate` with the experiment's settings, writing to a temp dir;
 - their ratio, and simulated seconds (of all B robots) per wall second per core.
 
 Then the wall time of each paper figure at full size on this machine, extrapolated from the
@@ -28,8 +28,8 @@ import torch
 
 from gso_torch import GuidedAgent, SeMoX
 from gso_torch.teachers import CrossMotorTeacher
-from sims.loop import RunSpec, simulate
 from sims.robots import Armband
+from sims.runner.loop import RunSpec, simulate
 
 #: (figure, robot segments list, runs, duration s) per REPRODUCTION.md
 FIGURES = [

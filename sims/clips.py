@@ -17,9 +17,9 @@ import numpy as np
 import torch
 from hydra import compose, initialize_config_dir
 
-from . import config as _config  # noqa: F401  (registers the schemas)
 from .render import render_poses
-from .run import build, config_dir
+from .runner import config as _config  # noqa: F401  (registers the schemas)
+from .runner.cli import build, config_dir
 
 CLIPS = {
     # name: (overrides, simulated seconds, clip window (s), seconds between frames)

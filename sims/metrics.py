@@ -1,4 +1,4 @@
-"""The paper's measures as pure functions on numpy arrays (REPRODUCTION.md, "Definitions").
+"""The paper's measures as pure functions on numpy arrays (docs/reproduction/README.md).
 
 Every function takes the full-rate time series of one run (sampled at the control rate,
 ``dt`` seconds apart) and returns a plain ``float`` (or ``None`` where the measure does not
@@ -16,6 +16,9 @@ __all__ = [
     "mean_velocity",
     "mean_abs",
     "rho_vk",
+    "pearson_from_sums",
+    "window_mean",
+    "box_index",
     "sliding_mean",
     "area_coverage",
     "distance",
@@ -69,6 +72,51 @@ def rho_vk(v: np.ndarray, k: np.ndarray) -> float | None:
     return float(np.clip((dv @ dd) / (sv * sd), -1.0, 1.0))
 
 
+def pearson_from_sums(
+    n: int,
+    sum_a: np.ndarray,
+    sum_aa: np.ndarray,
+    sum_b: np.ndarray | float,
+    sum_bb: np.ndarray | float,
+    sum_ab: np.ndarray,
+) -> np.ndarray:
+    """Pearson correlation from running sums (the streaming form of :func:`rho_vk`).
+
+    Args:
+        n: Number of samples.
+        sum_a, sum_aa: Σa and Σa² (one value per robot, e.g. of v).
+        sum_b, sum_bb: Σb and Σb² (e.g. of D = 2k − 1).
+        sum_ab: Σab.
+
+    Returns:
+        The correlation per entry; NaN where a or b is constant (undefined).
+    """
+    cov = sum_ab - np.multiply(sum_a, sum_b) / n
+    var_a = sum_aa - np.square(sum_a) / n
+    var_b = np.asarray(sum_bb - np.square(sum_b) / n, dtype=np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = cov / np.sqrt(var_a * var_b)
+    return np.where((var_b > 1e-12) & (var_a > 1e-12), np.clip(r, -1.0, 1.0), np.nan)
+
+
+def window_mean(v: np.ndarray, end: int, window: int) -> np.ndarray:
+    """Mean over the last ``window`` samples before ``end`` along axis 0 (fewer at the start).
+
+    Args:
+        v: Samples, shape [T, ...].
+        end: One past the last sample of the window, 1 <= end <= T.
+        window: Window length in samples, >= 1.
+
+    Returns:
+        ``v[max(0, end - window):end].mean(0)``, shape ``v.shape[1:]``.
+    """
+    if window < 1:
+        raise ValueError(f"Invalid window: {window} (must be >= 1)")
+    if not 1 <= end <= v.shape[0]:
+        raise ValueError(f"Invalid end: {end} (must be in 1 … {v.shape[0]})")
+    return np.asarray(v[max(0, end - window) : end].mean(0))
+
+
 def sliding_mean(v: np.ndarray, window: int) -> np.ndarray:
     """Forward sliding mean: ``out[i] = mean(v[i : i + window])`` (the "valid" part only).
 
@@ -113,16 +161,38 @@ def area_coverage(
     xy = np.asarray(xy, dtype=np.float64)
     if xy.ndim != 2 or xy.shape[1] != 2:
         raise ValueError(f"xy must have shape [T, 2], got {xy.shape}")
+    index, inside = box_index(xy, x_range, y_range, boxes)
+    visited = np.unique(index[inside]).size
+    return 100.0 * visited / (boxes * boxes)
+
+
+def box_index(
+    xy: np.ndarray,
+    x_range: Sequence[float],
+    y_range: Sequence[float],
+    boxes: int = 300,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The box of :func:`area_coverage`'s grid that each position falls in.
+
+    Args:
+        xy: Positions, shape [..., 2].
+        x_range, y_range: The floor, as in :func:`area_coverage`.
+        boxes: Boxes per side.
+
+    Returns:
+        ``(index, inside)``, shape ``xy.shape[:-1]``: the flat box index ``ix · boxes + iy`` and
+        whether the position is on the floor (``index`` is meaningless where it is not).
+    """
     if boxes < 1:
         raise ValueError(f"Invalid boxes: {boxes} (must be >= 1)")
     (x0, x1), (y0, y1) = (float(x_range[0]), float(x_range[1])), (float(y_range[0]), float(y_range[1]))
     if not (x1 > x0 and y1 > y0):
         raise ValueError(f"Invalid floor ranges: x {x_range}, y {y_range}")
-    ix = np.floor((xy[:, 0] - x0) / (x1 - x0) * boxes).astype(np.int64)
-    iy = np.floor((xy[:, 1] - y0) / (y1 - y0) * boxes).astype(np.int64)
+    xy = np.asarray(xy, dtype=np.float64)
+    ix = np.floor((xy[..., 0] - x0) / (x1 - x0) * boxes).astype(np.int64)
+    iy = np.floor((xy[..., 1] - y0) / (y1 - y0) * boxes).astype(np.int64)
     inside = (ix >= 0) & (ix < boxes) & (iy >= 0) & (iy < boxes)
-    visited = np.unique(ix[inside] * boxes + iy[inside]).size
-    return 100.0 * visited / (boxes * boxes)
+    return ix * boxes + iy, inside
 
 
 def distance(v: np.ndarray, dt: float, segment_length: float) -> float:
@@ -170,7 +240,7 @@ def time_to_start(
 
 
 def second_half_mean(v: np.ndarray) -> float:
-    """Mean of v over the second half of the run (REPRODUCTION.md's reference speed measure)."""
+    """Mean of v over the second half of the run (the reference speed measure of docs/reproduction)."""
     v = _as_1d(v, "v")
     if v.size == 0:
         raise ValueError("v must not be empty")
@@ -183,7 +253,7 @@ def windows_against(
     """Fraction of the run's non-overlapping ``window_s`` windows in which the robot moves against
     the guided direction: mean of ``v·D`` over the window below ``−min_speed`` (m/s).
 
-    REPRODUCTION.md: in the reference simulation ≤ 1 % of 10-s windows went against k.
+    In the reference simulation ≤ 1 % of 10-s windows went against k (docs/reproduction).
     """
     v = _as_1d(v, "v")
     d = np.broadcast_to(np.asarray(direction, dtype=np.float64), v.shape)

@@ -1,13 +1,11 @@
 """Shared fixtures: the conf/ directory, a compose helper and a small fake robot.
 
-The fake robot has the interface of ``sims.robots`` (reset/step/state, n_sensors, n_motors,
-control_dt, segment_length, arena_bounds) with trivial dynamics, so the runner's loop, outputs
-and measures can be tested in milliseconds per simulated second.
+The fake robot implements :class:`sims.robots.protocol.RobotLike` with trivial dynamics, so the
+runner's loop, outputs and measures can be tested in milliseconds per simulated second.
 """
 
 from __future__ import annotations
 
-import types
 from collections.abc import Callable
 from pathlib import Path
 
@@ -18,7 +16,8 @@ from hydra import compose, initialize_config_dir
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
-import sims.config  # noqa: F401  (registers the schemas)
+import sims.runner.config  # noqa: F401  (registers the schemas)
+from sims.robots.protocol import RobotState
 
 REPO = Path(__file__).resolve().parent.parent
 CONF = REPO / "conf"
@@ -32,20 +31,26 @@ class FakeRobot:
     def __init__(self, segments: int = 4, batch_size: int = 1, wheeled: bool = False) -> None:
         self.batch_size = batch_size
         self.n_sensors = self.n_motors = 2 if wheeled else segments
-        self.segment_length = None if wheeled else 0.4
-        self.arena_bounds = ((-5.0, 5.0), (-5.0, 5.0)) if wheeled else None
+        self.segment_length: float | None = None if wheeled else 0.4
+        self.arena_bounds: tuple[float, float, float, float] | None = \
+            (-5.0, 5.0, -5.0, 5.0) if wheeled else None
         self._x = torch.zeros(batch_size, self.n_sensors, dtype=torch.float64)
         self._com = np.zeros((batch_size, 3))
         self._v = np.zeros(batch_size)
         self._rng = np.random.default_rng(0)
 
-    def reset(self, seed: int = 0) -> torch.Tensor:
+    @property
+    def origins(self) -> np.ndarray:
+        """Robot b's frame sits at (10 b, 0, 0) in the world; positions are reported in it."""
+        return np.stack([np.array([10.0 * b, 0.0, 0.0]) for b in range(self.batch_size)])
+
+    def reset(self, seed: int | None = 0) -> torch.Tensor:
         self._rng = np.random.default_rng(seed)
         self._x.zero_()
         self._com[:] = 0.0
         return self._x.clone()
 
-    def step(self, y: torch.Tensor) -> torch.Tensor:
+    def step(self, y: torch.Tensor | np.ndarray) -> torch.Tensor:
         noise = torch.as_tensor(self._rng.uniform(-0.05, 0.05, self._x.shape))
         self._x = 0.75 * torch.as_tensor(y) + 0.25 * self._x + noise
         self._v = torch.as_tensor(y).mean(-1).numpy().copy()
@@ -53,10 +58,13 @@ class FakeRobot:
         self._com[:, 1] = 0.1 * np.sin(self._com[:, 0])
         return self._x.clone()
 
-    def state(self) -> types.SimpleNamespace:
-        return types.SimpleNamespace(
-            com=self._com.copy(), v=self._v.copy(), omega_z=0.5 * self._v, com_vel=None,
-            heading=np.zeros(self.batch_size), link_poses=None, closure_gap=np.zeros(self.batch_size),
+    def state(self) -> RobotState:
+        B = self.batch_size
+        vel = np.zeros((B, 3))
+        vel[:, 0] = self._v
+        return RobotState(
+            com=self._com.copy(), com_vel=vel, v=self._v.copy(), omega_z=0.5 * self._v,
+            heading=np.zeros(B), link_poses=np.zeros((B, 1, 7)), closure_gap=np.zeros(B),
         )
 
     def close(self) -> None:

@@ -10,8 +10,8 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError, ValidationError
 
-from sims.config import ConfigError, validate
-from sims.run import build, config_dir
+from sims.runner.cli import build, config_dir
+from sims.runner.config import ConfigError, validate
 
 CONF = Path(__file__).resolve().parent.parent / "conf"
 EXPERIMENTS = sorted(p.stem for p in (CONF / "experiment").glob("*.yaml"))
@@ -163,3 +163,61 @@ def test_launchers_compose(compose_cfg, launcher: str, plugin: str, target: str)
 def test_joblib_is_the_default_launcher(compose_cfg) -> None:
     cfg = compose_cfg()
     assert cfg.hydra.launcher._target_.endswith("JoblibLauncher") and cfg.hydra.launcher.n_jobs == -1
+
+
+@pytest.mark.parametrize(
+    ("override", "key", "valid"),
+    [
+        ("+nosuchkey=1", "nosuchkey", "valid keys at the top level: experiment_name, robot,"),
+        ("+guidance.gama=0.01", "guidance.gama", "valid keys at guidance: gamma, gammas"),
+        ("+controller.eps=0.1", "controller.eps", "valid keys at controller: c_init, eps_c,"),
+        ("+teacher.kk=1", "teacher.kk", "valid keys at teacher: k, connections,"),
+        ("+faults.max_spd=3", "faults.max_spd", "valid keys at faults: max_param,"),
+        ("+robot.segmnts=5", "robot.segmnts", "valid keys at robot: engine, segments,"),
+    ],
+)
+def test_unknown_keys_added_with_plus_are_named(compose_cfg, override: str, key: str, valid: str) -> None:
+    cfg = compose_cfg(override)
+    with pytest.raises(ConfigError) as e:
+        validate(cfg)
+    msg = str(e.value)
+    assert msg.startswith(f"gso-run: unknown key {key}; ") and valid in msg and "\n" not in msg
+
+
+@pytest.mark.parametrize(
+    ("override", "key"),
+    [
+        ("seed=-1", "seed"),
+        ("duration=1e12", "duration"),
+        ("duration=inf", "duration"),
+        ("figure_every=inf", "figure_every"),
+        ("checkpoint_every=nan", "checkpoint_every"),
+        ("log_every=0", "log_every"),
+        ("timeseries_every=0", "timeseries_every"),
+        ("measures.coverage_boxes=100000", "measures.coverage_boxes"),
+        ("measures.tts_threshold=-1", "measures.tts_threshold"),
+        ("measures.tts_window_s=0", "measures.tts_window_s"),
+        ("faults.max_param=inf", "faults.max_param"),
+        ("faults.min_free_mb=-1", "faults.min_free_mb"),
+        ("controller.c_init=nan", "controller.c_init"),
+        ("teacher.threshold=-0.1", "teacher.threshold"),
+        ("teacher.switch_every=0", "teacher.switch_every"),
+    ],
+)
+def test_every_value_is_checked_with_one_line(compose_cfg, override: str, key: str) -> None:
+    cfg = compose_cfg("robot=armband", "robot.segments=13", "teacher=cross_motor", override)
+    with pytest.raises(ConfigError) as e:
+        validate(cfg)
+    msg = str(e.value)
+    assert msg.startswith(f"gso-run: invalid value {key}=") and "; allowed: " in msg
+    assert "\n" not in msg
+
+
+def test_duration_that_fits_is_accepted(compose_cfg) -> None:
+    validate(compose_cfg("duration=1800", "batch_size=8"))  # fig4's runs
+
+
+def test_bad_constructor_value_is_a_config_error(compose_cfg) -> None:
+    cfg = compose_cfg("robot=fake_ring", "controller=semox", "controller.root_error=7")
+    with pytest.raises(ConfigError, match="^gso-run: invalid controller or teacher config: "):
+        build(cfg)

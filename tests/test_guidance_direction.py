@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import torch
 
-from sims.run import build
+from sims.runner.cli import build
 
 
 def _run(compose_cfg, k: int, gamma: float, seconds: float, seeds: int) -> np.ndarray:

@@ -23,9 +23,9 @@ from hydra import compose, initialize_config_dir
 from hydra.core.config_store import ConfigStore
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-import sims.run as R
-from sims.checkpoint import ResumeError
-from sims.config import ConfigError, validate
+import sims.runner.cli as R
+from sims.runner.checkpoint import ResumeError
+from sims.runner.config import ConfigError, validate
 
 REPO = Path(__file__).resolve().parent.parent
 TESTS = Path(__file__).resolve().parent
@@ -231,7 +231,7 @@ def gso_run(*args: str, conf: Path, env: dict | None = None) -> subprocess.Compl
     for k in ("HYDRA_FULL_ERROR", "GSO_TEST_KILL_STEP", "GSO_TEST_KILL_SEED"):
         e.pop(k, None)
     e.update(env or {})
-    return subprocess.run([sys.executable, "-m", "sims.run", *args], cwd=conf.parent, env=e,
+    return subprocess.run([sys.executable, "-m", "sims.runner", *args], cwd=conf.parent, env=e,
                           capture_output=True, text=True, timeout=300)
 
 

@@ -14,7 +14,7 @@ import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from sims import metrics as M
-from sims.run import remove_fresh_run_dir, run
+from sims.runner.cli import remove_fresh_run_dir, run
 
 REPO = Path(__file__).resolve().parent.parent
 KEYS = {"mean_v", "mean_abs_v", "rho_vk", "dist", "tts", "area_coverage", "mean_abs_omega_z",
@@ -24,7 +24,7 @@ KEYS = {"mean_v", "mean_abs_v", "rho_vk", "dist", "tts", "area_coverage", "mean_
 def gso_run(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     env = dict(os.environ, HYDRA_FULL_ERROR="")
     env.pop("HYDRA_FULL_ERROR")
-    return subprocess.run([sys.executable, "-m", "sims.run", *args], cwd=cwd, env=env,
+    return subprocess.run([sys.executable, "-m", "sims.runner", *args], cwd=cwd, env=env,
                           capture_output=True, text=True, timeout=300)
 
 
@@ -135,6 +135,10 @@ def test_batched_run_matches_metrics_per_robot(compose_cfg, tmp_path: Path) -> N
         ("teacher.k=2", "teacher.k"),
         ("duration=0", "duration"),
         ("robot.engine=ode", "robot.engine"),
+        ("+nosuchkey=1", "nosuchkey"),
+        ("+guidance.gama=0.01", "guidance.gama"),
+        ("seed=-1", "seed"),
+        ("duration=1e12", "duration"),
     ],
 )
 def test_bad_input_exits_cleanly(tmp_path: Path, override: str, key: str) -> None:
@@ -144,6 +148,33 @@ def test_bad_input_exits_cleanly(tmp_path: Path, override: str, key: str) -> Non
     assert key in r.stderr
     assert "Traceback" not in r.stderr and "Traceback" not in r.stdout
     assert not out.exists() and not (tmp_path / "outputs").exists()
+
+
+def test_fake_robot_implements_the_protocol() -> None:
+    from conftest import FakeRobot
+
+    from sims.robots.protocol import RobotLike
+
+    assert isinstance(FakeRobot(batch_size=2, wheeled=True), RobotLike)
+
+
+def test_positions_are_stored_in_each_robots_frame(compose_cfg, tmp_path: Path) -> None:
+    """The loop stores state().com as the robot gives it: each robot's own frame, never offset.
+
+    FakeRobot's frames sit 10 m apart in the world; every robot of the batch starts at (0, 0) of
+    its frame and gets the coverage it would get alone."""
+    base = ("robot=fake_wheeled", "controller=sox", "teacher=pairwise", "guidance.gamma=0.01",
+            "duration=2", "seed=3", "figure_every=0", "progress=false")
+    run(compose_cfg(*base, "batch_size=3", hydra=False), tmp_path / "batch")
+    for b in range(3):
+        ts = np.load(tmp_path / "batch" / f"b{b}" / "timeseries.npz")
+        assert abs(ts["com_xy"][0, 0]) < 0.05 and abs(ts["com_xy"][0, 1]) < 0.05
+        m = json.loads((tmp_path / "batch" / f"b{b}" / "metrics.json").read_text())
+        assert m["area_coverage"] > 0
+    run(compose_cfg(*base, hydra=False), tmp_path / "alone")
+    alone = json.loads((tmp_path / "alone" / "metrics.json").read_text())
+    b0 = json.loads((tmp_path / "batch" / "b0" / "metrics.json").read_text())
+    assert b0["area_coverage"] == alone["area_coverage"]
 
 
 def test_remove_fresh_run_dir_keeps_real_runs(tmp_path: Path) -> None:

@@ -17,7 +17,7 @@ import pytest
 from conftest import CONF
 from hydra import compose, initialize_config_dir
 
-import sims.run as R
+import sims.runner.cli as R
 
 PAGE = os.sysconf("SC_PAGE_SIZE")
 

@@ -7,14 +7,31 @@ are averaged, so a decimated dump does not alias the signal.
 
 from __future__ import annotations
 
+import json
 import math
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["Recorder"]
+__all__ = ["Recorder", "write_json", "write_npz"]
+
+
+def write_json(path: Path, obj: Any) -> None:
+    """``obj`` as indented JSON, written to ``path.tmp`` and moved onto ``path`` (atomic)."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def write_npz(path: Path, arrays: Mapping[str, np.ndarray]) -> None:
+    """``arrays`` as a compressed ``.npz``, written to ``path.tmp`` and moved onto ``path``."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        np.savez_compressed(f, allow_pickle=False, **arrays)
+    os.replace(tmp, path)
 
 
 class Recorder:
@@ -28,7 +45,7 @@ class Recorder:
             ``>= purge_step`` (written after the checkpoint the run resumes from).
     """
 
-    def __init__(self, logdir: str | Path, step_seconds: float = 0.01,
+    def __init__(self, logdir: str | Path, step_seconds: float,
                  purge_step: int | None = None) -> None:
         from torch.utils.tensorboard import SummaryWriter
 
@@ -57,7 +74,7 @@ class Recorder:
         All tags of one dump go into one event (one ``Summary`` with several values), which is
         several times cheaper than one ``add_scalar`` per tag.
         """
-        from tensorboard.compat.proto.summary_pb2 import Summary
+        from tensorboard.compat.proto.summary_pb2 import Summary  # type: ignore[import-untyped]
 
         values = []
         for key, total in self._sums.items():
@@ -87,8 +104,9 @@ class Recorder:
         ax.set_title(title)
         self.figure(key, fig, step)
 
-    def trajectory(self, key: str, xy: np.ndarray, step: int, bounds: Any = None) -> None:
-        """Write an (x, y) trajectory as a figure."""
+    def trajectory(self, key: str, xy: np.ndarray, step: int,
+                   bounds: tuple[tuple[float, float], tuple[float, float]] | None = None) -> None:
+        """Write an (x, y) trajectory as a figure (``bounds``: ``((x0, x1), (y0, y1))`` limits)."""
         from matplotlib.figure import Figure
 
         fig = Figure(figsize=(4, 4))

@@ -1,27 +1,38 @@
 """Typed configs of the runner: schemas for its groups, registered in Hydra's ConfigStore.
 
 The YAML files in ``conf/`` name their schema first in their defaults list (e.g.
-``conf/controller/semox.yaml`` starts with ``defaults: [/schema/controller@_here_: semox]``), so a misspelt key or a
-value of the wrong type fails at composition, before Hydra creates a run directory. Ranges
-(γ >= 0, m >= 3, k in {-1, 0, 1}, duration > 0, ...) are checked by :func:`validate`, which the
-runner calls first thing in each job; if it fails, the runner removes the run directory Hydra
-has just created (it holds only .hydra/), so no half-written run is left. (A Hydra callback
-cannot do it earlier: Hydra turns exceptions in callbacks into warnings.)
+``conf/controller/semox.yaml`` starts with ``defaults: [/schema/controller@_here_: semox]``), so
+a misspelt key or a value of the wrong type fails at composition, before Hydra creates a run
+directory. :func:`validate`, which the runner calls first thing in each job, checks what
+composition lets through: keys added with ``+`` that no schema has (:func:`check_keys`) and the
+range of every value (γ >= 0, m >= 3, k in ``K_VALUES``, 0 < duration with series that fit in
+memory, seed >= 0, ...). If it fails, the runner removes the run directory Hydra has just
+created (it holds only .hydra/), so no half-written run is left. (A Hydra callback cannot do it
+earlier: Hydra turns exceptions in callbacks into warnings.)
 
-Importing this module registers the schemas and two resolvers (``gso_gamma``,
-``gso_any_positive``) that map ``guidance.gamma`` / ``guidance.gammas`` onto the controllers'
-arguments.
+Importing this module registers the schemas and the resolvers (``gso_gamma``,
+``gso_any_positive``, ``gso_hydra_subdir``) that map ``guidance.gamma`` / ``guidance.gammas``
+onto the controllers' arguments.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
 from hydra.errors import CompactHydraException
 from omegaconf import MISSING, DictConfig, OmegaConf
+
+from gso_torch.agent import NONFINITE_POLICIES
+from gso_torch.teachers import K_VALUES
+from sims.robots import configs as robot_configs
+from sims.robots.description import PhysicsSpec
+
+from .faults import FaultBounds
 
 __all__ = [
     "ConfigError",
@@ -38,6 +49,7 @@ __all__ = [
     "MotorSignalTeacherConfig",
     "SensorTeacherConfig",
     "CrossSensorTeacherConfig",
+    "check_keys",
     "validate",
     "register",
 ]
@@ -73,17 +85,9 @@ class MeasureConfig:
 
 
 @dataclass
-class FaultConfig:
-    """Bounds of the fault checks run after each TensorBoard dump (docs/reliability.md)."""
+class FaultConfig(FaultBounds):
+    """The fault checks' bounds (:class:`~sims.runner.faults.FaultBounds`) and the disk check."""
 
-    max_param: float = 1e3
-    """Largest allowed |C_ij| of a robot's controller; beyond it the robot is stopped (diverged)."""
-    max_prediction_error: float = 1e4
-    """Largest allowed prediction error of a robot's forward model (diverged beyond it)."""
-    max_closure_gap: float = 0.5
-    """Largest allowed gap of the ring's closing hinge, m (physics blow-up beyond it)."""
-    max_speed: float = 50.0
-    """Largest allowed centre-of-mass speed, m/s (physics blow-up beyond it)."""
     min_free_mb: float = 50.0
     """Free space the run dir's disk must have at the start, MB."""
 
@@ -155,7 +159,7 @@ class SoxConfig:
 
 @dataclass
 class SeMoXConfig:
-    """``gso_torch.SeMoX``; ``gamma_teach`` follows ``guidance`` (ROBOTS.md §3 defaults)."""
+    """``gso_torch.SeMoX``; ``gamma_teach`` follows ``guidance`` (defaults: docs/robots.md)."""
 
     _target_: str = "gso_torch.SeMoX"
     c_init: float = 0.5
@@ -184,7 +188,7 @@ class CrossMotorTeacherConfig:
 
     _target_: str = "gso_torch.teachers.CrossMotorTeacher"
     k: int = 1
-    """Shift k in {-1, 0, 1} (1 = forward)."""
+    """Shift k in ``gso_torch.teachers.K_VALUES`` (1 = forward)."""
     connections: int | None = None
     """Number l of cross-motor connections, equally spaced; null = all m."""
     switch_every: int | None = None
@@ -203,15 +207,16 @@ class PairwiseTeacherConfig:
 
 @dataclass
 class MotorSignalTeacherConfig:
-    """``MotorSignalTeacher``: a sine ``amplitude · sin(2π frequency t dt + phase)`` per motor."""
+    """``MotorSignalTeacher``: a sine ``amplitude · sin(2π frequency t dt + phase)`` per motor.
+
+    ``dt`` is the robot's ``control_dt``, passed when the teacher is built.
+    """
 
     _target_: str = "gso_torch.teachers.MotorSignalTeacher"
     amplitude: float = 0.8
     frequency: float = 0.5
     """Hz."""
     phase: float = 0.0
-    dt: float = 0.01
-    """Seconds per control step."""
 
 
 @dataclass
@@ -237,6 +242,9 @@ class CrossSensorTeacherConfig:
 
 # --------------------------------------------------------------------------- validation
 
+#: Largest ``measures.coverage_boxes`` (the visited-box grid is boxes² bytes per robot).
+MAX_COVERAGE_BOXES = 3000
+
 
 def _fail(key: str, value: Any, allowed: str) -> None:
     raise ConfigError(f"gso-run: invalid value {key}={value!r}; allowed: {allowed}")
@@ -246,86 +254,172 @@ def _number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
+def _integer(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _schema_of(node: DictConfig) -> type | None:
+    """The schema dataclass of a config node: its structured type, or the schema whose
+    ``_target_`` it names (the robots' YAML files); None for nodes without one."""
+    t = OmegaConf.get_type(node)
+    if t is not None and dataclasses.is_dataclass(t):
+        return t
+    target = node.get("_target_") if "_target_" in node else None
+    for schema in (robot_configs.ArmbandConfig, robot_configs.TwoWheeledConfig):
+        if target == schema._target_:
+            return schema
+    return None
+
+
+def check_keys(cfg: DictConfig, path: str = "", schema: type | None = RunConfig) -> None:
+    """Every key of ``cfg`` (also one added with ``+``) is a field of its node's schema.
+
+    Raises:
+        ConfigError: Naming the first unknown key and the valid keys at its level.
+    """
+    if schema is None:
+        return
+    allowed = [f.name for f in dataclasses.fields(schema)]
+    for key in map(str, cfg):
+        if not path and key == "hydra":
+            continue
+        if key not in allowed:
+            where = path.rstrip(".") or "the top level"
+            raise ConfigError(f"gso-run: unknown key {path}{key}; valid keys at {where}: "
+                              f"{', '.join(k for k in allowed if k != '_target_')}")
+        child = cfg._get_node(key)
+        if isinstance(child, DictConfig) and not child._is_none():
+            check_keys(child, f"{path}{key}.", _schema_of(child))
+
+
+def _memory_bytes() -> float:
+    """Physical memory of this machine (inf if unknown)."""
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return math.inf
+
+
+def _check_duration(cfg: DictConfig, segments: int | None) -> None:
+    """duration > 0, and the run's series (allocated at the start) fit in memory."""
+    if not _number(cfg.duration) or cfg.duration <= 0:
+        _fail("duration", cfg.duration, "a number of simulated seconds > 0")
+    steps = cfg.duration / PhysicsSpec.control_dt
+    channels = 2 * (segments or 2)  # sensors + motors, float32, every timeseries_every steps
+    per_step = cfg.batch_size * (32 + 4 * channels / cfg.timeseries_every) + 1
+    mem = _memory_bytes()
+    if steps * per_step > mem:
+        limit = mem / per_step * PhysicsSpec.control_dt
+        _fail("duration", cfg.duration,
+              f"simulated seconds in (0, {limit:.4g}]: the series of batch_size={cfg.batch_size} "
+              f"robot(s) must fit in this machine's {mem / 2**30:.0f} GiB of memory")
+
+
 def validate(cfg: DictConfig) -> None:
-    """Check the ranges of a composed config.
+    """Check the keys and the ranges of a composed config.
 
     Args:
         cfg: The composed config (with or without the ``hydra`` node).
 
     Raises:
-        ConfigError: Naming the first key whose value is out of range and the allowed values.
+        ConfigError: Naming the first unknown key, or the first key whose value is out of range
+            and the allowed values.
     """
+    check_keys(cfg)
+    for key in ("batch_size", "log_every", "timeseries_every"):
+        if not _integer(cfg[key]) or cfg[key] < 1:
+            _fail(key, cfg[key], "an integer >= 1")
+    if not _integer(cfg.seed) or not 0 <= cfg.seed <= 2**32 - cfg.batch_size:
+        _fail("seed", cfg.seed, f"an integer in 0 … 2**32 - batch_size = {2**32 - cfg.batch_size}")
+    for key in ("figure_every", "checkpoint_every"):
+        if not _number(cfg[key]) or cfg[key] < 0:
+            _fail(key, cfg[key], "simulated seconds >= 0 (0 = only at the end)")
     g = cfg.guidance
     if not _number(g.gamma) or g.gamma < 0:
         _fail("guidance.gamma", g.gamma, "a finite number >= 0")
     if g.gammas is not None:
         if len(g.gammas) != cfg.batch_size:
             _fail("guidance.gammas", list(g.gammas), f"a list of batch_size={cfg.batch_size} numbers")
-        for x in g.gammas:
-            if not _number(x) or x < 0:
-                _fail("guidance.gammas", list(g.gammas), "finite numbers >= 0")
-    if not _number(cfg.duration) or cfg.duration <= 0:
-        _fail("duration", cfg.duration, "a number of simulated seconds > 0")
-    for key in ("batch_size", "log_every", "timeseries_every"):
-        if cfg[key] < 1:
-            _fail(key, cfg[key], "an integer >= 1")
-    for key in ("figure_every", "checkpoint_every"):
-        if cfg[key] < 0:
-            _fail(key, cfg[key], "simulated seconds >= 0 (0 = only at the end)")
+        if not all(_number(x) and x >= 0 for x in g.gammas):
+            _fail("guidance.gammas", list(g.gammas), "finite numbers >= 0")
     m = cfg.measures
-    if m.tts_threshold < 0 or m.tts_window_s <= 0:
-        _fail("measures.tts_window_s", m.tts_window_s, "> 0 (and tts_threshold >= 0)")
-    if m.coverage_boxes < 1:
-        _fail("measures.coverage_boxes", m.coverage_boxes, "an integer >= 1")
-
-    f = cfg.get("faults")
-    if f is not None:
-        for key in ("max_param", "max_prediction_error", "max_closure_gap", "max_speed"):
-            if not _number(f[key]) or f[key] <= 0:
-                _fail(f"faults.{key}", f[key], "a finite number > 0")
-        if not _number(f.min_free_mb) or f.min_free_mb < 0:
-            _fail("faults.min_free_mb", f.min_free_mb, "a number of MB >= 0")
+    if not _number(m.tts_threshold) or m.tts_threshold < 0:
+        _fail("measures.tts_threshold", m.tts_threshold, "a speed in m/s >= 0")
+    if not _number(m.tts_window_s) or m.tts_window_s <= 0:
+        _fail("measures.tts_window_s", m.tts_window_s, "seconds > 0")
+    if not _integer(m.coverage_boxes) or not 1 <= m.coverage_boxes <= MAX_COVERAGE_BOXES:
+        _fail("measures.coverage_boxes", m.coverage_boxes, f"an integer in 1 … {MAX_COVERAGE_BOXES}")
+    f = cfg.faults
+    for field_ in dataclasses.fields(FaultBounds):
+        if not _number(f[field_.name]) or f[field_.name] <= 0:
+            _fail(f"faults.{field_.name}", f[field_.name], "a finite number > 0")
+    if not _number(f.min_free_mb) or f.min_free_mb < 0:
+        _fail("faults.min_free_mb", f.min_free_mb, "a number of MB >= 0")
 
     robot = cfg.robot
     segments = robot.get("segments") if isinstance(robot, DictConfig) else None
-    if segments is not None and (not isinstance(segments, int) or segments < 3):
+    if segments is not None and (not _integer(segments) or segments < 3):
         _fail("robot.segments", segments, "an integer m >= 3")
     if isinstance(robot, DictConfig):
         engines = ("pybullet", "mujoco")
         if robot.get("engine", "pybullet") not in engines:
             _fail("robot.engine", robot.get("engine"), " or ".join(engines))
         _check_physics(robot, segments)
+    _check_duration(cfg, segments)
+    _check_controller(cfg.controller)
+    _check_teacher(cfg.teacher, segments)
 
-    ctrl = cfg.controller
-    if "nonfinite" in ctrl and ctrl.nonfinite not in ("hold", "raise"):
-        _fail("controller.nonfinite", ctrl.nonfinite, "'hold' (hold the last value, count it) or 'raise'")
-    for key in ("eps_c", "eps_a", "gamma_cont", "c_init", "init_feedback", "damping"):
+
+def _check_finite(node: DictConfig, prefix: str) -> None:
+    """Every number of a controller or teacher node is finite (NaN/Inf parse as floats)."""
+    for key in map(str, node):
+        value = node[key]
+        if isinstance(value, float) and not math.isfinite(value):
+            _fail(f"{prefix}.{key}", value, "a finite number")
+        if isinstance(value, DictConfig):
+            _check_finite(value, f"{prefix}.{key}")
+
+
+def _check_controller(ctrl: DictConfig) -> None:
+    _check_finite(ctrl, "controller")
+    if "nonfinite" in ctrl and ctrl.nonfinite not in NONFINITE_POLICIES:
+        _fail("controller.nonfinite", ctrl.nonfinite,
+              " or ".join(repr(p) for p in NONFINITE_POLICIES) + " ('hold': hold the last value, count it)")
+    for key in ("eps_c", "eps_a", "gamma_cont", "c_init", "init_feedback", "damping", "causeaware"):
         if key in ctrl and (not _number(ctrl[key]) or ctrl[key] < 0):
             _fail(f"controller.{key}", ctrl[key], "a finite number >= 0")
+    model = ctrl.get("model")
+    if isinstance(model, DictConfig) and "hidden" in model:
+        if not _integer(model.hidden) or model.hidden < 1:
+            _fail("controller.model.hidden", model.hidden, "an integer >= 1")
 
-    t = cfg.teacher
-    if "k" in t and t.k not in (-1, 0, 1):
-        _fail("teacher.k", t.k, "-1, 0 or 1")
+
+def _check_teacher(t: DictConfig, segments: int | None) -> None:
+    _check_finite(t, "teacher")
+    ks = ", ".join(map(str, K_VALUES))
+    if "k" in t and t.k not in K_VALUES:
+        _fail("teacher.k", t.k, ks)
     if "k_sequence" in t:
-        if len(t.k_sequence) == 0 or any(k not in (-1, 0, 1) for k in t.k_sequence):
-            _fail("teacher.k_sequence", list(t.k_sequence), "a non-empty list of -1, 0, 1")
+        if len(t.k_sequence) == 0 or any(k not in K_VALUES for k in t.k_sequence):
+            _fail("teacher.k_sequence", list(t.k_sequence), f"a non-empty list of {ks}")
     if t.get("switch_every") is not None and t.switch_every < 1:
         _fail("teacher.switch_every", t.switch_every, "null or control steps >= 1")
     if t.get("connections") is not None:
-        upper = segments if segments is not None else None
-        if t.connections < 0 or (upper is not None and t.connections > upper):
-            allowed = f"null (all) or 0 … {upper}" if upper is not None else "null or >= 0"
+        if t.connections < 0 or (segments is not None and t.connections > segments):
+            allowed = f"null (all) or 0 … {segments}" if segments is not None else "null or >= 0"
             _fail("teacher.connections", t.connections, allowed)
     if "threshold" in t and (not _number(t.threshold) or t.threshold < 0):
         _fail("teacher.threshold", t.threshold, "a finite number >= 0")
+    if "frequency" in t and t.frequency < 0:
+        _fail("teacher.frequency", t.frequency, "a frequency in Hz >= 0")
 
 
 def _check_physics(robot: DictConfig, segments: Any) -> None:
-    """physics_dt: divides the 10-ms control step, and (ARMBAND) within the servo stability limit."""
+    """physics_dt: divides the robots' control step, and (ARMBAND) within the servo stability limit."""
     dt = robot.get("physics_dt")
     if dt is None:
         return
-    control_dt = 0.01
+    control_dt = PhysicsSpec.control_dt
     if not _number(dt) or dt <= 0 or dt > control_dt:
         _fail("robot.physics_dt", dt, f"null (auto) or seconds in (0, {control_dt}]")
     n = control_dt / dt
@@ -396,10 +490,7 @@ def register() -> None:
                      ("gso_hydra_subdir", _gso_hydra_subdir)):
         if not OmegaConf.has_resolver(name):
             OmegaConf.register_new_resolver(name, fn)
-    try:  # the robots' schemas (sims/robots/configs.py registers them on import)
-        import sims.robots.configs  # noqa: F401
-    except ImportError:
-        pass
+    robot_configs.register()
 
 
 register()

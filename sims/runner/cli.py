@@ -3,10 +3,10 @@
     gso-run robot=armband robot.segments=13 controller=semox teacher=cross_motor \\
         teacher.k=1 guidance.gamma=0.003 duration=300 seed=7 hydra.run.dir=DIR
     gso-run -m experiment=fig4          # a paper sweep, local parallel jobs (joblib)
-    python -m sims.run experiment=demo
+    python -m sims.runner.cli experiment=demo
 
 The config directory: ``$GSO_CONF_DIR`` if set, else the repository's ``conf/`` found from this
-file's location (``<repo>/sims/run.py`` -> ``<repo>/conf``); that is what an editable install
+file's location (``<repo>/sims/runner/cli.py`` -> ``<repo>/conf``); that is what an editable install
 (``pip install -e .``) gives. An installed console script does not find configs relative to the
 working directory, so the path is made absolute here, when ``main`` is called.
 
@@ -25,11 +25,16 @@ from typing import Any
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.errors import InstantiationException
 from hydra.utils import get_class, instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from gso_torch.protocols import AgentLike, TeacherLike
+from sims.robots.protocol import RobotLike
+
 from . import checkpoint as _ck
 from . import config as _config  # registers schemas and resolvers
+from .faults import FAULT_KEYS, FaultBounds
 from .loop import RunSpec, simulate
 
 __all__ = ["config_dir", "build", "run", "main"]
@@ -42,7 +47,7 @@ _HYDRA_FILES = {"config.yaml", "hydra.yaml", "overrides.yaml"}
 def config_dir() -> Path:
     """The config directory: ``$GSO_CONF_DIR`` or ``<repo>/conf`` next to this package."""
     env = os.environ.get("GSO_CONF_DIR")
-    path = Path(env) if env else Path(__file__).resolve().parent.parent / "conf"
+    path = Path(env) if env else Path(__file__).resolve().parents[2] / "conf"
     return path.resolve()
 
 
@@ -54,35 +59,57 @@ def _accepted(target: str, available: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in available.items() if k in params}
 
 
-def build(cfg: DictConfig) -> tuple[Any, Any, Any]:
+def _container(node: DictConfig) -> dict[str, Any]:
+    c = OmegaConf.to_container(node, resolve=True)
+    if not isinstance(c, dict):
+        raise TypeError(f"expected a config node, got {type(c).__name__}")
+    return {str(k): v for k, v in c.items()}
+
+
+def _refused(part: str, e: Exception) -> _config.ConfigError:
+    """A constructor's refusal as a one-line ConfigError (Hydra wraps it: show its cause)."""
+    cause = e.__cause__ if isinstance(e, InstantiationException) and e.__cause__ else e
+    return _config.ConfigError(f"gso-run: invalid {part} config: {cause}")
+
+
+def build(cfg: DictConfig) -> tuple[RobotLike, AgentLike, TeacherLike | None]:
     """Instantiate robot, agent and teacher from a composed config.
 
     Returns:
         ``(robot, agent, teacher)``; ``teacher`` is ``None`` for ``teacher=none``.
+
+    Raises:
+        ConfigError: A constructor refused a value (its message names the argument).
     """
     from gso_torch import GuidedAgent
 
     B = int(cfg.batch_size)
-    robot = instantiate(cfg.robot, batch_size=B, _convert_="all")
+    try:
+        robot = instantiate(cfg.robot, batch_size=B, _convert_="all")
+    except (ValueError, TypeError, InstantiationException) as e:
+        raise _refused("robot", e) from None
     dims = {"n_sensors": robot.n_sensors, "n_motors": robot.n_motors, "batch_size": B}
-
-    ctrl_cfg = OmegaConf.to_container(cfg.controller, resolve=True)
-    model_cfg = ctrl_cfg.pop("model", None)
-    extra: dict[str, Any] = {}
-    if model_cfg is not None:
-        extra["model"] = instantiate(model_cfg, **_accepted(model_cfg["_target_"], dims))
-    ctrl = instantiate(ctrl_cfg, **_accepted(ctrl_cfg["_target_"], dims), **extra)
-
-    teacher = None
-    if cfg.teacher.get("_target_") is not None:
-        t_cfg = OmegaConf.to_container(cfg.teacher, resolve=True)
-        _fill_teacher_defaults(t_cfg, robot.n_sensors)
-        teacher = instantiate(t_cfg, **_accepted(t_cfg["_target_"], dims))
+    try:
+        ctrl_cfg = _container(cfg.controller)
+        model_cfg = ctrl_cfg.pop("model", None)
+        extra: dict[str, Any] = {}
+        if model_cfg is not None:
+            extra["model"] = instantiate(model_cfg, **_accepted(model_cfg["_target_"], dims))
+        ctrl = instantiate(ctrl_cfg, **_accepted(ctrl_cfg["_target_"], dims), **extra)
+        teacher = None
+        if cfg.teacher.get("_target_") is not None:
+            t_cfg = _container(cfg.teacher)
+            _fill_teacher_defaults(t_cfg, robot.n_sensors)
+            t_dims = {**dims, "dt": float(robot.control_dt)}
+            teacher = instantiate(t_cfg, **_accepted(t_cfg["_target_"], t_dims))
+    except (ValueError, TypeError, InstantiationException) as e:
+        robot.close()
+        raise _refused("controller or teacher", e) from None
     return robot, GuidedAgent(ctrl, teacher), teacher
 
 
 def _fill_teacher_defaults(t_cfg: dict[str, Any], n_sensors: int) -> None:
-    """Sensor teachers: derive the defaults that depend on the robot (see sims.config)."""
+    """Sensor teachers: derive the defaults that depend on the robot (see sims.runner.config)."""
     name = t_cfg["_target_"].rsplit(".", 1)[-1]
     if name == "CrossSensorTeacher":
         k = t_cfg.pop("k", 1)
@@ -96,11 +123,11 @@ def _fill_teacher_defaults(t_cfg: dict[str, Any], n_sensors: int) -> None:
 
 def _run_configs(cfg: DictConfig, B: int) -> list[dict[str, Any]]:
     """One resolved config per robot of the batch, as if each had been run alone."""
-    base = OmegaConf.to_container(cfg, resolve=True)
+    base = _container(cfg)
     gammas = base["guidance"]["gammas"] or [base["guidance"]["gamma"]] * B
     out = []
     for b in range(B):
-        c = OmegaConf.to_container(cfg, resolve=True)
+        c = _container(cfg)
         c["seed"] = base["seed"] + b
         c["batch_size"] = 1
         c["guidance"] = {"gamma": float(gammas[b]), "gammas": None}
@@ -155,7 +182,7 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
             return json.loads((run_dirs[0] / "metrics.json").read_text())
         if (run_dir / _ck.CHECKPOINT).is_file():
             resume = _load_resume(cfg, run_dir)
-    _ck.check_output_dir(run_dir, float(cfg.faults.min_free_mb) if "faults" in cfg else 50.0)
+    _ck.check_output_dir(run_dir, float(cfg.faults.min_free_mb))
     run_cfgs = _run_configs(cfg, B)
     robot, agent, teacher = build(cfg)
     for d, c in zip(run_dirs, run_cfgs, strict=True):
@@ -177,7 +204,7 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         tts_window_s=float(cfg.measures.tts_window_s),
         coverage_boxes=int(cfg.measures.coverage_boxes),
         hparams=[_hparams(c) for c in run_cfgs],
-        extra_checkpoint={"config": OmegaConf.to_container(cfg, resolve=True)},
+        extra_checkpoint={"config": _container(cfg)},
         faults=_faults(cfg),
     )
     if resume is not None:
@@ -188,12 +215,10 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     try:
         simulate(robot, agent, teacher, spec, resume=resume)
     finally:
-        close = getattr(robot, "close", None)
-        if close is not None:
-            close()
+        robot.close()
     m0 = json.loads((run_dirs[0] / "metrics.json").read_text())
     log.info("done: status %s, <v> %s, <|v|> %s", m0["status"], m0["mean_v"], m0["mean_abs_v"])
-    from .report import plot_run
+    from sims.report import plot_run
 
     plots = [plot_run(d) for d in run_dirs]
     print(f"TensorBoard logs: {run_dir}" + ("/tb" if B == 1 else "/b*/tb"))
@@ -203,12 +228,8 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     return m0
 
 
-def _faults(cfg: DictConfig) -> dict[str, float]:
-    f = cfg.get("faults")
-    if f is None:
-        return {}
-    keys = ("max_param", "max_prediction_error", "max_closure_gap", "max_speed")
-    return {k: float(f[k]) for k in keys if k in f}
+def _faults(cfg: DictConfig) -> FaultBounds:
+    return FaultBounds(**{k: float(cfg.faults[k]) for k in FAULT_KEYS})
 
 
 def _load_resume(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
@@ -218,7 +239,7 @@ def _load_resume(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         raise _ck.ResumeError(f"gso-run: cannot resume: {run_dir / _ck.CHECKPOINT} holds no resume "
                               "data (a completed run's, or an older gso-run's); start the run again")
     old = ck.get("config") or {}
-    new = OmegaConf.to_container(cfg, resolve=True)
+    new = _container(cfg)
     diff = _ck.config_differences(old, new)
     if diff:
         raise _ck.ResumeError(
@@ -262,14 +283,13 @@ def _task(cfg: DictConfig) -> None:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
         _config.validate(cfg)
-        f = cfg.get("faults")
-        if not (cfg.get("resume", False) and _ck.finished_status(run_dir) is not None):
-            _ck.check_output_dir(run_dir, float(f.min_free_mb) if f is not None else 50.0)
+        if not (cfg.resume and _ck.finished_status(run_dir) is not None):
+            _ck.check_output_dir(run_dir, float(cfg.faults.min_free_mb))
+        run(cfg, run_dir)
     except _config.ConfigError:
         logging.shutdown()
         remove_fresh_run_dir(run_dir)
         raise
-    run(cfg, run_dir)
 
 
 def main() -> None:

@@ -1,0 +1,5 @@
+"""``python -m sims.runner ...`` is ``gso-run ...``."""
+
+from .cli import main
+
+main()

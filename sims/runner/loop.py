@@ -1,0 +1,608 @@
+"""The closed loop of one (batched) run: robot ↔ agent, series, metrics, logs, checkpoint.
+
+:func:`simulate` runs B robots with one batched agent; B = 1 is the same code path. Each control
+step (:func:`_control_step`) is the agent step, the robot step and a few stores into
+preallocated numpy arrays; every ``log_every`` steps :func:`_decimated` logs to TensorBoard,
+updates the running measures and runs the fault checks, and at its own periods draws the
+figures and writes a checkpoint; :func:`_finish` writes the outputs at the end.
+
+Positions come from ``robot.state()`` in each robot's own frame (:class:`RobotLike`): the loop
+stores them as they are.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import shutil
+import signal
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import numpy as np
+import torch
+
+from gso_torch.protocols import AgentLike, TeacherLike
+from sims import metrics as M
+from sims.robots.protocol import RobotLike, RobotState
+
+from .checkpoint import (
+    CHECKPOINT,
+    LAST_GOOD,
+    MOTORS,
+    MotorLog,
+    ResumeError,
+    rng_state,
+    set_rng_state,
+    write_checkpoint,
+)
+from .faults import FaultBounds, FaultChecks, agent_tensor, freeze_diverged
+from .recorder import Recorder, write_json, write_npz
+
+__all__ = ["RunSpec", "Series", "simulate", "compute_metrics", "floor_ranges"]
+
+log = logging.getLogger(__name__)
+
+Floor = tuple[tuple[float, float], tuple[float, float]]
+
+
+@dataclass
+class RunSpec:
+    """What the loop needs besides the robot and the agent (plain values, no Hydra)."""
+
+    duration: float
+    seed: int
+    gammas: Sequence[float]
+    run_dirs: Sequence[Path]
+    checkpoint_dir: Path
+    log_every: int = 10
+    figure_every: float = 60.0
+    checkpoint_every: float = 0.0
+    timeseries_every: int = 10
+    progress: bool = True
+    tts_threshold: float = 0.2
+    tts_window_s: float = 10.0
+    coverage_boxes: int = 300
+    hparams: list[dict[str, Any]] = field(default_factory=list)
+    extra_checkpoint: dict[str, Any] = field(default_factory=dict)
+    faults: FaultBounds = field(default_factory=FaultBounds)
+
+
+@dataclass
+class Series:
+    """Full-rate series of B robots, [T, B, ...] (only the first ``steps`` rows are filled)."""
+
+    dt: float
+    v: np.ndarray
+    com_xy: np.ndarray
+    omega_z: np.ndarray
+    k: np.ndarray | None
+    x: np.ndarray
+    y: np.ndarray
+    every: int
+    steps: int = 0
+    end: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    """Per robot: number of valid steps (< steps where that robot stopped early)."""
+    status: list[str] = field(default_factory=list)
+
+    @classmethod
+    def allocate(cls, robot: RobotLike, T: int, every: int, has_k: bool) -> Series:
+        """Arrays for T steps of ``robot``'s B robots (np.full: the pages are touched now, so
+        memory use is flat during the run)."""
+        B = robot.batch_size
+        return cls(
+            dt=float(robot.control_dt), v=np.full((T, B), 0.0), com_xy=np.full((T, B, 2), 0.0),
+            omega_z=np.full((T, B), 0.0), k=np.full(T, 0, dtype=np.int8) if has_k else None,
+            x=np.full((T // every + 1, B, robot.n_sensors), 0.0, dtype=np.float32),
+            y=np.full((T // every + 1, B, robot.n_motors), 0.0, dtype=np.float32),
+            every=every, end=np.full(B, -1, dtype=np.int64), status=["completed"] * B,
+        )
+
+
+def floor_ranges(bounds: tuple[float, float, float, float] | None) -> Floor | None:
+    """``robot.arena_bounds`` ``(x_min, x_max, y_min, y_max)`` as ``((x_min, x_max), (y_min, y_max))``."""
+    if bounds is None:
+        return None
+    x0, x1, y0, y1 = (float(b) for b in bounds)
+    return (x0, x1), (y0, y1)
+
+
+def simulate(robot: RobotLike, agent: AgentLike, teacher: TeacherLike | None, spec: RunSpec,
+             resume: dict[str, Any] | None = None) -> Series:
+    """Run the closed loop for ``spec.duration`` simulated seconds and write all outputs.
+
+    Args:
+        robot: The batched robot.
+        agent: The batched agent.
+        teacher: The agent's teacher (or ``None``); its ``k_at(t)`` is logged if not ``None``.
+        spec: Durations, output directories (one per robot) and logging settings.
+        resume: A checkpoint payload (``checkpoint.pt`` of this run): the world is rebuilt and the
+            recorded motor commands replayed, then the loop goes on from its step.
+
+    Returns:
+        The filled :class:`Series`; metrics.json, timeseries.npz, tb/ and checkpoint.pt have
+        been written.
+
+    SIGINT and SIGTERM (main thread only) stop the loop at the end of the current step; the
+    checkpoint, metrics.json (status ``interrupted at t=...``) and TensorBoard are written.
+    """
+    r = _Run.start(robot, agent, teacher, spec, resume)
+    stop = _StopSignals()
+    try:
+        stop.install()
+        for t in range(r.s.steps, r.T):
+            _control_step(r, t)
+            if not _decimated(r) or stop.signum is not None:
+                break
+    except KeyboardInterrupt:  # a SIGINT that reached us outside the handler (not main thread)
+        stop.signum = signal.SIGINT
+    except (ValueError, RuntimeError) as e:  # the robot refused (e.g. blew up): keep the data
+        r.stop_alive(f"error at t={r.s.steps * r.s.dt:.2f}s: {e}")
+    finally:
+        stop.restore()
+        if r.bar is not None:
+            r.bar.close()
+    _finish(r, stop.signum)
+    return r.s
+
+
+# ------------------------------------------------------------------------------ the run's state
+
+
+@dataclass
+class _Run:
+    """Everything one run of the loop holds."""
+
+    robot: RobotLike
+    agent: AgentLike
+    k_source: TeacherLike | None
+    """The teacher if it has a direction signal k(t), else None."""
+    spec: RunSpec
+    s: Series
+    T: int
+    floor: Floor | None
+    stats: _RunningStats
+    alive: np.ndarray
+    motors: MotorLog
+    mbuf: torch.Tensor
+    recs: list[Recorder]
+    checks: FaultChecks
+    x: torch.Tensor
+    st: RobotState | None = None
+    dead: torch.Tensor | None = None
+    """bool [B, 1] once a robot is stopped: its motors are held at zero."""
+    last_dump: int = 0
+    wall0: float = 0.0
+    wall: float = 0.0
+    faulted: bool = False
+    bar: Any = None
+
+    @classmethod
+    def start(cls, robot: RobotLike, agent: AgentLike, teacher: TeacherLike | None,
+              spec: RunSpec, resume: dict[str, Any] | None) -> _Run:
+        """Allocate the series, reset (or rebuild and replay) the robot, open the outputs."""
+        B, dt = robot.batch_size, float(robot.control_dt)
+        T = max(1, int(round(spec.duration / dt)))
+        has_k = teacher is not None and teacher.k_at(0) is not None
+        s = Series.allocate(robot, T, spec.timeseries_every, has_k)
+        floor = floor_ranges(robot.arena_bounds)
+        stats = _RunningStats(B, floor, spec.coverage_boxes)
+        alive = np.ones(B, dtype=bool)
+        spec.checkpoint_dir.mkdir(parents=True, exist_ok=True)
+        x = robot.reset(seed=spec.seed)
+        last_dump, wall_before = 0, 0.0
+        if resume is not None:
+            x = _restore(robot, agent, resume, s, stats, alive, spec, T, x)
+            last_dump = s.steps if s.steps == T else (s.steps // spec.log_every) * spec.log_every
+            wall_before = float(resume.get("wall_seconds", 0.0))
+        recs = [Recorder(d / "tb", step_seconds=dt, purge_step=last_dump + 1 if resume else None)
+                for d in spec.run_dirs]
+        motors = MotorLog(spec.checkpoint_dir / MOTORS, B, robot.n_motors,
+                          capacity=max(spec.log_every, 1), start=s.steps)
+        r = cls(robot=robot, agent=agent, k_source=teacher if has_k else None, spec=spec, s=s,
+                T=T, floor=floor, stats=stats, alive=alive, motors=motors,
+                mbuf=torch.from_numpy(motors.buf), recs=recs,
+                checks=FaultChecks(agent, B, spec.faults), x=x, last_dump=last_dump,
+                bar=_progress(spec.progress, spec.duration))
+        r.mark_dead()
+        if r.bar is not None and s.steps:
+            r.bar.n = round(s.steps * dt, 2)
+        r.wall0 = time.perf_counter() - wall_before
+        return r
+
+    @property
+    def fig_steps(self) -> int:
+        f = self.spec.figure_every
+        return int(round(f / self.s.dt)) if f > 0 else 0
+
+    @property
+    def ckpt_steps(self) -> int:
+        c = self.spec.checkpoint_every
+        return int(round(c / self.s.dt)) if c > 0 else 0
+
+    def mark_dead(self) -> None:
+        """The motor mask of the stopped robots (None while all run)."""
+        self.dead = None if self.alive.all() else torch.from_numpy(~self.alive)[:, None]
+
+    def stop_robots(self, robots: Sequence[int] | np.ndarray, why: str, steps: int) -> None:
+        """Stop ``robots`` (still running) with status ``why at t=...``; their data ends at ``steps``."""
+        for b in robots:
+            if self.alive[b]:
+                self.alive[b] = False
+                self.s.end[b] = steps
+                self.s.status[b] = f"{why} at t={steps * self.s.dt:.2f}s"
+        self.mark_dead()
+
+    def stop_alive(self, status: str) -> None:
+        """The status of every robot still running (the loop ends)."""
+        log.error("%s", status)
+        self.s.status = [status if a else st for a, st in zip(self.alive, self.s.status, strict=True)]
+
+
+# ------------------------------------------------------------------------------ per step
+
+
+def _control_step(r: _Run, t: int) -> None:
+    """One control step: agent, robot, state -> the preallocated series."""
+    s = r.s
+    y = r.agent.step(r.x)
+    if t % s.every == 0:
+        s.x[t // s.every] = r.x.detach().numpy()
+        s.y[t // s.every] = y.detach().numpy()
+    if not torch.isfinite(y).all():
+        y, bad = freeze_diverged(y)
+        r.stop_robots(np.flatnonzero(bad), "diverged (non-finite motor values)", t)
+    if r.dead is not None:
+        y = y.masked_fill(r.dead, 0.0)
+    r.mbuf[t - r.motors.start] = y
+    r.x = r.robot.step(y)
+    st = r.st = r.robot.state()
+    s.v[t] = st.v
+    s.com_xy[t] = st.com[:, :2]
+    s.omega_z[t] = st.omega_z
+    if r.k_source is not None and s.k is not None:
+        s.k[t] = r.k_source.k_at(t)
+    s.steps = t + 1
+
+
+# ------------------------------------------------------------------------------ decimated
+
+
+def _decimated(r: _Run) -> bool:
+    """Logs, running measures and fault checks every ``log_every`` steps; figures and checkpoints
+    at their periods. False: every robot is stopped, the run ends."""
+    n = r.s.steps
+    if n % r.spec.log_every == 0 or n == r.T:
+        diag = _dump(r, r.last_dump, n)
+        r.last_dump = n
+        r.motors.flush(n)
+        if _check_faults(r, diag) and not r.alive.any():
+            log.error("all robots stopped at t=%.2fs; ending the run", n * r.s.dt)
+            return False
+        if r.bar is not None:
+            _update_bar(r)
+    if r.fig_steps and n % r.fig_steps == 0:
+        _figures(r)
+    if r.ckpt_steps and n % r.ckpt_steps == 0:
+        _checkpoint(r)
+    return True
+
+
+def _dump(r: _Run, a: int, b: int) -> dict[str, np.ndarray]:
+    """Steps [a, b) into the running measures and one TensorBoard event per robot."""
+    s, dt = r.s, r.s.dt
+    v = s.v[a:b]
+    d = M.direction_signal(s.k[a:b]) if s.k is not None else None
+    r.stats.update(v, d, s.com_xy[a:b])
+    per_robot = {
+        "motion/velocity": v.mean(0),
+        "motion/v_mean_10s": M.window_mean(s.v, b, int(round(10.0 / dt))),
+        "motion/v_mean_1min": M.window_mean(s.v, b, int(round(60.0 / dt))),
+        "motion/abs_omega_z": np.abs(s.omega_z[a:b]).mean(0),
+        "guidance/gamma": np.asarray(r.spec.gammas, dtype=np.float64),
+    }
+    if s.k is not None:
+        per_robot["guidance/k"] = np.full(len(r.recs), float(s.k[b - 1]))
+        per_robot["guidance/rho_vk"] = r.stats.rho()
+    if r.stats.grid is not None:
+        per_robot["motion/area_coverage"] = r.stats.coverage()
+    diag = {k: val.detach().reshape(-1).numpy() for k, val in r.agent.diagnostics().items()}
+    for key, val in diag.items():
+        per_robot[f"learning/{key}"] = np.broadcast_to(val, (len(r.recs),))
+    for i, rec in enumerate(r.recs):
+        for key, vals in per_robot.items():
+            rec.record(key, vals[i])
+        rec.dump(b)
+    return diag
+
+
+def _check_faults(r: _Run, diag: dict[str, np.ndarray]) -> bool:
+    """Stop the robots that fail a fault check; True if any was stopped now."""
+    if r.st is None:
+        return False
+    why = r.checks.reasons(diag, r.st)
+    new = [b for b, w in enumerate(why) if w is not None and r.alive[b]]
+    if not new:
+        return False
+    ckdir = r.spec.checkpoint_dir
+    if not r.faulted:
+        r.faulted = True
+        if (ckdir / CHECKPOINT).exists():
+            shutil.copy2(ckdir / CHECKPOINT, ckdir / LAST_GOOD)
+    for b in new:
+        r.stop_robots([b], str(why[b]), r.s.steps)
+        log.error("robot %d stopped: %s (its data up to there is kept; last good checkpoint: %s)",
+                  b, r.s.status[b], ckdir / LAST_GOOD)
+    return True
+
+
+def _figures(r: _Run) -> None:
+    """The controller matrix as a heat map and the trajectory so far, per robot."""
+    C = agent_tensor(r.agent, "C", 3)
+    s, n = r.s, r.s.steps
+    stride = max(1, n // 4000)
+    for i, rec in enumerate(r.recs):
+        if C is not None:
+            rec.heatmap("learning/C", C[i].detach().numpy(), n, title=f"C at t = {n * s.dt:.0f} s")
+        rec.trajectory("motion/trajectory", s.com_xy[:n:stride, i], n, bounds=r.floor)
+
+
+def _checkpoint(r: _Run, end: np.ndarray | None = None, final: bool = False) -> None:
+    """Motor rows fsynced, TensorBoard flushed, then checkpoint.pt written atomically.
+
+    The final checkpoint of a run whose robots all completed has no series (``None``): the run
+    is not resumed (its motor log is deleted) and timeseries.npz holds them.
+    """
+    s, spec = r.s, r.spec
+    r.motors.sync(s.steps)
+    for rec in r.recs:
+        rec.flush()
+    n, nd = s.steps, (s.steps + s.every - 1) // s.every
+    done = final and all(st == "completed" for st in s.status)
+    payload = {
+        "agent": r.agent.state_dict(),
+        "step": n,
+        "sim_seconds": n * s.dt,
+        "seed": spec.seed,
+        "gammas": list(map(float, spec.gammas)),
+        "run_dirs": [str(p) for p in spec.run_dirs],
+        "x": np.array(r.x.detach().numpy(), dtype=np.float64),
+        "series": None if done else {
+            "v": s.v[:n], "com_xy": s.com_xy[:n], "omega_z": s.omega_z[:n],
+            "k": None if s.k is None else s.k[:n], "x": s.x[:nd], "y": s.y[:nd],
+        },
+        "alive": r.alive.copy(),
+        "end": (s.end if end is None else end).copy(),
+        "status": list(s.status),
+        "wall_seconds": r.wall,
+        "rng": rng_state(),
+        **spec.extra_checkpoint,
+    }
+    write_checkpoint(spec.checkpoint_dir / CHECKPOINT, payload)
+
+
+# ------------------------------------------------------------------------------ end of run
+
+
+def _finish(r: _Run, signum: int | None) -> None:
+    """Final figures, the final checkpoint, then metrics.json, timeseries.npz, HParams per robot."""
+    s, spec = r.s, r.spec
+    r.wall = time.perf_counter() - r.wall0
+    if signum is not None:
+        why = f"interrupted at t={s.steps * s.dt:.2f}s ({signal.Signals(signum).name})"
+        log.warning("%s: checkpoint and outputs written; resume with resume=true", why)
+        s.status = [why if a else st for a, st in zip(r.alive, s.status, strict=True)]
+    ended = s.end.copy()
+    s.end = np.where(s.end < 0, s.steps, s.end)
+    if s.steps > 0:
+        _figures(r)
+    _checkpoint(r, end=ended, final=True)
+    r.motors.close()
+    B = r.robot.batch_size
+    count = agent_tensor(r.agent, "nonfinite_count", 1)
+    nonfinite = [0] * B if count is None else [int(c) for c in np.broadcast_to(count.numpy(), (B,))]
+    for b, d in enumerate(spec.run_dirs):
+        m = compute_metrics(s, b, r.robot, r.k_source is not None, spec)
+        m["wall_seconds"] = r.wall
+        m["realtime_factor"] = (s.steps * s.dt / r.wall) if r.wall > 0 else None
+        m["batch_index"], m["batch_size"] = b, B
+        m["gamma"] = float(spec.gammas[b])
+        m["seed"] = spec.seed + b
+        m["nonfinite_sensor_values"] = nonfinite[b]
+        write_npz(d / "timeseries.npz", _series_arrays(s, b))
+        write_json(d / "metrics.json", m)
+        if signum is None:
+            r.recs[b].hparams(spec.hparams[b] if spec.hparams else {"gamma": m["gamma"]}, m)
+        r.recs[b].close()
+    if all(st == "completed" for st in s.status):
+        (spec.checkpoint_dir / MOTORS).unlink(missing_ok=True)  # only needed to resume
+
+
+def _series_arrays(s: Series, b: int) -> dict[str, np.ndarray]:
+    """timeseries.npz of robot ``b``: t, v, com_xy, omega_z (and k) at full rate, x, y decimated."""
+    n = int(s.end[b])
+    nd = (n + s.every - 1) // s.every
+    arrays: dict[str, np.ndarray] = {
+        "t": np.arange(1, n + 1) * s.dt,
+        "dt": np.asarray(s.dt, dtype=np.float64),
+        "v": s.v[:n, b],
+        "com_xy": s.com_xy[:n, b],
+        "omega_z": s.omega_z[:n, b],
+        "t_xy": np.arange(nd) * s.every * s.dt,
+        "x": s.x[:nd, b],
+        "y": s.y[:nd, b],
+    }
+    if s.k is not None:
+        arrays["k"] = s.k[:n]
+    return arrays
+
+
+def compute_metrics(s: Series, b: int, robot: RobotLike, has_k: bool, spec: RunSpec) -> dict[str, Any]:
+    """metrics.json of robot ``b`` from the series (exactly what timeseries.npz holds)."""
+    n = int(s.end[b])
+    dt = s.dt
+    out: dict[str, Any] = {"status": s.status[b], "sim_seconds": n * dt, "steps": n, "control_dt": dt}
+    keys = ("mean_v", "mean_abs_v", "rho_vk", "dist", "tts", "area_coverage", "mean_abs_omega_z")
+    out.update(dict.fromkeys(keys))
+    out["measures"] = {
+        "tts_threshold": spec.tts_threshold,
+        "tts_window_s": spec.tts_window_s,
+        "tts_direction": "D = 2k - 1" if has_k else "either (no guided direction)",
+        "coverage_boxes": spec.coverage_boxes,
+    }
+    if n == 0:
+        return out
+    v, wz = s.v[:n, b], s.omega_z[:n, b]
+    k = s.k[:n] if has_k and s.k is not None else None
+    out["mean_v"] = M.mean_velocity(v)
+    out["mean_abs_v"] = M.mean_abs(v)
+    out["mean_abs_omega_z"] = M.mean_abs(wz)
+    if k is not None:
+        out["rho_vk"] = M.rho_vk(v, k)
+    if robot.segment_length is not None:
+        out["dist"] = M.distance(v, dt, robot.segment_length)
+        kw = {"threshold": spec.tts_threshold, "window_s": spec.tts_window_s}
+        if k is not None:
+            out["tts"] = M.time_to_start(v, dt, direction=M.direction_signal(k), **kw)
+        else:
+            both = [M.time_to_start(v, dt, direction=d, **kw) for d in (1.0, -1.0)]
+            out["tts"] = min((x for x in both if x is not None), default=None)
+    floor = floor_ranges(robot.arena_bounds)
+    if floor is not None:
+        out["area_coverage"] = M.area_coverage(s.com_xy[:n, b], *floor, boxes=spec.coverage_boxes)
+    return out
+
+
+# ------------------------------------------------------------------------------ helpers
+
+
+def _restore(robot: RobotLike, agent: AgentLike, ck: dict[str, Any], s: Series,
+             stats: _RunningStats, alive: np.ndarray, spec: RunSpec, T: int,
+             x: torch.Tensor) -> torch.Tensor:
+    """Replay the recorded motors on the robot just reset (sensors ``x``), check the sensors
+    reached, then restore agent and series; returns the sensors at the checkpoint's step."""
+    n = int(ck["step"])
+    B, m = robot.batch_size, robot.n_motors
+    if n > T:
+        raise ResumeError(f"gso-run: cannot resume: the checkpoint is at step {n}, the run has {T}")
+    if n:
+        rows = MotorLog.read(spec.checkpoint_dir / MOTORS, n, B, m)
+        t0 = time.perf_counter()
+        for t in range(n):
+            x = robot.step(rows[t])
+        log.info("resume: replayed %d steps (%.1f s simulated) in %.1f s", n, n * s.dt,
+                 time.perf_counter() - t0)
+        got = x.detach().numpy()
+        want = np.asarray(ck["x"], dtype=np.float64)
+        if got.shape != want.shape or got.tobytes() != want.tobytes():
+            diff = float(np.nanmax(np.abs(got - want))) if got.shape == want.shape else math.nan
+            raise ResumeError(
+                f"gso-run: cannot resume: replaying {n} recorded motor steps did not reproduce the "
+                f"checkpoint's sensor values (max |dx| = {diff:.3g}); the robot, its config or the "
+                "physics engine's build differ from the run that wrote the checkpoint"
+            )
+    agent.load_state_dict(ck["agent"])
+    set_rng_state(ck["rng"])
+    ser = ck["series"]
+    nd = ser["x"].shape[0]
+    s.v[:n], s.com_xy[:n], s.omega_z[:n] = ser["v"], ser["com_xy"], ser["omega_z"]
+    if s.k is not None:
+        s.k[:n] = ser["k"]
+    s.x[:nd], s.y[:nd] = ser["x"], ser["y"]
+    s.steps = n
+    s.end[:] = ck["end"]
+    alive[:] = ck["alive"]
+    s.status[:] = [st if not a else "completed" for st, a in zip(ck["status"], alive, strict=True)]
+    L = spec.log_every
+    for a in range(0, (n // L) * L if n < T else n, L):  # the dumps' slices, in their order
+        b = min(a + L, T)
+        d = M.direction_signal(s.k[a:b]) if s.k is not None else None
+        stats.update(s.v[a:b], d, s.com_xy[a:b])
+    return x
+
+
+class _RunningStats:
+    """Running sums for rho(v, k) and the visited boxes of the coverage, fed each dump's slice."""
+
+    def __init__(self, B: int, floor: Floor | None, boxes: int) -> None:
+        self.n = 0
+        self.sv = np.zeros(B)
+        self.svv = np.zeros(B)
+        self.svd = np.zeros(B)
+        self.sd = 0.0
+        self.sdd = 0.0
+        self.floor = floor
+        self.boxes = boxes
+        self.grid = np.zeros((B, boxes * boxes), dtype=bool) if floor is not None else None
+
+    def update(self, v: np.ndarray, d: np.ndarray | None, xy: np.ndarray) -> None:
+        self.n += v.shape[0]
+        self.sv += v.sum(0)
+        self.svv += (v * v).sum(0)
+        if d is not None:
+            self.svd += d @ v
+            self.sd += float(d.sum())
+            self.sdd += float(d @ d)
+        if self.grid is not None and self.floor is not None:
+            index, inside = M.box_index(xy, *self.floor, boxes=self.boxes)
+            for b in range(self.grid.shape[0]):
+                self.grid[b, index[inside[:, b], b]] = True
+
+    def rho(self) -> np.ndarray:
+        """rho(v, D) per robot so far (NaN while undefined)."""
+        return M.pearson_from_sums(self.n, self.sv, self.svv, self.sd, self.sdd, self.svd)
+
+    def coverage(self) -> np.ndarray:
+        """Area coverage per robot so far, percent."""
+        return 100.0 * self.grid.mean(axis=1) if self.grid is not None else np.full(len(self.sv), np.nan)
+
+
+class _StopSignals:
+    """SIGINT/SIGTERM handlers that only set a flag; the previous handlers come back after."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._prev: dict[int, Any] = {}
+
+    def _handler(self, signum: int, frame: FrameType | None) -> None:
+        self.signum = signum
+
+    def install(self) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._prev[sig] = signal.signal(sig, self._handler)
+
+    def restore(self) -> None:
+        for sig, h in self._prev.items():
+            signal.signal(sig, h)
+        self._prev.clear()
+
+
+def _progress(enabled: bool, duration: float) -> Any:
+    """A tqdm bar in simulated seconds (only on a TTY), or None."""
+    if not enabled or not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm  # type: ignore[import-untyped]
+
+    cols = shutil.get_terminal_size((100, 20)).columns  # a pty may report width 0
+    return tqdm(total=round(duration, 2), unit="sim s", leave=True, ncols=cols,
+                bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} sim s [{elapsed}<{remaining}{postfix}]")
+
+
+def _update_bar(r: _Run) -> None:
+    s = r.s
+    if s.steps % 100 and s.steps != r.T:
+        return
+    sim = s.steps * s.dt
+    wall = time.perf_counter() - r.wall0
+    v10 = float(M.window_mean(s.v, s.steps, int(round(10.0 / s.dt))).mean())
+    r.bar.n = round(sim, 2)
+    r.bar.set_postfix_str(f"rtf {sim / wall if wall > 0 else math.inf:.1f}x, v10s {v10:+.2f} m/s",
+                          refresh=True)
