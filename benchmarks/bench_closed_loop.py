@@ -1,4 +1,4 @@
-"""Issue 6 benchmark: the closed loop as ``gso-run`` runs it, against bare physics of the same world.
+"""Benchmark: the closed loop as ``gso-run`` runs it, against bare physics of the same world.
 
 For ARMBAND m = 13 and 40 at B = 1, 16, 64 (``--quick``: m = 13, B = 1 and 16):
 
@@ -31,7 +31,7 @@ from gso_torch.teachers import CrossMotorTeacher
 from sims.robots import Armband
 from sims.runner.loop import RunSpec, simulate
 
-#: (figure, robot segments list, runs, duration s) per REPRODUCTION.md
+#: (figure, robot segments list, runs, duration s) per docs/reproduction/README.md
 FIGURES = [
     ("fig2 (TWOWHEELED, 6 γ × 5 × 20 min)", None, 6 * 5, 1200.0),
     ("fig4 (8 γ × 5 × 30 min)", [13], 8 * 5, 1800.0),

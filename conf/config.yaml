@@ -1,4 +1,4 @@
-# gso-run: the top-level config. Typed by sims.config.RunConfig (run_schema).
+# gso-run: the top-level config. Typed by sims.runner.config.RunConfig (run_schema).
 # Groups: robot (sims/robots), controller, teacher, experiment (a paper figure or the demo).
 defaults:
   - run_schema
@@ -22,12 +22,8 @@ checkpoint_every: 300.0 # simulated s between checkpoints (SIGKILL loses at most
 timeseries_every: 10    # decimation of x, y in timeseries.npz
 progress: true
 resume: false           # continue the run in hydra.run.dir from its checkpoint (docs/reliability.md)
-faults:                 # checked after each dump; a robot beyond a bound is stopped
-  max_param: 1000.0     # largest |C_ij|
-  max_prediction_error: 10000.0
-  max_closure_gap: 0.5  # m, ARMBAND's closing hinge
-  max_speed: 50.0       # m/s, centre of mass
-  min_free_mb: 50.0     # free disk space the run dir needs at the start
+# faults.*: bounds of the fault checks after each dump (a robot beyond one is stopped) and
+# faults.min_free_mb; keys and defaults: sims.runner.faults.FaultBounds, sims.runner.config.FaultConfig
 
 hydra:
   output_subdir: ${gso_hydra_subdir:${resume}}   # .hydra; none on resume (the run dir is kept)

@@ -1,4 +1,4 @@
-"""The measures of REPRODUCTION.md on synthetic series with known answers."""
+"""The measures of sims/metrics.py on synthetic series with known answers."""
 
 from __future__ import annotations
 

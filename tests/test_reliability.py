@@ -1,4 +1,4 @@
-"""Reliability of runs (issue 7): checkpoint/resume, signals, numerical faults, config and disk.
+"""Reliability of runs: checkpoint/resume, signals, numerical faults, config and disk.
 
 Resume is rebuild-and-replay (docs/reliability.md), so an interrupted and resumed run must give
 the uninterrupted run's metrics, time series and TensorBoard scalars bit for bit.

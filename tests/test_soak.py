@@ -1,6 +1,6 @@
 """Soak: 8 batched runs with checkpoints (and one interrupt + resume); memory flat, no fd leak.
 
-The slow test is the issue's: 8 batched ARMBAND robots, 30 simulated minutes, a checkpoint every
+The slow test: 8 batched ARMBAND robots, 30 simulated minutes, a checkpoint every
 simulated minute (``pytest -m slow tests/test_soak.py``, about half an hour on one core). The
 unmarked variant runs the same code on the fake ring for 30 simulated seconds.
 """

@@ -1,7 +1,7 @@
 # @package _global_
 # Fig. 2a/b: TWOWHEELED in the obstacle arena, pairwise symmetry teacher, γ swept (5 × 20 min).
 # gso-run -m experiment=fig2 ; gso-report multirun/fig2/<date>
-# eps_c = eps_a = 0.1, not the paper's 0.01: ROBOTS.md §7 found 0.01 learns too slowly to show
+# eps_c = eps_a = 0.1, not the paper's 0.01: 0.01 learns too slowly (docs/robots.md) to show
 # the coverage gain within 5 min; with 20-min runs 0.01 is the paper's value (controller.eps_c=0.01).
 defaults:
   - override /robot: twowheeled

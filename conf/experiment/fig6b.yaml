@@ -1,7 +1,7 @@
 # @package _global_
 # Fig. 6b: ARMBAND, k = 1, γ = 0.003, l = m, m = 6 … 40 (20 × 10 min). How the body/servos scale
-# with m is the robot's business (conf/robot/armband.yaml, ROBOTS.md; REPRODUCTION.md notes that
-# the unscaled reference ring collapses at m = 40).
+# with m is the robot's business (conf/robot/armband.yaml, docs/robots.md; the unscaled reference
+# ring collapses at m = 40, docs/reproduction/README.md).
 defaults:
   - override /robot: armband
   - override /controller: semox
