@@ -425,7 +425,8 @@ def _check_physics(robot: DictConfig, segments: Any) -> None:
     n = control_dt / dt
     if abs(n - round(n)) > 1e-9:
         _fail("robot.physics_dt", dt, f"null (auto) or {control_dt}/k for an integer k "
-              "(0.01, 0.005, 0.0025, ...): the control step must be whole substeps")
+              f"({control_dt:g}, {control_dt / 2:g}, {control_dt / 4:g}, ...): the control step must be "
+              "whole substeps")
     target = str(robot.get("_target_", "")).lower()
     if not target.endswith("armband") or robot.get("engine", "pybullet") != "pybullet" or "mujoco" in target:
         return  # the stiffness limit below is PyBullet's ARMBAND calibration
