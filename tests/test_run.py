@@ -177,6 +177,21 @@ def test_positions_are_stored_in_each_robots_frame(compose_cfg, tmp_path: Path) 
     assert b0["area_coverage"] == alone["area_coverage"]
 
 
+@pytest.mark.skipif(not _has_twowheeled(), reason="sims.robots.TwoWheeled not exported yet")
+def test_pybullet_batch_gives_each_robot_its_own_metrics(compose_cfg, tmp_path: Path) -> None:
+    """TWOWHEELED in PyBullet, B = 2: robot 1 of the batch has the metrics of robot 1 run alone
+    (same seed, same arena), so its coverage is measured in its own arena."""
+    base = ("robot=twowheeled", "controller=sox", "teacher=pairwise", "guidance.gamma=0.01",
+            "duration=1", "figure_every=0", "progress=false")
+    run(compose_cfg(*base, "batch_size=2", "seed=1", hydra=False), tmp_path / "batch")
+    run(compose_cfg(*base, "seed=2", "robot.lane_offset=1", hydra=False), tmp_path / "alone")
+    got = json.loads((tmp_path / "batch" / "b1" / "metrics.json").read_text())
+    want = json.loads((tmp_path / "alone" / "metrics.json").read_text())
+    assert got["area_coverage"] > 0
+    for key in ("area_coverage", "mean_v", "mean_abs_v", "mean_abs_omega_z"):
+        assert got[key] == pytest.approx(want[key], abs=1e-9), key
+
+
 def test_remove_fresh_run_dir_keeps_real_runs(tmp_path: Path) -> None:
     d = tmp_path / "run"
     (d / ".hydra").mkdir(parents=True)
