@@ -182,6 +182,10 @@ class _Run:
     wall: float = 0.0
     faulted: bool = False
     bar: Any = None
+    fig_steps: int = 0
+    """Control steps between figures (0: at the end only)."""
+    ckpt_steps: int = 0
+    """Control steps between checkpoints (0: at the end only)."""
 
     @classmethod
     def start(cls, robot: RobotLike, agent: AgentLike, teacher: TeacherLike | None,
@@ -209,22 +213,13 @@ class _Run:
                 T=T, floor=floor, stats=stats, alive=alive, motors=motors,
                 mbuf=torch.from_numpy(motors.buf), recs=recs,
                 checks=FaultChecks(agent, B, spec.faults), x=x, last_dump=last_dump,
-                bar=_progress(spec.progress, spec.duration))
+                bar=_progress(spec.progress, spec.duration),
+                fig_steps=_steps(spec.figure_every, dt), ckpt_steps=_steps(spec.checkpoint_every, dt))
         r.mark_dead()
         if r.bar is not None and s.steps:
             r.bar.n = round(s.steps * dt, 2)
         r.wall0 = time.perf_counter() - wall_before
         return r
-
-    @property
-    def fig_steps(self) -> int:
-        f = self.spec.figure_every
-        return int(round(f / self.s.dt)) if f > 0 else 0
-
-    @property
-    def ckpt_steps(self) -> int:
-        c = self.spec.checkpoint_every
-        return int(round(c / self.s.dt)) if c > 0 else 0
 
     def mark_dead(self) -> None:
         """The motor mask of the stopped robots (None while all run)."""
@@ -243,6 +238,11 @@ class _Run:
         """The status of every robot still running (the loop ends)."""
         log.error("%s", status)
         self.s.status = [status if a else st for a, st in zip(self.alive, self.s.status, strict=True)]
+
+
+def _steps(seconds: float, dt: float) -> int:
+    """A period in control steps (0 stays 0: never)."""
+    return int(round(seconds / dt)) if seconds > 0 else 0
 
 
 # ------------------------------------------------------------------------------ per step
@@ -540,6 +540,7 @@ class _RunningStats:
         self.floor = floor
         self.boxes = boxes
         self.grid = np.zeros((B, boxes * boxes), dtype=bool) if floor is not None else None
+        self.visited = np.zeros(B, dtype=np.int64)  # boxes set in grid, per robot
 
     def update(self, v: np.ndarray, d: np.ndarray | None, xy: np.ndarray) -> None:
         self.n += v.shape[0]
@@ -552,7 +553,9 @@ class _RunningStats:
         if self.grid is not None and self.floor is not None:
             index, inside = M.box_index(xy, *self.floor, boxes=self.boxes)
             for b in range(self.grid.shape[0]):
-                self.grid[b, index[inside[:, b], b]] = True
+                boxes_b = np.unique(index[inside[:, b], b])
+                self.visited[b] += np.count_nonzero(~self.grid[b, boxes_b])
+                self.grid[b, boxes_b] = True
 
     def rho(self) -> np.ndarray:
         """rho(v, D) per robot so far (NaN while undefined)."""
@@ -560,7 +563,9 @@ class _RunningStats:
 
     def coverage(self) -> np.ndarray:
         """Area coverage per robot so far, percent."""
-        return 100.0 * self.grid.mean(axis=1) if self.grid is not None else np.full(len(self.sv), np.nan)
+        if self.grid is None:
+            return np.full(len(self.sv), np.nan)
+        return 100.0 * self.visited / self.grid.shape[1]
 
 
 class _StopSignals:
