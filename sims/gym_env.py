@@ -5,7 +5,9 @@ in [−1, 1]^m, the reward the speed ``v`` of :class:`~sims.robots.RobotState` (
 ARMBAND, forward speed for TWOWHEELED) times the control step, i.e. the distance covered forward.
 Episodes never terminate; they are truncated after ``max_steps`` control steps.
 
-Registered ids: ``gso/Armband-v0`` and ``gso/TwoWheeled-v0`` (keyword arguments go to the robot).
+Registered ids: ``gso/Armband-v0``, ``gso/TwoWheeled-v0`` (PyBullet) and ``gso/MujocoArmband-v0``,
+``gso/MujocoTwoWheeled-v0`` (MuJoCo); keyword arguments go to the robot. One class for every robot
+and engine: ``RobotEnv(robot, engine=...)``.
 """
 
 from __future__ import annotations
@@ -16,20 +18,21 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from sims.robots import Armband, TwoWheeled
+from sims.robots import KINDS, BatchedRobot
 
-__all__ = ["RobotEnv", "register_envs"]
+__all__ = ["RobotEnv", "register_envs", "ENV_IDS"]
 
 
 class RobotEnv(gym.Env):
-    """A single PyBullet robot as a Gymnasium environment.
+    """A single robot (any engine) as a Gymnasium environment.
 
     Args:
         robot: ``"armband"`` or ``"twowheeled"``.
+        engine: ``"pybullet"`` or ``"mujoco"``.
         max_steps: Control steps (10 ms) per episode before truncation (≥ 1).
         render_mode: None or ``"rgb_array"``.
         **robot_kwargs: Passed to :class:`~sims.robots.Armband` / :class:`~sims.robots.TwoWheeled`
-            (``batch_size`` is fixed to 1).
+            (MuJoCo also takes ``integrator``; ``batch_size`` is fixed to 1).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
@@ -37,6 +40,7 @@ class RobotEnv(gym.Env):
     def __init__(
         self,
         robot: str = "armband",
+        engine: str = "pybullet",
         max_steps: int = 1000,
         render_mode: str | None = None,
         **robot_kwargs: Any,
@@ -49,8 +53,7 @@ class RobotEnv(gym.Env):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if "batch_size" in robot_kwargs:
             raise ValueError("batch_size is fixed to 1 in RobotEnv")
-        cls = Armband if robot == "armband" else TwoWheeled
-        self.robot = cls(**robot_kwargs)
+        self.robot: BatchedRobot = KINDS[robot](engine=engine, **robot_kwargs)
         self.max_steps = max_steps
         self.render_mode = render_mode
         n, m = self.robot.n_sensors, self.robot.n_motors
@@ -82,22 +85,29 @@ class RobotEnv(gym.Env):
         """An RGB frame of the robot (``render_mode="rgb_array"``), else None."""
         if self.render_mode != "rgb_array":
             return None
-        from sims.render import render_live
-
-        return render_live(self.robot)
+        return self.robot.render(0)
 
     def close(self) -> None:
-        """Disconnect PyBullet."""
+        """Release the engine."""
         self.robot.close()
 
 
+#: Registered ids: (id, robot, engine).
+ENV_IDS = (
+    ("gso/Armband-v0", "armband", "pybullet"),
+    ("gso/TwoWheeled-v0", "twowheeled", "pybullet"),
+    ("gso/MujocoArmband-v0", "armband", "mujoco"),
+    ("gso/MujocoTwoWheeled-v0", "twowheeled", "mujoco"),
+)
+
+
 def register_envs() -> None:
-    """Register ``gso/Armband-v0`` and ``gso/TwoWheeled-v0`` (idempotent)."""
-    for name, robot in (("gso/Armband-v0", "armband"), ("gso/TwoWheeled-v0", "twowheeled")):
+    """Register the ids of :data:`ENV_IDS` (idempotent; MuJoCo is imported only when made)."""
+    for name, robot, engine in ENV_IDS:
         if name not in gym.registry:
             gym.register(
                 id=name,
                 entry_point="sims.gym_env:RobotEnv",
-                kwargs={"robot": robot},
+                kwargs={"robot": robot, "engine": engine},
                 max_episode_steps=None,
             )

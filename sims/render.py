@@ -2,7 +2,8 @@
 
 Two sources:
 
-- live: :func:`render_live` grabs a frame of a robot's own world (arena included);
+- live: :func:`render_live` grabs a frame of a robot's own world (arena included) from its
+  engine (:meth:`sims.robots.BatchedRobot.render`);
   :func:`record_live` steps a robot under a policy and writes the frames to a file.
 - recorded: :class:`PoseRenderer` draws link poses (``RobotState.link_poses[b]``, one [L, 7] array
   per frame) in a visual-only world built from the robot's description;
@@ -14,12 +15,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import imageio.v2 as imageio
 import numpy as np
-import pybullet
-from pybullet_utils.bullet_client import BulletClient
+import pybullet  # type: ignore[import-not-found]
+from pybullet_utils.bullet_client import BulletClient  # type: ignore[import-untyped]
 
+from sims.robots.base import quat_to_mats
 from sims.robots.description import ArmbandDescription, TwoWheeledDescription
 
 __all__ = [
@@ -29,18 +32,22 @@ __all__ = [
     "record_live",
     "render_poses",
     "save_image",
+    "rasterise_poses",
+    "default_yaw",
+    "view_distance",
 ]
 
 Description = ArmbandDescription | TwoWheeledDescription
 
 
-def _view_distance(description: Description) -> float:
+def view_distance(description: Description) -> float:
+    """Camera distance that frames the robot, m."""
     if isinstance(description, ArmbandDescription):
         return 2.2 * description.circumradius + 2.5
     return 3.0
 
 
-def _default_yaw(description: Description) -> float:
+def default_yaw(description: Description) -> float:
     """ARMBAND: look along the ring axis (the ring's profile); TWOWHEELED: from behind-left."""
     return 0.0 if isinstance(description, ArmbandDescription) else 30.0
 
@@ -78,7 +85,7 @@ def camera_image(
 
 
 def render_live(
-    robot,
+    robot: Any,
     b: int = 0,
     *,
     width: int = 320,
@@ -86,18 +93,10 @@ def render_live(
     yaw: float | None = None,
     pitch: float = -20.0,
 ) -> np.ndarray:
-    """A still image of robot ``b`` in its own world; the camera looks at its centre of mass."""
-    com = robot.state().com[b] + robot.origins[b]  # state() is relative to the robot's lane
-    yaw = _default_yaw(robot.description) if yaw is None else yaw
-    return camera_image(
-        robot.client,
-        com,
-        _view_distance(robot.description),
-        width=width,
-        height=height,
-        yaw=yaw,
-        pitch=pitch,
-    )
+    """A still image of robot ``b`` in its own world (any engine); the camera looks at its centre
+    of mass (:meth:`sims.robots.BatchedRobot.render`)."""
+    frame: np.ndarray = robot.render(b, width=width, height=height, yaw=yaw, pitch=pitch)
+    return frame
 
 
 def save_image(frame: np.ndarray, path: str | Path) -> Path:
@@ -107,7 +106,7 @@ def save_image(frame: np.ndarray, path: str | Path) -> Path:
     return path
 
 
-def _write_video(frames: list[np.ndarray], path: str | Path, fps: float) -> Path:
+def _write_video(frames: list[Any], path: str | Path, fps: float) -> Path:
     path = Path(path)
     if path.suffix.lower() == ".gif":
         imageio.mimsave(path, frames, duration=1.0 / fps, loop=0)
@@ -119,7 +118,7 @@ def _write_video(frames: list[np.ndarray], path: str | Path, fps: float) -> Path
 
 
 def record_live(
-    robot,
+    robot: Any,
     policy: Callable[[int, np.ndarray], np.ndarray],
     steps: int,
     path: str | Path,
@@ -203,7 +202,7 @@ class PoseRenderer:
         self, poses: np.ndarray, *, yaw: float | None = None, pitch: float = -20.0
     ) -> np.ndarray:
         """Draw one frame of link poses [L, 7] (position + quaternion xyzw)."""
-        yaw = _default_yaw(self.description) if yaw is None else yaw
+        yaw = default_yaw(self.description) if yaw is None else yaw
         poses = np.asarray(poses, dtype=np.float64)
         if poses.shape != (len(self._links), 7):
             raise ValueError(f"poses must have shape [{len(self._links)}, 7], got {poses.shape}")
@@ -220,7 +219,7 @@ class PoseRenderer:
         return camera_image(
             c,
             tgt,
-            _view_distance(self.description),
+            view_distance(self.description),
             width=self.width,
             height=self.height,
             yaw=yaw,
@@ -254,3 +253,87 @@ def render_poses(
     finally:
         r.close()
     return _write_video(frames, path, fps)
+
+
+_BG = np.array([235, 235, 240], dtype=np.uint8)
+
+
+def _fill_quad(img: np.ndarray, quad: np.ndarray, color: tuple[int, int, int]) -> None:
+    """Fill the convex quadrilateral ``quad`` [4, 2] (pixel coordinates, any winding)."""
+    h, w = img.shape[:2]
+    x0, y0 = np.floor(quad.min(axis=0)).astype(int)
+    x1, y1 = np.ceil(quad.max(axis=0)).astype(int)
+    x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w - 1), min(y1, h - 1)
+    if x1 < x0 or y1 < y0:
+        return
+    yy, xx = np.mgrid[y0 : y1 + 1, x0 : x1 + 1]
+    pts = np.stack([xx + 0.5, yy + 0.5], axis=-1)
+    sign = None
+    inside = np.ones(xx.shape, dtype=bool)
+    for k in range(4):
+        a, b = quad[k], quad[(k + 1) % 4]
+        cross = (b[0] - a[0]) * (pts[..., 1] - a[1]) - (b[1] - a[1]) * (pts[..., 0] - a[0])
+        s = np.sign(
+            (b[0] - a[0]) * (quad[(k + 2) % 4][1] - a[1])
+            - (b[1] - a[1]) * (quad[(k + 2) % 4][0] - a[0])
+        )
+        sign = s if s != 0 else (sign or 1.0)
+        inside &= cross * sign >= 0
+    img[y0 : y1 + 1, x0 : x1 + 1][inside] = color
+
+
+def rasterise_poses(
+    description: ArmbandDescription | TwoWheeledDescription,
+    poses: np.ndarray,
+    *,
+    width: int = 320,
+    height: int = 240,
+) -> np.ndarray:
+    """Draw one robot's link poses [L, 7] (xyz + quaternion xyzw) as an RGB frame [H, W, 3].
+
+    ARMBAND: side view (x right, z up) of each plate's length × thickness rectangle, ground line
+    at z = 0. TWOWHEELED: top view (x right, y up) of body and wheels.
+    """
+    poses = np.asarray(poses, dtype=np.float64)
+    img = np.empty((height, width, 3), dtype=np.uint8)
+    img[:] = _BG
+    rot = quat_to_mats(poses[:, 3:])
+    if isinstance(description, ArmbandDescription):
+        p = description.plate
+        half = np.array([[-1, 0, -1], [1, 0, -1], [1, 0, 1], [-1, 0, 1]]) * np.array(
+            [p.length / 2, 0.0, p.thickness / 2]
+        )
+        axes = (0, 2)
+        centre = np.array([poses[:, 0].mean(), description.circumradius])
+        span = 2.6 * description.circumradius + 1.0
+        colors = [(50, 100, 215)] + [(215, 115, 40)] * (len(poses) - 1)
+    else:
+        d = description
+        hl, hw = d.body_length / 2 + d.body_radius, d.body_radius
+        wr, ww = d.wheel.radius, d.wheel.width / 2
+        shapes = [np.array([[-hl, -hw, 0], [hl, -hw, 0], [hl, hw, 0], [-hl, hw, 0]])]
+        shapes += [np.array([[-wr, -ww, 0], [wr, -ww, 0], [wr, ww, 0], [-wr, ww, 0]])] * 2
+        axes = (0, 1)
+        centre = poses[0, :2]
+        span = 3.0
+        colors = [(50, 125, 230), (40, 40, 40), (40, 40, 40)]
+    scale = min(width, height) / span
+
+    def to_px(xy: np.ndarray) -> np.ndarray:
+        return np.stack(
+            [
+                (xy[:, 0] - centre[0]) * scale + width / 2,
+                height / 2 - (xy[:, 1] - centre[1]) * scale,
+            ],
+            axis=1,
+        )
+
+    if isinstance(description, ArmbandDescription):
+        gy = int(round(height / 2 + centre[1] * scale))
+        if 0 <= gy < height:
+            img[gy:, :] = (150, 150, 155)
+    for i in range(len(poses)):
+        local = half if isinstance(description, ArmbandDescription) else shapes[i]
+        world = poses[i, :3] + local @ rot[i].T
+        _fill_quad(img, to_px(world[:, axes]), colors[i])
+    return img

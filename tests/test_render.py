@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib.util
+
 import imageio.v2 as imageio
 import numpy as np
 import pytest
@@ -15,9 +17,14 @@ def non_blank(frame: np.ndarray) -> bool:
     return frame.ndim == 3 and frame.shape[2] == 3 and frame.std() > 10.0
 
 
+@pytest.mark.parametrize(
+    "engine",
+    ["pybullet", pytest.param("mujoco", marks=pytest.mark.skipif(
+        importlib.util.find_spec("mujoco") is None, reason="mujoco not installed"))],
+)
 @pytest.mark.parametrize("kind", ["armband", "twowheeled"])
-def test_still_frames_non_blank(kind: str, tmp_path) -> None:
-    robot = Armband(segments=13) if kind == "armband" else TwoWheeled()
+def test_still_frames_non_blank(kind: str, engine: str, tmp_path) -> None:
+    robot = Armband(segments=13, engine=engine) if kind == "armband" else TwoWheeled(engine=engine)
     robot.reset(seed=0)
     for _ in range(20):
         robot.step(np.zeros((1, robot.n_motors)))

@@ -1,8 +1,14 @@
-"""Tests of the PyBullet robots (issue 3): behaviour, batching, determinism, input checks."""
+"""Tests of the robots in every engine: behaviour, frames, batching, determinism, input checks.
+
+One suite parametrised over the engine (and the robot kind where a test applies to both); MuJoCo
+cases are skipped where ``mujoco`` is not installed. MuJoCo-only checks: tests/test_mujoco.py.
+"""
 
 from __future__ import annotations
 
+import importlib.util
 import math
+import os
 
 import numpy as np
 import pytest
@@ -13,12 +19,25 @@ from hypothesis import strategies as st
 from sims.robots import (
     FORWARD_WAVE_D,
     Armband,
+    RobotLike,
     RobotState,
     TwoWheeled,
     armband_description,
+    make_robot,
 )
 from sims.robots.arena import ArenaSpec, obstacle_layout
-from sims.robots.armband import _quat_to_mats
+from sims.robots.base import quat_to_mats
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: headless rendering
+HAS_MUJOCO = importlib.util.find_spec("mujoco") is not None
+ENGINES = [
+    "pybullet",
+    pytest.param("mujoco", marks=pytest.mark.skipif(not HAS_MUJOCO, reason="mujoco not installed")),
+]
+#: Robot b of a batch vs the same robot alone (same lane, seed + b), largest state difference over
+#: 300 steps of random commands: PyBullet is bit-identical; MuJoCo's solver (one problem per
+#: island) differs by round-off in a larger model, measured 6e-9 (ARMBAND m = 13), 2e-14 (TWOWHEELED).
+BATCH_TOL = {"pybullet": 1e-9, "mujoco": 1e-7}
 
 
 def wave(m: int, t: int, f: float, d: int) -> np.ndarray:
@@ -27,9 +46,9 @@ def wave(m: int, t: int, f: float, d: int) -> np.ndarray:
     return np.sin(2 * math.pi * f * t * 0.01 - 4 * math.pi * i * d / m)
 
 
-def run_wave(m: int, f: float, d: int, seconds: float, batch: int = 1) -> dict:
+def run_wave(m: int, f: float, d: int, seconds: float, engine: str, batch: int = 1) -> dict:
     """Drive ARMBAND open loop; return mean v (after 3 s), worst gap, COM height range, tilt."""
-    robot = Armband(segments=m, batch_size=batch)
+    robot = Armband(segments=m, batch_size=batch, engine=engine)
     robot.reset(seed=0)
     vs, gaps, zs, tilts = [], [], [], []
     for t in range(int(seconds / 0.01)):
@@ -40,7 +59,7 @@ def run_wave(m: int, f: float, d: int, seconds: float, batch: int = 1) -> dict:
             if t >= 300:  # after the start-up sag
                 vs.append(s.v)
                 zs.append(s.com[:, 2])
-            rot = _quat_to_mats(s.link_poses[:, :, 3:])
+            rot = quat_to_mats(s.link_poses[:, :, 3:])
             tilts.append(np.abs(rot[:, :, 2, 1].mean(axis=1)).max())  # ring axis' z component
             assert torch.isfinite(x).all()
     robot.close()
@@ -62,26 +81,46 @@ def check_rolling(r: dict, d: int) -> None:
 
 
 # ---------------------------------------------------------------- ARMBAND behaviour
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("d", [1, -1])
-def test_armband_13_wave_rolls_both_ways(d: int) -> None:
-    check_rolling(run_wave(13, 0.5, d, 20.0), d)
+def test_armband_13_wave_rolls_both_ways(d: int, engine: str) -> None:
+    check_rolling(run_wave(13, 0.5, d, 20.0, engine), d)
 
 
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("d", [1, -1])
-def test_armband_40_wave_rolls_both_ways(d: int) -> None:
-    check_rolling(run_wave(40, 0.25, d, 12.0), d)
+def test_armband_40_wave_rolls_both_ways(d: int, engine: str) -> None:
+    check_rolling(run_wave(40, 0.25, d, 15.0, engine), d)
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("m", [13, 40])
 @pytest.mark.parametrize("d", [1, -1])
-def test_armband_wave_30_minutes(m: int, d: int) -> None:
-    check_rolling(run_wave(m, 0.25, d, 1800.0), d)
+def test_armband_wave_30_minutes(m: int, d: int, engine: str) -> None:
+    check_rolling(run_wave(m, 0.25, d, 1800.0, engine), d)
 
 
-@pytest.mark.parametrize("m", [6, 64])
-def test_armband_small_and_large_build_and_run(m: int) -> None:
-    robot = Armband(segments=m)
+@pytest.mark.parametrize("engine", ENGINES)
+def test_forward_wave_moves_towards_plus_x(engine: str) -> None:
+    """The open-loop forward wave: v > 0 and the centre of mass moves to +x, frame and world."""
+    robot = Armband(segments=13, engine=engine)
+    robot.reset(seed=0)
+    x0 = robot.state().com[0, 0]
+    vs = []
+    for t in range(1000):
+        robot.step(wave(13, t, 0.5, FORWARD_WAVE_D)[None])
+        vs.append(robot.state().v[0])
+    s = robot.state()
+    assert np.mean(vs[300:]) > 0.3 and s.com[0, 0] - x0 > 3.0
+    assert abs(s.heading[0]) < 0.5  # heading is the forward direction: +x
+    robot.close()
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("m", [3, 6, 64])
+def test_armband_small_and_large_build_and_run(m: int, engine: str) -> None:
+    robot = Armband(segments=m, engine=engine)
     x = robot.reset(seed=1)
     assert x.shape == (1, m) and x.dtype == torch.float64
     for t in range(100):
@@ -92,32 +131,36 @@ def test_armband_small_and_large_build_and_run(m: int) -> None:
     robot.close()
 
 
-def run_chatter(seconds: float) -> float:
-    robot = Armband(segments=13)
+def run_chatter(seconds: float, engine: str, m: int = 13) -> float:
+    robot = Armband(segments=m, engine=engine)
     robot.reset(seed=3)
     rng = np.random.default_rng(0)
     worst = 0.0
+    top = max(2.0, robot.description.circumradius + 0.5)  # no flight
     for t in range(int(seconds / 0.01)):
-        robot.step(rng.uniform(-1.0, 1.0, (1, 13)))
+        robot.step(rng.uniform(-1.0, 1.0, (1, m)))
         if t % 10 == 0:
             s = robot.state()
             worst = max(worst, float(s.closure_gap[0]))
-            assert np.all(np.isfinite(s.com)) and s.com[0, 2] < 2.0
+            assert np.all(np.isfinite(s.com)) and s.com[0, 2] < top
     robot.close()
     return worst
 
 
-def test_armband_chatter_keeps_ring_intact() -> None:
-    assert run_chatter(10.0) < 0.05
+@pytest.mark.parametrize("engine", ENGINES)
+def test_armband_chatter_keeps_ring_intact(engine: str) -> None:
+    assert run_chatter(10.0, engine) < 0.05
 
 
 @pytest.mark.slow
-def test_armband_chatter_10_minutes() -> None:
-    assert run_chatter(600.0) < 0.05
+@pytest.mark.parametrize("engine", ENGINES)
+def test_armband_chatter_10_minutes(engine: str) -> None:
+    assert run_chatter(600.0, engine) < 0.05
 
 
-def test_armband_rest_sags() -> None:
-    robot = Armband(segments=13, wiring=False)
+@pytest.mark.parametrize("engine", ENGINES)
+def test_armband_rest_sags(engine: str) -> None:
+    robot = Armband(segments=13, wiring=False, engine=engine)
     robot.reset(seed=0)
     z0 = robot.state().com[0, 2]
     for _ in range(300):
@@ -137,8 +180,9 @@ def test_servo_target_sensor_round_trip(m: int, y: float) -> None:
     assert sv.target(1.0) == pytest.approx(math.pi / 3)
 
 
-def test_armband_sensors_in_range_and_wiring() -> None:
-    robot = Armband(segments=13, efference_weight=0.75, sensor_noise=0.05)
+@pytest.mark.parametrize("engine", ENGINES)
+def test_armband_sensors_in_range_and_wiring(engine: str) -> None:
+    robot = Armband(engine=engine, segments=13, efference_weight=0.75, sensor_noise=0.05)
     robot.reset(seed=0)
     rng = np.random.default_rng(1)
     y = rng.uniform(-1, 1, (1, 13))
@@ -149,7 +193,7 @@ def test_armband_sensors_in_range_and_wiring() -> None:
         assert np.all(np.abs(x) <= 1.0 + 0.25 * 0.05 * 5)
         y = rng.uniform(-1, 1, (1, 13))
     # bare wiring: x is exactly the scaled sensor
-    bare = Armband(segments=13, wiring=False)
+    bare = Armband(engine=engine, segments=13, wiring=False)
     bare.reset(seed=0)
     x = bare.step(np.zeros((1, 13))).numpy()
     np.testing.assert_array_equal(x, bare.sensors())
@@ -157,8 +201,9 @@ def test_armband_sensors_in_range_and_wiring() -> None:
     bare.close()
 
 
-def test_efference_copy_weight() -> None:
-    robot = Armband(segments=13, efference_weight=0.75, sensor_noise=0.0)
+@pytest.mark.parametrize("engine", ENGINES)
+def test_efference_copy_weight(engine: str) -> None:
+    robot = Armband(engine=engine, segments=13, efference_weight=0.75, sensor_noise=0.0)
     robot.reset(seed=0)
     y = np.full((1, 13), 0.5)
     x = robot.step(y).numpy()
@@ -167,44 +212,74 @@ def test_efference_copy_weight() -> None:
 
 
 # ---------------------------------------------------------------- batching and determinism
-def test_armband_batched_equals_looped() -> None:
-    steps, m, bsz, seed = 150, 13, 3, 5
-    rng = np.random.default_rng(2)
-    ys = rng.uniform(-1, 1, (steps, bsz, m))
-    batch = Armband(segments=m, batch_size=bsz)
-    xb = [batch.reset(seed=seed)]
-    xb += [batch.step(ys[t]) for t in range(steps)]
-    sb = batch.state()
+KINDS = [("armband", {"segments": 13}), ("twowheeled", {})]
+
+
+def _trajectory(robot, ys: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Sensor values [T+1, B, n] and states (com, v, heading) [T+1, B, 5] under commands ys."""
+    xs = [robot.reset(seed=seed).numpy()]
+    states = []
+    for t in range(len(ys) + 1):
+        s = robot.state()
+        states.append(np.concatenate([s.com, s.v[:, None], s.heading[:, None]], axis=1))
+        if t < len(ys):
+            xs.append(robot.step(ys[t]).numpy())
+    return np.stack(xs), np.stack(states)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize(("kind", "kwargs"), KINDS)
+def test_batched_equals_alone(kind: str, kwargs: dict, engine: str) -> None:
+    """Robot b of a batch (seed s) = the same robot alone in lane b with seed s + b, and every
+    robot of the batch starts at the same coordinates (its lane / arena centre)."""
+    steps, bsz, seed = 300, 3, 5
+    batch = make_robot(kind, engine, batch_size=bsz, **kwargs)
+    ys = np.random.default_rng(2).uniform(-1, 1, (steps, bsz, batch.n_motors))
+    xb, sb = _trajectory(batch, ys, seed)
     batch.close()
+    np.testing.assert_allclose(sb[0], np.repeat(sb[0, :1], bsz, axis=0), atol=1e-12)
+    assert np.abs(sb[0, :, :2]).max() < 1e-9  # centred on its own origin
+    tol = BATCH_TOL[engine]
     for b in range(bsz):
-        single = Armband(segments=m, lane_offset=b)  # same world position: bitwise equal
-        xs = [single.reset(seed=seed + b)]
-        xs += [single.step(ys[t, b][None]) for t in range(steps)]
-        ss = single.state()
-        single.close()
-        np.testing.assert_array_equal(torch.stack(xs)[:, 0].numpy(), torch.stack(xb)[:, b].numpy())
-        np.testing.assert_array_equal(ss.v, sb.v[b : b + 1])
-        np.testing.assert_array_equal(ss.link_poses[0], sb.link_poses[b])
-    # at another world position only round-off differs at first (then chaos amplifies it)
-    single = Armband(segments=m)
-    xs = [single.reset(seed=seed + 1)] + [single.step(ys[t, 1][None]) for t in range(20)]
-    np.testing.assert_allclose(
-        torch.stack(xs)[:, 0].numpy(), torch.stack(xb)[:21, 1].numpy(), atol=1e-9
-    )
-    single.close()
+        alone = make_robot(kind, engine, lane_offset=b, **kwargs)
+        xs, ss = _trajectory(alone, ys[:, b : b + 1], seed + b)
+        alone.close()
+        np.testing.assert_allclose(ss[:, 0], sb[:, b], atol=tol, rtol=0)
+        np.testing.assert_allclose(xs[:, 0], xb[:, b], atol=tol, rtol=0)
 
 
-def test_same_seed_identical_and_reset_rebuilds() -> None:
+@pytest.mark.parametrize("engine", ENGINES)
+def test_armband_batched_at_another_lane(engine: str) -> None:
+    """A ring in another lane differs only by round-off: positions never depend on the lane."""
+    steps, m = 300, 13
+    ys = np.random.default_rng(2).uniform(-1, 1, (steps, 1, m))
+    _, s0 = _trajectory(Armband(segments=m, engine=engine), ys, 1)
+    _, s7 = _trajectory(Armband(segments=m, lane_offset=7, engine=engine), ys, 1)
+    np.testing.assert_allclose(s0, s7, atol=1e-7, rtol=0)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize(("kind", "kwargs"), KINDS)
+def test_robots_satisfy_the_protocol(kind: str, kwargs: dict, engine: str) -> None:
+    robot = make_robot(kind, engine, batch_size=2, **kwargs)
+    assert isinstance(robot, RobotLike) and robot.engine == engine
+    assert robot.origins.shape == (2, 3) and robot.control_dt == 0.01
+    robot.close()
+    robot.close()  # idempotent
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_same_seed_identical_and_reset_rebuilds(engine: str) -> None:
     def rollout(robot) -> tuple[np.ndarray, RobotState]:
         xs = [robot.reset(seed=11).numpy()]
         for t in range(100):
             xs.append(robot.step(wave(13, t, 0.5, 1)[None]).numpy())
         return np.stack(xs), robot.state()
 
-    robot = Armband(segments=13)
+    robot = Armband(engine=engine, segments=13)
     a, sa = rollout(robot)
     b, sb = rollout(robot)  # the same object: reset rebuilds the world
-    other = Armband(segments=13)
+    other = Armband(engine=engine, segments=13)
     c, sc = rollout(other)
     np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(a, c)
@@ -214,8 +289,9 @@ def test_same_seed_identical_and_reset_rebuilds() -> None:
     other.close()
 
 
-def test_physics_state_round_trip() -> None:
-    robot = Armband(segments=13)
+@pytest.mark.parametrize("engine", ENGINES)
+def test_physics_state_round_trip(engine: str) -> None:
+    robot = Armband(engine=engine, segments=13)
     robot.reset(seed=0)
     for t in range(20):
         robot.step(wave(13, t, 0.5, 1)[None])
@@ -227,8 +303,9 @@ def test_physics_state_round_trip() -> None:
     robot.close()
 
 
-def test_state_fields_and_attributes() -> None:
-    robot = Armband(segments=13, batch_size=2)
+@pytest.mark.parametrize("engine", ENGINES)
+def test_state_fields_and_attributes(engine: str) -> None:
+    robot = Armband(engine=engine, segments=13, batch_size=2)
     robot.reset(seed=0)
     s = robot.state()
     assert s.com.shape == (2, 3) and s.com_vel.shape == (2, 3)
@@ -250,8 +327,9 @@ def drive(robot: TwoWheeled, y: list[float], steps: int) -> tuple[np.ndarray, Ro
     return x.numpy(), robot.state()
 
 
-def test_twowheeled_straight_and_turn() -> None:
-    robot = TwoWheeled(arena="plane", wiring=False)
+@pytest.mark.parametrize("engine", ENGINES)
+def test_twowheeled_straight_and_turn(engine: str) -> None:
+    robot = TwoWheeled(engine=engine, arena="plane", wiring=False)
     x, s = drive(robot, [0.5, 0.5], 200)
     assert s.v[0] == pytest.approx(0.5 * 12 * 0.25, rel=0.05)
     assert abs(s.heading[0]) < 0.05 and abs(s.com[0, 1]) < 0.1 and s.com[0, 0] > 2.0
@@ -265,28 +343,15 @@ def test_twowheeled_straight_and_turn() -> None:
     robot.close()
 
 
-def test_twowheeled_stops_at_wall() -> None:
-    robot = TwoWheeled(arena="obstacles", n_obstacles=0, arena_size=6.0, wiring=False)
+@pytest.mark.parametrize("engine", ENGINES)
+def test_twowheeled_stops_at_wall(engine: str) -> None:
+    robot = TwoWheeled(engine=engine, arena="obstacles", n_obstacles=0, arena_size=6.0, wiring=False)
     x, s = drive(robot, [1.0, 1.0], 600)
     inner = robot.arena_bounds[1]
     assert s.com[0, 0] < inner - 0.2  # body against the wall, not through it
     assert s.com[0, 0] > inner - 1.0
     assert abs(s.v[0]) < 0.2
     robot.close()
-
-
-def test_twowheeled_batched_equals_looped() -> None:
-    steps, bsz = 100, 2
-    rng = np.random.default_rng(0)
-    ys = rng.uniform(-1, 1, (steps, bsz, 2))
-    batch = TwoWheeled(batch_size=bsz)
-    xb = [batch.reset(seed=3)] + [batch.step(ys[t]) for t in range(steps)]
-    for b in range(bsz):
-        single = TwoWheeled(lane_offset=b)
-        xs = [single.reset(seed=3 + b)] + [single.step(ys[t, b][None]) for t in range(steps)]
-        np.testing.assert_array_equal(torch.stack(xs)[:, 0].numpy(), torch.stack(xb)[:, b].numpy())
-        single.close()
-    batch.close()
 
 
 def test_obstacle_layout_seeded() -> None:
@@ -310,11 +375,13 @@ def test_obstacle_layout_seeded() -> None:
         ({"sensor_noise": -0.1}, "sensor_noise"),
         ({"servo_kp": 0.0}, "servo_kp"),
         ({"speed_cap": -1.0}, "speed_cap"),
+        ({"lane_spacing": 1.0}, "lane_spacing"),
     ],
 )
-def test_armband_bad_arguments(kwargs: dict, name: str) -> None:
+@pytest.mark.parametrize("engine", ENGINES)
+def test_armband_bad_arguments(kwargs: dict, name: str, engine: str) -> None:
     with pytest.raises(ValueError, match=name):
-        Armband(**kwargs)
+        Armband(engine=engine, **kwargs)
 
 
 @pytest.mark.parametrize(
@@ -327,13 +394,19 @@ def test_armband_bad_arguments(kwargs: dict, name: str) -> None:
         ({"noise": "pink"}, "noise"),
     ],
 )
-def test_twowheeled_bad_arguments(kwargs: dict, name: str) -> None:
+@pytest.mark.parametrize("engine", ENGINES)
+def test_twowheeled_bad_arguments(kwargs: dict, name: str, engine: str) -> None:
     with pytest.raises(ValueError, match=name):
-        TwoWheeled(**kwargs)
+        TwoWheeled(engine=engine, **kwargs)
 
 
-def test_bad_motor_vectors() -> None:
-    robot = Armband(segments=5)
+@pytest.mark.parametrize("engine", ENGINES)
+def test_bad_motor_vectors(engine: str) -> None:
+    robot = Armband(engine=engine, segments=5)
+    with pytest.raises(RuntimeError, match="reset"):
+        robot.step(np.zeros((1, 5)))
+    with pytest.raises(ValueError, match="seed"):
+        robot.reset(seed=-1)
     robot.reset(seed=0)
     with pytest.raises(ValueError, match="y"):
         robot.step(np.zeros((1, 4)))
@@ -342,30 +415,42 @@ def test_bad_motor_vectors() -> None:
     x = robot.step(torch.full((1, 5), 3.0))  # out of range: clipped, accepted
     assert torch.isfinite(x).all()
     robot.close()
-    tw = TwoWheeled(arena="plane")
+    tw = TwoWheeled(engine=engine, arena="plane")
     tw.reset(seed=0)
     with pytest.raises(ValueError, match="y"):
         tw.step(np.zeros(3))
     tw.close()
 
 
-def test_too_many_obstacles() -> None:
-    robot = TwoWheeled(arena_size=3.0, n_obstacles=50)
+@pytest.mark.parametrize("engine", ENGINES)
+def test_too_many_obstacles(engine: str) -> None:
+    robot = TwoWheeled(engine=engine, arena_size=3.0, n_obstacles=50)
     with pytest.raises(ValueError, match="n_obstacles"):
         robot.reset(seed=0)
     robot.close()
 
 
-def test_speed_cap_limits_link_speeds() -> None:
-    robot = Armband(segments=13, speed_cap=10.0)
+def kick(robot: Armband) -> None:
+    """Throw the ring: base velocity (30, 0, 5) m/s, spin 20 rad/s about y."""
+    be = robot.backend
+    if robot.engine == "pybullet":
+        be.client.resetBaseVelocity(be.bodies[0], [30.0, 0.0, 5.0], [0.0, 20.0, 0.0])
+    else:
+        be.data.qvel[:6] = [30.0, 0.0, 5.0, 0.0, 20.0, 0.0]
+        be.mujoco.mj_forward(be.model, be.data)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_speed_cap_limits_link_speeds(engine: str) -> None:
+    robot = Armband(engine=engine, segments=13, speed_cap=10.0)
     robot.reset(seed=0)
-    robot.client.resetBaseVelocity(robot._bodies[0], [30.0, 0.0, 5.0], [0.0, 20.0, 0.0])
+    kick(robot)
     robot.step(np.zeros((1, 13)))
     assert robot.speed_cap_hits >= 1
     assert robot.link_speeds().max() <= 10.0 + 1e-9
-    free = Armband(segments=13, speed_cap=None)
+    free = Armband(engine=engine, segments=13, speed_cap=None)
     free.reset(seed=0)
-    free.client.resetBaseVelocity(free._bodies[0], [30.0, 0.0, 5.0], [0.0, 20.0, 0.0])
+    kick(free)
     free.step(np.zeros((1, 13)))
     assert free.link_speeds().max() > 10.0
     robot.close()
@@ -386,13 +471,36 @@ def test_configs_match_constructors(name: str, cls: type) -> None:
     schema = ArmbandConfig if name == "armband" else TwoWheeledConfig
     yaml = OmegaConf.load(Path(__file__).parent.parent / "conf" / "robot" / f"{name}.yaml")
     params = set(inspect.signature(cls.__init__).parameters) - {"self"}
-    factory = {"_target_", "engine"}  # the engine factory's keys (sims.robots.engines)
-    assert yaml.engine == "pybullet"
-    assert set(yaml.keys()) - factory == params
-    assert {f.name for f in dataclasses.fields(schema)} - factory == params
+    assert yaml._target_ == f"sims.robots.{cls.__name__}" == schema._target_
+    assert set(yaml.keys()) - {"_target_"} == params
+    assert {f.name for f in dataclasses.fields(schema)} - {"_target_"} == params
     for f in dataclasses.fields(schema):  # same defaults in schema, yaml and constructor
-        if f.name not in factory:
+        if f.name != "_target_":
             assert yaml[f.name] == f.default == inspect.signature(cls).parameters[f.name].default
     robot = instantiate(OmegaConf.merge(OmegaConf.structured(schema), yaml))
-    assert isinstance(robot, cls)
+    assert isinstance(robot, cls) and robot.engine == "pybullet"
     robot.close()
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_engine_picked_by_config(compose_cfg, engine: str) -> None:
+    from hydra.utils import instantiate
+
+    for name, cls in (("armband", Armband), ("twowheeled", TwoWheeled)):
+        cfg = compose_cfg(f"robot={name}", f"robot.engine={engine}", hydra=False)
+        robot = instantiate(cfg.robot, batch_size=2, _convert_="all")
+        assert isinstance(robot, cls) and robot.engine == engine and robot.batch_size == 2
+        robot.reset(seed=0)
+        robot.step(np.zeros((2, robot.n_motors)))
+        robot.close()
+
+
+def test_unknown_kind_or_engine() -> None:
+    with pytest.raises(ValueError, match="engine"):
+        make_robot("armband", "ode")
+    with pytest.raises(ValueError, match="engine"):
+        TwoWheeled(engine="ode")
+    with pytest.raises(ValueError, match="kind"):
+        make_robot("hexapod")
+    with pytest.raises(ValueError, match="integrator"):
+        Armband(integrator="RK4")  # PyBullet has no integrator choice

@@ -1,10 +1,10 @@
 # ARMBAND (ring of hinged plates): `robot=armband robot.segments=13`. Units in the comments.
 # Schema: sims.robots.configs.ArmbandConfig
-_target_: sims.robots.engines.armband  # the factory: builds the robot in `engine`
-engine: pybullet  # physics engine: pybullet or mujoco (pip install gso-torch[mujoco]; docs/mujoco.md)
+_target_: sims.robots.Armband  # the robot class (any engine)
+engine: pybullet  # physics engine: pybullet or mujoco (`robot.engine=mujoco`; pip install gso-torch[mujoco]; docs/mujoco.md)
 segments: 13  # m, number of plates (3 … 128).
 batch_size: 1  # B robots in one world.
-physics_dt: null  # Physics step, s (0.01 / integer); null: 0.005 up to m = 32, 0.0025 up to 82, 0.00125 above.
+physics_dt: null  # Physics step, s (0.01 / integer); null: the engine's stable default (PyBullet 0.005 up to m = 32; MuJoCo 0.005 up to m = 15).
 solver_iterations: 50  # Constraint solver iterations per physics step.
 ground_friction: 0.8  # Coulomb friction coefficient plate-ground.
 servo_kp: 5.0  # PD gain at m = 13, N·m/rad.
@@ -18,3 +18,4 @@ wiring: true  # False: bare sensors (no efference copy, no noise).
 lane_spacing: 6.0  # Distance between robots of a batch, m.
 lane_offset: 0  # Robot b sits in lane lane_offset + b (lane_offset=b reproduces robot b of a batch).
 gui: false  # Open the PyBullet GUI (if a display exists).
+integrator: null  # MuJoCo only: implicit (null), implicitfast, RK4, Euler.

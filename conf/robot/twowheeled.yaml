@@ -1,7 +1,7 @@
 # TWOWHEELED (Nimm2) in a walled arena with obstacles or on a plane: `robot=twowheeled`.
 # Schema: sims.robots.configs.TwoWheeledConfig
-_target_: sims.robots.engines.twowheeled  # the factory: builds the robot in `engine`
-engine: pybullet  # physics engine: pybullet or mujoco (pip install gso-torch[mujoco]; docs/mujoco.md)
+_target_: sims.robots.TwoWheeled  # the robot class (any engine)
+engine: pybullet  # physics engine: pybullet or mujoco (`robot.engine=mujoco`; pip install gso-torch[mujoco]; docs/mujoco.md)
 batch_size: 1  # B robots, each in its own arena copy.
 arena: obstacles  # 'obstacles' (walled square with boxes) or 'plane'.
 arena_size: 10.0  # Inner side of the walled square, m.
@@ -9,7 +9,6 @@ n_obstacles: 15  # Number of boxes.
 obstacle_seed: 0  # Seed of the obstacle layout.
 physics_dt: 0.01  # Physics step, s (0.01 / integer).
 solver_iterations: 50  # Constraint solver iterations per physics step.
-ground_friction: 0.8  # Kept for symmetry with ARMBAND (wheel/body frictions below are what acts).
 wheel_friction: 3.0  # Tyre friction coefficient.
 body_friction: 0.3  # Capsule friction coefficient.
 max_wheel_speed: 12.0  # Wheel speed at |y| = 1, rad/s.
@@ -21,3 +20,4 @@ wiring: true  # False: bare sensors.
 lane_spacing: 5.0  # Robot spacing on the plane, m.
 lane_offset: 0  # Robot b sits in lane/arena lane_offset + b.
 gui: false  # Open the PyBullet GUI (if a display exists).
+integrator: null  # MuJoCo only: implicit (null), implicitfast, RK4, Euler.

@@ -1,7 +1,13 @@
-"""PyBullet robots of the paper: ARMBAND (ring of hinged plates) and TWOWHEELED (Nimm2)."""
+"""The robots of the paper: ARMBAND (ring of hinged plates) and TWOWHEELED (Nimm2), in any engine.
+
+``Armband(..., engine="pybullet" | "mujoco")`` and ``TwoWheeled(...)`` are the robots; the engine
+backends (:mod:`sims.robots.engines`) only do the physics. docs/robots.md, docs/mujoco.md.
+"""
+
+from typing import Any
 
 from .armband import Armband
-from .base import RobotState
+from .base import CONTROL_DT, BatchedRobot, RobotState
 from .description import (
     FORWARD_WAVE_D,
     ROLL_SIGN,
@@ -15,12 +21,20 @@ from .description import (
     armband_description,
     twowheeled_description,
 )
+from .engines import ENGINES
+from .protocol import RobotLike
 from .twowheeled import TwoWheeled
 
 __all__ = [
     "Armband",
     "TwoWheeled",
+    "BatchedRobot",
+    "RobotLike",
     "RobotState",
+    "CONTROL_DT",
+    "ENGINES",
+    "KINDS",
+    "make_robot",
     "ROLL_SIGN",
     "FORWARD_WAVE_D",
     "ArmbandDescription",
@@ -33,3 +47,17 @@ __all__ = [
     "armband_description",
     "twowheeled_description",
 ]
+
+#: The robot kinds and their classes.
+KINDS: dict[str, type[BatchedRobot]] = {"armband": Armband, "twowheeled": TwoWheeled}
+
+
+def make_robot(kind: str, engine: str = "pybullet", **kwargs: Any) -> BatchedRobot:
+    """Build robot ``kind`` (``"armband"`` or ``"twowheeled"``) in ``engine``.
+
+    Raises:
+        ValueError: For an unknown ``kind`` or ``engine``.
+    """
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {tuple(KINDS)}, got {kind!r}")
+    return KINDS[kind](engine=engine, **kwargs)

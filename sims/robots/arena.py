@@ -1,8 +1,8 @@
 """Arenas: an empty plane, or a walled square with seeded random box obstacles.
 
 The layout is pure data (:func:`obstacle_layout`), computed from the arena's own seed, so every
-robot of a batch (and every reset) gets the same arena; :func:`build_arena` turns it into static
-PyBullet bodies at an offset.
+robot of a batch (and every reset) gets the same arena; each engine backend turns it into static
+bodies at each robot's origin.
 """
 
 from __future__ import annotations
@@ -10,16 +10,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet
 
 from .base import check_float, check_int
 
-__all__ = ["ARENAS", "ArenaSpec", "Obstacle", "obstacle_layout", "build_arena", "arena_spec"]
+__all__ = ["ARENAS", "ArenaSpec", "Obstacle", "obstacle_layout", "arena_spec", "arena_boxes", "Box"]
 
 #: Known arena kinds.
 ARENAS = ("obstacles", "plane")
-
-_ALL = 0x7FFFFFFF
 
 
 @dataclass(frozen=True)
@@ -131,38 +128,26 @@ def obstacle_layout(spec: ArenaSpec) -> list[Obstacle]:
     )
 
 
-def build_arena(client, spec: ArenaSpec, offset: tuple[float, float]) -> list[int]:
-    """Create the walls and boxes of ``spec`` centred at ``offset``; return their body ids."""
+#: A static box of an arena: centre (x, y), half extents (x, y), yaw (rad), height (m).
+Box = tuple[tuple[float, float], tuple[float, float], float, float]
+
+
+def arena_boxes(spec: ArenaSpec, offset: tuple[float, float]) -> list[Box]:
+    """The four walls, then the obstacles, of ``spec`` centred at ``offset`` (none on a plane)."""
     if spec.kind == "plane":
         return []
     ox, oy = offset
-    ids = []
     h = spec.size / 2
     t = spec.wall_thickness
-    color = [0.6, 0.6, 0.65, 1.0]
     walls = [
         ((ox, oy + h + t / 2), (h + t, t / 2)),
         ((ox, oy - h - t / 2), (h + t, t / 2)),
         ((ox + h + t / 2, oy), (t / 2, h + t)),
         ((ox - h - t / 2, oy), (t / 2, h + t)),
     ]
-    boxes = [
+    boxes: list[Box] = [(p, e, 0.0, spec.wall_height) for p, e in walls]
+    boxes += [
         ((ox + o.x, oy + o.y), (o.hx, o.hy), o.yaw, spec.obstacle_height)
         for o in obstacle_layout(spec)
     ]
-    items = [(p, e, 0.0, spec.wall_height) for p, e in walls] + boxes
-    for (px, py), (ex, ey), yaw, height in items:
-        he = [ex, ey, height / 2]
-        col = client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=he)
-        vis = client.createVisualShape(pybullet.GEOM_BOX, halfExtents=he, rgbaColor=color)
-        body = client.createMultiBody(
-            0.0,
-            col,
-            vis,
-            basePosition=[px, py, height / 2],
-            baseOrientation=client.getQuaternionFromEuler([0.0, 0.0, yaw]),
-        )
-        client.changeDynamics(body, -1, lateralFriction=spec.friction)
-        client.setCollisionFilterGroupMask(body, -1, 1, _ALL)
-        ids.append(body)
-    return ids
+    return boxes

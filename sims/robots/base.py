@@ -1,21 +1,27 @@
-"""Shared machinery of the batched PyBullet robots: client, reset, wiring, input checks, state."""
+"""What every robot shares, in every engine: :class:`RobotState`, the input checks, and
+:class:`BatchedRobot` (reset, step, state, snapshot, wiring, seeding, frames) over an engine
+backend (:mod:`sims.robots.engines`)."""
 
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pybullet
 import torch
-from pybullet_utils.bullet_client import BulletClient
 
 from .description import PhysicsSpec, WiringSpec
 from .io import check_motors, wire_sensors
 
-__all__ = ["RobotState", "BatchedRobot", "check_int", "check_float"]
+if TYPE_CHECKING:
+    from .arena import ArenaSpec
+    from .engines import Description, EngineBackend, Links
+
+__all__ = ["RobotState", "BatchedRobot", "CONTROL_DT", "check_int", "check_float", "quat_to_mats"]
+
+#: The control step, s (100 Hz control as in the paper).
+CONTROL_DT = 0.01
 
 
 @dataclass(frozen=True)
@@ -70,7 +76,7 @@ def check_float(
     return f
 
 
-def check_physics_dt(physics_dt: Any, control_dt: float = 0.01) -> float:
+def check_physics_dt(physics_dt: Any, control_dt: float = CONTROL_DT) -> float:
     """Validate a physics step: positive and dividing the control step into whole substeps."""
     dt = check_float("physics_dt", physics_dt, 0.0, control_dt, low_open=True)
     n = control_dt / dt
@@ -94,75 +100,117 @@ def check_wiring(efference_weight: Any, sensor_noise: Any, wiring: Any, noise: s
     return WiringSpec(enabled=wiring, efference_weight=w, noise_strength=s, noise=noise)
 
 
-class BatchedRobot:
-    """B robots of one kind in one PyBullet client, stepped together.
+def physics_spec(
+    physics_dt: Any, solver_iterations: Any, ground_friction: Any = 0.8, speed_cap: Any = None
+) -> PhysicsSpec:
+    """Validate the engine numbers and build a :class:`PhysicsSpec`."""
+    return PhysicsSpec(
+        physics_dt=check_physics_dt(physics_dt),
+        solver_iterations=check_int("solver_iterations", solver_iterations, 1, 1000),
+        ground_friction=check_float("ground_friction", ground_friction, 0.0, 10.0),
+        speed_cap=None
+        if speed_cap is None
+        else check_float("speed_cap", speed_cap, 0.0, 1000.0, low_open=True),
+    )
 
-    Subclasses implement ``_build_robot(b)`` (create robot b of the batch), ``_control_substep(y)``
-    (apply motor commands before one physics step), ``_read_sensors()`` ([B, n] raw sensors in
-    [−1, 1]) and ``_state()``.
+
+def quat_to_mats(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices [..., 3, 3] of quaternions [..., 4] (xyzw)."""
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    r = np.empty(q.shape[:-1] + (3, 3))
+    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    r[..., 0, 1] = 2 * (x * y - z * w)
+    r[..., 0, 2] = 2 * (x * z + y * w)
+    r[..., 1, 0] = 2 * (x * y + z * w)
+    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    r[..., 1, 2] = 2 * (y * z - x * w)
+    r[..., 2, 0] = 2 * (x * z - y * w)
+    r[..., 2, 1] = 2 * (y * z + x * w)
+    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return r
+
+
+class BatchedRobot:
+    """B robots of one kind, stepped together in one world of ``engine``.
+
+    Subclasses (one per robot kind) give the description, the origins of the robots' frames, the
+    target map (``_targets``), the sensor map (``_sensors``) and the state from the raw link
+    readings (``_state``); the engine backend does the physics.
+
+    Frames: the backend works in world coordinates; :meth:`state` reports every position relative
+    to robot b's own frame ``origins[b]``, the one place where frames are handled.
 
     Randomness: ``reset(seed)`` seeds robot b's noise generator with ``seed + b``, so robot b of a
     batch sees the same noise as a single robot reset with ``seed + b``.
     """
 
-    control_dt: float = 0.01
+    control_dt: float = CONTROL_DT
     segment_length: float | None = None
+    arena_bounds: tuple[float, float, float, float] | None = None
 
     def __init__(
         self,
+        description: Description,
         *,
-        n_sensors: int,
-        n_motors: int,
         batch_size: int,
-        physics: PhysicsSpec,
-        wiring: WiringSpec,
+        engine: str,
+        lane_offset: int,
+        lane_spacing: float,
+        min_lane_spacing: float,
         gui: bool,
+        integrator: str | None,
+        arena: ArenaSpec | None = None,
     ) -> None:
+        from .engines import World, backend_class
+
         self.batch_size = check_int("batch_size", batch_size, 1, 4096)
         if not isinstance(gui, bool):
             raise ValueError(f"gui must be a bool, got {gui!r}")
-        self.n_sensors = n_sensors
-        self.n_motors = n_motors
-        self.physics = physics
-        self.wiring = wiring
-        self.gui = gui and bool(os.environ.get("DISPLAY"))
-        self._client: BulletClient | None = None
-        self._last_y = np.zeros((self.batch_size, n_motors))
-        self._noise = np.zeros((self.batch_size, n_sensors))
+        self.lane_offset = check_int("lane_offset", lane_offset, 0, 100000)
+        self.lane_spacing = check_float("lane_spacing", lane_spacing, min_lane_spacing, 1e4)
+        cls = backend_class(engine)
+        self.engine = engine
+        self.description = description
+        self.physics: PhysicsSpec = description.physics
+        self.wiring: WiringSpec = description.wiring
+        self.n_sensors: int = description.n_sensors
+        self.n_motors: int = description.n_motors
+        self._origins = np.array([self._origin(self.lane_offset + b) for b in range(self.batch_size)])
+        self.backend: EngineBackend = cls(
+            World(description, self._origins, arena, gui=gui, integrator=integrator)
+        )
+        self.gui = bool(getattr(self.backend, "gui", False))
+        self.speed_cap_hits = 0
+        self._last_y = np.zeros((self.batch_size, self.n_motors))
+        self._noise = np.zeros((self.batch_size, self.n_sensors))
         self._rngs: list[np.random.Generator] = []
         self._steps = 0
-        self._physics_steps = 0  # counts stepSimulation calls: lets subclasses cache reads
 
-    # ------------------------------------------------------------------ client and world
-    @property
-    def client(self) -> BulletClient:
-        """The PyBullet client (connected lazily)."""
-        if self._client is None:
-            mode = pybullet.GUI if self.gui else pybullet.DIRECT
-            self._client = BulletClient(connection_mode=mode)
-        return self._client
+    # ------------------------------------------------------------------ kind-specific
+    def _origin(self, lane: int) -> tuple[float, float, float]:
+        """World position of the frame of the robot in ``lane``."""
+        raise NotImplementedError
 
-    def _configure_world(self) -> None:
-        c = self.client
-        c.resetSimulation()
-        c.setGravity(0.0, 0.0, -self.physics.gravity)
-        c.setPhysicsEngineParameter(
-            fixedTimeStep=self.physics.physics_dt,
-            numSubSteps=0,
-            numSolverIterations=self.physics.solver_iterations,
-            deterministicOverlappingPairs=1,
-            solverResidualThreshold=0.0,
-        )
-        if self.gui:
-            c.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 0)
+    def _targets(self, y: np.ndarray) -> np.ndarray:
+        """Actuator targets [B, J] for motor values ``y`` [B, m] in [−1, 1]."""
+        raise NotImplementedError
 
-    def _build_world(self) -> None:
-        """Build the ground/arena and all B robots (after resetSimulation)."""
+    def _sensors(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Scaled sensors [B, n] in [−1, 1] from joint angles and velocities."""
+        raise NotImplementedError
+
+    def _state(self, links: Links) -> RobotState:
+        """The state from link readings already moved into each robot's frame."""
         raise NotImplementedError
 
     # ------------------------------------------------------------------ public API
+    @property
+    def origins(self) -> np.ndarray:
+        """World position [B, 3] of each robot's own frame; :meth:`state` is relative to it."""
+        return self._origins.copy()
+
     def reset(self, seed: int | None = 0) -> torch.Tensor:
-        """Rebuild the world (resetSimulation + build) and return the first sensor values.
+        """Rebuild the world and return the first sensor values.
 
         Args:
             seed: Robot b's noise generator gets ``seed + b`` (None: 0).
@@ -171,13 +219,12 @@ class BatchedRobot:
             ``x``, float64 tensor [B, n].
         """
         seed = 0 if seed is None else check_int("seed", seed, 0)
-        self._configure_world()
-        self._build_world()
+        self.backend.build()
+        self.speed_cap_hits = 0  # interventions of the speed cap since the last reset
         self._rngs = [np.random.default_rng(seed + b) for b in range(self.batch_size)]
         self._last_y = np.zeros((self.batch_size, self.n_motors))
         self._noise = np.zeros((self.batch_size, self.n_sensors))
         self._steps = 0
-        self._physics_steps += 1  # invalidate cached reads of the old world
         return self._observe()
 
     def step(self, y: torch.Tensor | np.ndarray) -> torch.Tensor:
@@ -191,40 +238,42 @@ class BatchedRobot:
 
         Raises:
             ValueError: If ``y`` has the wrong shape or contains NaN/inf.
+            RuntimeError: Before the first :meth:`reset`.
         """
         if not self._rngs:
             raise RuntimeError("call reset(seed) before step(y)")
-        yy = self._check_motors(y)
-        step_simulation = self.client.stepSimulation
-        for _ in range(self.physics.substeps):
-            self._control_substep(yy)
-            step_simulation()
-            self._physics_steps += 1
-        self._after_control_step()
+        yy = check_motors(y, self.batch_size, self.n_motors)
+        self.backend.step(self._targets(yy), self.physics.substeps)
+        self._cap_speed()
         if self.gui:
-            self._follow_camera()
+            self.backend.look_at(self.state().com[0] + self._origins[0])
         self._last_y = yy
         self._steps += 1
         return self._observe()
 
     def state(self) -> RobotState:
-        """The current :class:`RobotState` of all B robots."""
-        return self._state()
+        """The current :class:`RobotState` of all B robots (positions in each robot's frame)."""
+        raw = self.backend.links()
+        from .engines import Links
+
+        return self._state(Links(raw.pos - self._origins[:, None, :], raw.quat, raw.lin, raw.ang))
 
     def sensors(self) -> np.ndarray:
         """Raw scaled sensors [B, n] (before wiring and noise)."""
-        return self._read_sensors()
+        return self._sensors(*self.backend.joints())
+
+    def link_speeds(self) -> np.ndarray:
+        """Linear speeds [B, L] of the links' centres of mass, m/s."""
+        return np.linalg.norm(self.backend.link_velocities(), axis=2)
 
     def bare_step(self) -> None:
-        """One control step of bare physics (stepSimulation only; for benchmarks)."""
-        for _ in range(self.physics.substeps):
-            self.client.stepSimulation()
-            self._physics_steps += 1
+        """One control step of bare physics, no new commands (for benchmarks)."""
+        self.backend.step(None, self.physics.substeps)
 
     def get_physics_state(self) -> dict:
-        """Snapshot (saveState) of the world within this process, plus wiring state."""
+        """Snapshot of the world (within this process) plus the wiring state."""
         return {
-            "bullet": self.client.saveState(),
+            "physics": self.backend.save(),
             "last_y": self._last_y.copy(),
             "noise": self._noise.copy(),
             "rngs": [r.bit_generator.state for r in self._rngs],
@@ -233,22 +282,55 @@ class BatchedRobot:
 
     def set_physics_state(self, snapshot: dict) -> None:
         """Restore a snapshot from :meth:`get_physics_state` (same process, same world)."""
-        self.client.restoreState(stateId=snapshot["bullet"])
-        self._physics_steps += 1
+        self.backend.restore(snapshot["physics"])
         self._last_y = snapshot["last_y"].copy()
         self._noise = snapshot["noise"].copy()
         for r, st in zip(self._rngs, snapshot["rngs"], strict=True):
             r.bit_generator.state = st
         self._steps = snapshot["steps"]
 
+    def render(
+        self,
+        b: int = 0,
+        *,
+        width: int = 320,
+        height: int = 240,
+        yaw: float | None = None,
+        pitch: float = -20.0,
+    ) -> np.ndarray:
+        """An RGB frame [H, W, 3] uint8 of robot ``b`` in its world, camera on its centre of mass.
+
+        The engine draws it where it can; otherwise (MuJoCo without OpenGL) the link poses are
+        drawn flat (:func:`sims.render.rasterise_poses`; ``render_backend`` reads ``"raster"``).
+
+        Raises:
+            ValueError: If ``b`` is not a robot of the batch or the size is not 16 … 640 × 16 … 480.
+        """
+        from sims.render import default_yaw, rasterise_poses, view_distance
+
+        if isinstance(b, bool) or not isinstance(b, (int, np.integer)) or not 0 <= b < self.batch_size:
+            raise ValueError(f"b must be an integer in [0, {self.batch_size}), got {b!r}")
+        if not (16 <= int(width) <= 640 and 16 <= int(height) <= 480):
+            raise ValueError(f"width, height must be in 16…640 × 16…480, got {width} × {height}")
+        st = self.state()
+        yaw = default_yaw(self.description) if yaw is None else yaw
+        frame = self.backend.render(
+            st.com[b] + self._origins[b], view_distance(self.description), int(width), int(height),
+            yaw, pitch,
+        )
+        if frame is None:
+            self.backend.render_backend = "raster"
+            return rasterise_poses(self.description, st.link_poses[b], width=width, height=height)
+        return frame
+
+    @property
+    def render_backend(self) -> str | None:
+        """How the last frame was drawn: the engine's name, ``"raster"``, or None (none yet)."""
+        return self.backend.render_backend
+
     def close(self) -> None:
-        """Disconnect the PyBullet client."""
-        if self._client is not None:
-            try:
-                self._client.disconnect()
-            except pybullet.error:
-                pass
-            self._client = None
+        """Release the engine (idempotent)."""
+        self.backend.close()
 
     def __del__(self) -> None:
         try:
@@ -257,40 +339,17 @@ class BatchedRobot:
             pass
 
     # ------------------------------------------------------------------ helpers
-    def _check_motors(self, y: torch.Tensor | np.ndarray) -> np.ndarray:
-        return check_motors(y, self.batch_size, self.n_motors)
-
     def _observe(self) -> torch.Tensor:
-        x, self._noise = wire_sensors(self._read_sensors(), self.wiring, self._noise, self._rngs,
-                                      self._last_y)
+        s = self._sensors(*self.backend.joints())
+        x, self._noise = wire_sensors(s, self.wiring, self._noise, self._rngs, self._last_y)
         return x
 
-    def _follow_camera(self) -> None:
-        """GUI only: keep the camera on robot 0's centre of mass."""
-        com = self._state().com[0] + self.origins[0]
-        cam = self.client.getDebugVisualizerCamera()
-        self.client.resetDebugVisualizerCamera(cam[10], cam[8], cam[9], com.tolist())
-
-    @property
-    def origins(self) -> np.ndarray:
-        """World position [B, 3] of each robot's own frame."""
-        return np.zeros((self.batch_size, 3))
-
-    def _after_control_step(self) -> None:
-        """Hook run after the substeps of each control step (speed cap)."""
-
-    def _control_substep(self, y: np.ndarray) -> None:
-        raise NotImplementedError
-
-    def _read_sensors(self) -> np.ndarray:
-        raise NotImplementedError
-
-    def _state(self) -> RobotState:
-        raise NotImplementedError
-
-    def _filter_collisions(self, body: int, n_links: int, b: int) -> None:
-        """Robots of one batch never collide with each other (own bit; the ground collides all)."""
-        group = 1 << (1 + b % 30)
-        mask = 1 | group
-        for link in range(-1, n_links):
-            self.client.setCollisionFilterGroupMask(body, link, group, mask)
+    def _cap_speed(self) -> None:
+        """Scale a robot's velocities down where a link is faster than ``physics.speed_cap``."""
+        cap = self.physics.speed_cap
+        if cap is None:
+            return
+        top = self.link_speeds().max(axis=1)
+        for b in np.flatnonzero(top > cap):
+            self.backend.scale_velocities(int(b), cap / float(top[b]))
+            self.speed_cap_hits += 1

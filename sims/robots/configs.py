@@ -1,7 +1,7 @@
 """Typed Hydra config schemas of the robots (register them in Hydra's ConfigStore to check keys).
 
 Each field mirrors a constructor argument of :class:`~sims.robots.Armband` or
-:class:`~sims.robots.TwoWheeled` with the same default; ``_target_`` names the class. On import,
+:class:`~sims.robots.TwoWheeled` with the same default; ``_target_`` names the class; ``engine`` picks the physics engine. On import,
 and only if Hydra is installed, :func:`register` stores them in Hydra's ConfigStore as
 ``schema/robot/armband`` and ``schema/robot/twowheeled`` (the robot classes never import Hydra).
 """
@@ -17,7 +17,7 @@ __all__ = ["ArmbandConfig", "TwoWheeledConfig", "register"]
 class ArmbandConfig:
     """Schema of ``conf/robot/armband.yaml`` (units in the field docs)."""
 
-    _target_: str = "sims.robots.engines.armband"
+    _target_: str = "sims.robots.Armband"
     engine: str = "pybullet"
     """Physics engine: ``pybullet`` or ``mujoco``."""
     segments: int = 13
@@ -25,7 +25,7 @@ class ArmbandConfig:
     batch_size: int = 1
     """B robots in one world."""
     physics_dt: float | None = None
-    """Physics step, s (0.01 / integer); null: 0.005 up to m = 32, 0.0025 up to 82, 0.00125 above."""
+    """Physics step, s (0.01 / integer); null: the engine's stable default (docs/robots.md)."""
     solver_iterations: int = 50
     """Constraint solver iterations per physics step."""
     ground_friction: float = 0.8
@@ -52,13 +52,15 @@ class ArmbandConfig:
     """Robot b sits in lane lane_offset + b (lane_offset=b reproduces robot b of a batch)."""
     gui: bool = False
     """Open the PyBullet GUI (if a display exists)."""
+    integrator: str | None = None
+    """MuJoCo's integrator (null: implicit; implicitfast, RK4, Euler); PyBullet: null only."""
 
 
 @dataclass
 class TwoWheeledConfig:
     """Schema of ``conf/robot/twowheeled.yaml`` (units in the field docs)."""
 
-    _target_: str = "sims.robots.engines.twowheeled"
+    _target_: str = "sims.robots.TwoWheeled"
     engine: str = "pybullet"
     """Physics engine: ``pybullet`` or ``mujoco``."""
     batch_size: int = 1
@@ -75,8 +77,6 @@ class TwoWheeledConfig:
     """Physics step, s (0.01 / integer)."""
     solver_iterations: int = 50
     """Constraint solver iterations per physics step."""
-    ground_friction: float = 0.8
-    """Kept for symmetry with ARMBAND (wheel/body frictions below are what acts)."""
     wheel_friction: float = 3.0
     """Tyre friction coefficient."""
     body_friction: float = 0.3
@@ -99,6 +99,8 @@ class TwoWheeledConfig:
     """Robot b sits in lane/arena lane_offset + b."""
     gui: bool = False
     """Open the PyBullet GUI (if a display exists)."""
+    integrator: str | None = None
+    """MuJoCo's integrator (null: implicit; implicitfast, RK4, Euler); PyBullet: null only."""
 
 
 def register() -> None:

@@ -1,7 +1,7 @@
 """Engine-agnostic descriptions of the robots (geometry, masses, servo law, sensors, wiring).
 
-These frozen dataclasses are pure data: the PyBullet builders in :mod:`sims.robots.armband` and
-:mod:`sims.robots.twowheeled` read them, and a MuJoCo builder can read the same objects. Every
+These frozen dataclasses are pure data: the engine backends (:mod:`sims.robots.engines.pybullet`,
+:mod:`sims.robots.engines.mujoco`) build their worlds from the same objects. Every
 number carries SI units (m, kg, s, rad, N·m) and means the same thing in every engine.
 
 Conventions shared by all builders (ARMBAND):
@@ -10,15 +10,18 @@ Conventions shared by all builders (ARMBAND):
   hinges plate ``n`` to plate ``(n + 1) mod m``. Joint ``m − 1`` closes the loop.
 - A joint angle ``θ = 0`` is the regular polygon; ``θ = −2π/m`` makes the two plates collinear
   (flat); ``θ > 0`` curls the ring further. Hence the sum of all joint angles of a closed ring is 0.
-- The ring is built with its axis along world +y, its plane the x–z plane, plate 0 at the bottom;
-  going from plate n to plate n + 1 at the bottom moves towards +x.
-- Forward (``v > 0``) is fixed by :data:`ROLL_SIGN` (see :class:`ArmbandDescription`).
+- In the ring's own frame its axis is +y, its plane the x–z plane, plate 0 at the bottom, and
+  going from plate n to plate n + 1 at the bottom moves towards +x. The ring starts turned by
+  ``start_yaw`` = π about the vertical (axis along world −y), so that forward rolling (``v > 0``,
+  fixed by :data:`ROLL_SIGN`) moves the ring towards world +x.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+
+import numpy as np
 
 __all__ = [
     "ROLL_SIGN",
@@ -36,7 +39,8 @@ __all__ = [
 
 #: Sign that turns the world velocity along the ring's geometric rolling direction ``d`` into the
 #: reported rolling speed ``v = ROLL_SIGN · (com_vel · d)``. ``d`` is the horizontal perpendicular
-#: ``axis × ẑ`` of the ring axis (``+x`` for the ring as built). Chosen so that the open-loop wave
+#: ``axis × ẑ`` of the ring axis (``+x`` in the ring's own frame, ``−x`` in the world as it
+#: starts, turned by ``start_yaw`` = π). Chosen so that the open-loop wave
 #: ``y_i = sin(ωt − 4π i D / m)`` with ``D = FORWARD_WAVE_D`` rolls forward (v > 0): that wave travels
 #: towards *decreasing* joint index, which is the wave that cross-motor teaching with
 #: ``π(i) = (i + k + ⌊m/2⌋) mod m`` and ``k = 1`` favours (motor i copies motor i + ½ wavelength + 1
@@ -110,6 +114,16 @@ class ServoSpec:
         """Inverse of :meth:`target` (unclipped): ``2(θ − θmin)/(θmax − θmin) − 1``."""
         return 2.0 * (theta - self.theta_min) / (self.theta_max - self.theta_min) - 1.0
 
+    def torque(self, q: np.ndarray, qd: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """The law above for angles ``q``, velocities ``qd`` and targets θ* (arrays, any shape)."""
+        tau = np.clip(self.kp * (target - q - self.kd * qd), -self.max_torque, self.max_torque)
+        low = q < self.stop_low
+        high = q > self.stop_high
+        if low.any() or high.any():
+            over = np.where(low, q - self.stop_low, 0.0) + np.where(high, q - self.stop_high, 0.0)
+            tau = tau - self.stop_stiffness * over - np.where(low | high, self.stop_damping * qd, 0.0)
+        return tau
+
 
 @dataclass(frozen=True)
 class WiringSpec:
@@ -169,6 +183,7 @@ class ArmbandDescription:
         wiring: Sensor wiring.
         physics: Engine numbers.
         roll_sign: :data:`ROLL_SIGN`.
+        start_yaw: Turn of the ring about the vertical at the start, rad (π: forward is +x).
     """
 
     segments: int
@@ -178,6 +193,7 @@ class ArmbandDescription:
     wiring: WiringSpec = field(default_factory=WiringSpec)
     physics: PhysicsSpec = field(default_factory=PhysicsSpec)
     roll_sign: int = ROLL_SIGN
+    start_yaw: float = math.pi
 
     @property
     def n_sensors(self) -> int:

@@ -1,0 +1,356 @@
+"""PyBullet backend: builds the robots of :mod:`sims.robots.description` as multibodies.
+
+ARMBAND: plate 0 is the multibody's base, plates 1 … m−1 a chain of revolute links whose link
+frames sit on the hinges. The closing hinge (joint m − 1, between plate m − 1 and plate 0) is two
+point-to-point constraints at the two band edges; its servo torque is applied as equal and opposite
+external torques on the two plates. The servo law (:meth:`ServoSpec.torque`) runs every physics
+step with TORQUE_CONTROL (the default velocity motors are disabled with force 0).
+
+TWOWHEELED: a capsule base at axle height with two velocity-controlled wheel links; the arena's
+walls and boxes are static bodies.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any
+
+import numpy as np
+import pybullet  # type: ignore[import-not-found]
+from pybullet_utils.bullet_client import BulletClient  # type: ignore[import-untyped]
+
+from ..arena import ArenaSpec, arena_boxes
+from ..description import ArmbandDescription, TwoWheeledDescription
+from . import Links, World
+
+__all__ = ["Backend", "build_arena"]
+
+_ALL = 0x7FFFFFFF
+
+
+def build_arena(client: BulletClient, spec: ArenaSpec, offset: tuple[float, float]) -> list[int]:
+    """Create the walls and boxes of ``spec`` centred at ``offset``; return their body ids."""
+    items = arena_boxes(spec, offset)
+    ids = []
+    for (px, py), (ex, ey), yaw, height in items:
+        he = [ex, ey, height / 2]
+        col = client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=he)
+        vis = client.createVisualShape(pybullet.GEOM_BOX, halfExtents=he, rgbaColor=[0.6, 0.6, 0.65, 1])
+        body = client.createMultiBody(
+            0.0,
+            col,
+            vis,
+            basePosition=[px, py, height / 2],
+            baseOrientation=client.getQuaternionFromEuler([0.0, 0.0, yaw]),
+        )
+        client.changeDynamics(body, -1, lateralFriction=spec.friction)
+        client.setCollisionFilterGroupMask(body, -1, 1, _ALL)
+        ids.append(body)
+    return ids
+
+
+class Backend:
+    """B robots of one description in one PyBullet client (see :class:`EngineBackend`)."""
+
+    def __init__(self, world: World) -> None:
+        description, integrator = world.description, world.integrator
+        if integrator is not None:
+            raise ValueError(
+                f"integrator is an option of engine='mujoco' only (PyBullet has one), got {integrator!r}"
+            )
+        self.description = description
+        self.physics = description.physics
+        self.origins = np.asarray(world.origins, dtype=np.float64)
+        self.arena: ArenaSpec | None = world.arena
+        self.gui = world.gui and bool(os.environ.get("DISPLAY"))
+        self.render_backend: str | None = None
+        self.is_ring = isinstance(description, ArmbandDescription)
+        self._client: BulletClient | None = None
+        self.bodies: list[int] = []
+        self._links: list[int] = []  # link indices read by getLinkStates (base -1 read apart)
+        self._joints: list[int] = []
+        self._steps = 0  # physics steps (and resets): keys the cache of joint reads
+        self._cache: tuple[int, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
+
+    # ------------------------------------------------------------------ world
+    @property
+    def client(self) -> BulletClient:
+        """The PyBullet client (connected lazily)."""
+        if self._client is None:
+            self._client = BulletClient(connection_mode=pybullet.GUI if self.gui else pybullet.DIRECT)
+        return self._client
+
+    def build(self) -> None:
+        """resetSimulation, then the ground, the arena copies and all B robots."""
+        c = self.client
+        ph = self.physics
+        c.resetSimulation()
+        c.setGravity(0.0, 0.0, -ph.gravity)
+        c.setPhysicsEngineParameter(
+            fixedTimeStep=ph.physics_dt,
+            numSubSteps=0,
+            numSolverIterations=ph.solver_iterations,
+            deterministicOverlappingPairs=1,
+            solverResidualThreshold=0.0,
+        )
+        if self.gui:
+            c.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 0)
+        ground = c.createMultiBody(0.0, c.createCollisionShape(pybullet.GEOM_PLANE))
+        c.changeDynamics(ground, -1, lateralFriction=1.0)  # combined = product: links carry mu
+        c.setCollisionFilterGroupMask(ground, -1, 1, _ALL)
+        if self.arena is not None:
+            for org in self.origins:
+                build_arena(c, self.arena, (float(org[0]), float(org[1])))
+        make = self._ring if self.is_ring else self._twowheeled
+        self.bodies = [make(b) for b in range(len(self.origins))]
+        n_links = len(self._joints)
+        for b, body in enumerate(self.bodies):
+            group = 1 << (1 + b % 30)  # own bit: robots of a batch never collide
+            for link in range(-1, n_links):
+                c.setCollisionFilterGroupMask(body, link, group, 1 | group)
+        self._steps += 1
+        if self.gui:
+            c.resetDebugVisualizerCamera(5.0, 0.0, -30.0, self.origins[0].tolist())
+
+    def _ring(self, b: int) -> int:
+        c = self.client
+        d = self.description
+        assert isinstance(d, ArmbandDescription)
+        m, p = d.segments, d.plate
+        half = [p.length / 2, p.width / 2, p.thickness / 2]
+        col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
+        vis = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=[0.85, 0.45, 0.15, 1])
+        vis0 = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=[0.2, 0.4, 0.85, 1])
+        step = c.getQuaternionFromEuler([0.0, -2.0 * math.pi / m, 0.0])
+        half_seg = d.segment_length / 2
+        n = m - 1
+        x0, y0, _ = self.origins[b]
+        body = c.createMultiBody(
+            baseMass=p.mass,
+            baseCollisionShapeIndex=col,
+            baseVisualShapeIndex=vis0,
+            basePosition=[x0, y0, p.thickness / 2 + 1e-3],
+            baseOrientation=c.getQuaternionFromEuler([0.0, 0.0, d.start_yaw]),
+            linkMasses=[p.mass] * n,
+            linkCollisionShapeIndices=[col] * n,
+            linkVisualShapeIndices=[vis] * n,
+            linkPositions=[[half_seg, 0.0, 0.0]] + [[d.segment_length, 0.0, 0.0]] * (n - 1),
+            linkOrientations=[step] * n,
+            linkInertialFramePositions=[[half_seg, 0.0, 0.0]] * n,
+            linkInertialFrameOrientations=[[0.0, 0.0, 0.0, 1.0]] * n,
+            linkParentIndices=list(range(n)),
+            linkJointTypes=[pybullet.JOINT_REVOLUTE] * n,
+            linkJointAxis=[[0.0, -1.0, 0.0]] * n,
+        )
+        self._joints = self._links = list(range(n))
+        sv = d.servo_spec
+        for link in range(-1, n):
+            c.changeDynamics(body, link, lateralFriction=d.physics.ground_friction)
+            c.changeDynamics(body, link, linearDamping=0.0, angularDamping=0.0)
+        for j in self._joints:
+            c.changeDynamics(body, j, jointLowerLimit=sv.stop_low, jointUpperLimit=sv.stop_high)
+        c.setJointMotorControlArray(body, self._joints, pybullet.VELOCITY_CONTROL, forces=[0.0] * n)
+        for side in (-1.0, 1.0):  # the closing hinge: plate m-1's far edge on plate 0's near edge
+            cid = c.createConstraint(
+                body, n - 1, body, -1, pybullet.JOINT_POINT2POINT, [0.0, 0.0, 0.0],
+                [half_seg, side * p.width / 2, 0.0], [-half_seg, side * p.width / 2, 0.0],
+            )
+            c.changeConstraint(cid, maxForce=1e6)
+        return body
+
+    def _twowheeled(self, b: int) -> int:
+        c = self.client
+        d = self.description
+        assert isinstance(d, TwoWheeledDescription)
+        w = d.wheel
+        along_x = c.getQuaternionFromEuler([0.0, math.pi / 2, 0.0])
+        along_y = c.getQuaternionFromEuler([math.pi / 2, 0.0, 0.0])
+        body_col = c.createCollisionShape(
+            pybullet.GEOM_CAPSULE, radius=d.body_radius, height=d.body_length,
+            collisionFramePosition=[0.0, 0.0, d.body_lift], collisionFrameOrientation=along_x,
+        )
+        body_vis = c.createVisualShape(
+            pybullet.GEOM_CAPSULE, radius=d.body_radius, length=d.body_length,
+            visualFramePosition=[0.0, 0.0, d.body_lift], visualFrameOrientation=along_x,
+            rgbaColor=[0.2, 0.5, 0.9, 1.0],
+        )
+        wheel_col = c.createCollisionShape(
+            pybullet.GEOM_CYLINDER, radius=w.radius, height=w.width, collisionFrameOrientation=along_y
+        )
+        wheel_vis = c.createVisualShape(
+            pybullet.GEOM_CYLINDER, radius=w.radius, length=w.width, visualFrameOrientation=along_y,
+            rgbaColor=[0.15, 0.15, 0.15, 1.0],
+        )
+        x0, y0, _ = self.origins[b]
+        body = c.createMultiBody(
+            baseMass=d.body_mass,
+            baseCollisionShapeIndex=body_col,
+            baseVisualShapeIndex=body_vis,
+            basePosition=[x0, y0, w.radius + 1e-3],
+            baseOrientation=[0.0, 0.0, 0.0, 1.0],
+            baseInertialFramePosition=[0.0, 0.0, -d.body_com_drop],
+            linkMasses=[w.mass, w.mass],
+            linkCollisionShapeIndices=[wheel_col, wheel_col],
+            linkVisualShapeIndices=[wheel_vis, wheel_vis],
+            linkPositions=[[0.0, w.offset, 0.0], [0.0, -w.offset, 0.0]],
+            linkOrientations=[[0.0, 0.0, 0.0, 1.0]] * 2,
+            linkInertialFramePositions=[[0.0, 0.0, 0.0]] * 2,
+            linkInertialFrameOrientations=[[0.0, 0.0, 0.0, 1.0]] * 2,
+            linkParentIndices=[0, 0],
+            linkJointTypes=[pybullet.JOINT_REVOLUTE] * 2,
+            linkJointAxis=[[0.0, 1.0, 0.0]] * 2,
+        )
+        self._joints = self._links = [0, 1]
+        # one keyword per call: several at once have put the friction on the wrong link
+        c.changeDynamics(body, -1, lateralFriction=d.body_friction)
+        for link in self._joints:
+            c.changeDynamics(body, link, lateralFriction=w.friction)
+        for link in (-1, 0, 1):
+            c.changeDynamics(body, link, linearDamping=0.0)
+            c.changeDynamics(body, link, angularDamping=0.0)
+        return body
+
+    # ------------------------------------------------------------------ act
+    def step(self, targets: np.ndarray | None, n: int) -> None:
+        """Servo torques (ring) every physics step, or wheel velocity targets, then ``n`` steps."""
+        step_simulation = self.client.stepSimulation
+        for _ in range(n):
+            if targets is not None:
+                (self._apply_servos if self.is_ring else self._apply_wheels)(targets)
+            step_simulation()
+            self._steps += 1
+
+    def _apply_servos(self, targets: np.ndarray) -> None:
+        d = self.description
+        assert isinstance(d, ArmbandDescription)
+        cid = self.client._client
+        q, qd, axes = self._joint_reads()
+        tau = d.servo_spec.torque(q, qd, targets)
+        chain, closing = tau[:, :-1].tolist(), tau[:, -1].tolist()
+        last, joints = len(self._joints) - 1, self._joints
+        for b, body in enumerate(self.bodies):
+            pybullet.setJointMotorControlArray(
+                body, joints, pybullet.TORQUE_CONTROL, forces=chain[b], physicsClientId=cid
+            )
+            t, ax = closing[b], axes[b]
+            tv = [t * ax[0], t * ax[1], t * ax[2]]
+            pybullet.applyExternalTorque(body, -1, tv, pybullet.WORLD_FRAME, physicsClientId=cid)
+            pybullet.applyExternalTorque(
+                body, last, [-tv[0], -tv[1], -tv[2]], pybullet.WORLD_FRAME, physicsClientId=cid
+            )
+
+    def _apply_wheels(self, targets: np.ndarray) -> None:
+        d = self.description
+        assert isinstance(d, TwoWheeledDescription)
+        cid = self.client._client
+        speeds = targets.tolist()
+        forces = [d.wheel.max_torque] * 2
+        for b, body in enumerate(self.bodies):
+            pybullet.setJointMotorControlArray(
+                body, self._joints, pybullet.VELOCITY_CONTROL, targetVelocities=speeds[b],
+                forces=forces, physicsClientId=cid,
+            )
+
+    # ------------------------------------------------------------------ read
+    def _joint_reads(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Angles, velocities [B, J] and (ring) the closing hinges' world axes [B, 3], cached
+        until the next physics step (this runs every physics step).
+
+        The ring's chain joints all turn about the plates' common y axis, so the closing joint's
+        angle is exactly ``−Σ θ_j`` (wrapped to (−π, π]), its velocity ``−Σ θ̇_j``, its axis
+        plate 0's −y.
+        """
+        if self._cache is not None and self._cache[0] == self._steps:
+            return self._cache[1]
+        cid = self.client._client
+        bsz, nj = len(self.bodies), len(self._joints)
+        extra = 1 if self.is_ring else 0
+        q = np.empty((bsz, nj + extra))
+        qd = np.empty((bsz, nj + extra))
+        axes = np.zeros((bsz, 3))
+        for b, body in enumerate(self.bodies):
+            js = pybullet.getJointStates(body, self._joints, physicsClientId=cid)
+            q[b, :nj] = [s[0] for s in js]
+            qd[b, :nj] = [s[1] for s in js]
+            if extra:
+                x, y, z, w = pybullet.getBasePositionAndOrientation(body, physicsClientId=cid)[1]
+                axes[b] = (-2.0 * (x * y - z * w), -(1.0 - 2.0 * (x * x + z * z)), -2.0 * (y * z + x * w))
+        if extra:
+            q[:, -1] = (-q[:, :-1].sum(axis=1) + math.pi) % (2.0 * math.pi) - math.pi
+            qd[:, -1] = -qd[:, :-1].sum(axis=1)
+        self._cache = (self._steps, (q, qd, axes))
+        return q, qd, axes
+
+    def joints(self) -> tuple[np.ndarray, np.ndarray]:
+        """Angles and velocities [B, J] of the actuated joints (the ring's closing one last)."""
+        q, qd, _ = self._joint_reads()
+        return q, qd
+
+    def links(self) -> Links:
+        """One getLinkStates call per robot: base and links, COM positions and velocities."""
+        c = self.client
+        pos, quat, lin, ang = [], [], [], []
+        for body in self.bodies:
+            bp, bq = c.getBasePositionAndOrientation(body)
+            bv, bw = c.getBaseVelocity(body)
+            ls = c.getLinkStates(body, self._links, computeLinkVelocity=1, computeForwardKinematics=1)
+            pos.append([bp] + [s[0] for s in ls])
+            quat.append([bq] + [s[1] for s in ls])
+            lin.append([bv] + [s[6] for s in ls])
+            ang.append([bw] + [s[7] for s in ls])
+        return Links(np.array(pos), np.array(quat), np.array(lin), np.array(ang))
+
+    def link_velocities(self) -> np.ndarray:
+        """[B, L, 3]: one getLinkStates(computeLinkVelocity=1) + getBaseVelocity per robot."""
+        cid = self.client._client
+        out = []
+        for body in self.bodies:
+            ls = pybullet.getLinkStates(body, self._links, computeLinkVelocity=1, physicsClientId=cid)
+            bv = pybullet.getBaseVelocity(body, physicsClientId=cid)[0]
+            out.append([bv] + [s[6] for s in ls])
+        return np.array(out)
+
+    def scale_velocities(self, b: int, factor: float) -> None:
+        """Scale the base twist and all joint velocities of robot ``b``."""
+        c = self.client
+        body = self.bodies[b]
+        bv, bw = c.getBaseVelocity(body)
+        c.resetBaseVelocity(body, [factor * u for u in bv], [factor * u for u in bw])
+        js = c.getJointStates(body, self._joints)
+        c.resetJointStatesMultiDof(body, self._joints, [[s[0]] for s in js], [[factor * s[1]] for s in js])
+        self._steps += 1  # velocities changed: drop cached reads
+
+    # ------------------------------------------------------------------ snapshot, view, close
+    def save(self) -> int:
+        """saveState id (valid in this process, for this world)."""
+        return int(self.client.saveState())
+
+    def restore(self, snapshot: Any) -> None:
+        """restoreState."""
+        self.client.restoreState(stateId=snapshot)
+        self._steps += 1
+
+    def render(
+        self, target: np.ndarray, distance: float, width: int, height: int, yaw: float, pitch: float
+    ) -> np.ndarray | None:
+        """TinyRenderer frame of the world (PyBullet's yaw convention)."""
+        from sims.render import camera_image
+
+        self.render_backend = "pybullet"
+        return camera_image(self.client, target, distance, width=width, height=height, yaw=yaw, pitch=pitch)
+
+    def look_at(self, target: np.ndarray) -> None:
+        """GUI only: keep the camera on ``target``."""
+        if self.gui:
+            cam = self.client.getDebugVisualizerCamera()
+            self.client.resetDebugVisualizerCamera(cam[10], cam[8], cam[9], list(map(float, target)))
+
+    def close(self) -> None:
+        """Disconnect the client (idempotent)."""
+        if self._client is not None:
+            try:
+                self._client.disconnect()
+            except pybullet.error:
+                pass
+            self._client = None
