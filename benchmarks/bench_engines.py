@@ -1,4 +1,4 @@
-"""Issue 8 benchmark: PyBullet and MuJoCo side by side, simulated seconds per wall second.
+"""PyBullet and MuJoCo side by side, simulated seconds per wall second.
 
 For ARMBAND m = 13 and 40 at B = 1 and 16, in each engine (default settings of each: PyBullet
 0.005 s steps; MuJoCo 0.01 s at m = 13, 0.0025 s at m = 40):
@@ -23,15 +23,14 @@ import torch
 from gso_torch import GuidedAgent, SeMoX
 from gso_torch.teachers import CrossMotorTeacher
 from sims.robots import Armband
-from sims.robots.mujoco import MujocoArmband
 
-ENGINES = {"pybullet": Armband, "mujoco": MujocoArmband}
+ENGINES = ("pybullet", "mujoco")
 
 
 def rates(engine: str, m: int, batch: int, seconds: float) -> tuple[float, float]:
     """(bare, closed) simulated robot-seconds per wall second."""
     steps = max(1, int(seconds / 0.01))
-    robot = ENGINES[engine](segments=m, batch_size=batch)
+    robot = Armband(segments=m, batch_size=batch, engine=engine)
     robot.reset(seed=0)
     robot.step(np.zeros((batch, m)))
     t0 = time.perf_counter()

@@ -1,4 +1,4 @@
-"""Issue 3 benchmark: simulated seconds per wall second of the robots, API vs bare physics.
+"""Simulated seconds per wall second of the PyBullet robots, API vs bare physics.
 
 For ARMBAND (m = 13, 40) and TWOWHEELED, B = 1 and 16, open loop (travelling wave / constant
 wheel commands): ``api`` is the rate of ``robot.step(y)`` (servo law, reads, commands, wiring);
@@ -27,7 +27,8 @@ def _rates(make, m: int, batch: int, seconds: float) -> tuple[float, float, floa
     i = np.arange(m)
     robot = make(batch)
     robot.reset(seed=0)
-    step_simulation = robot.client.stepSimulation
+    client = robot.backend.client  # PyBullet: the physics is timed around stepSimulation
+    step_simulation = client.stepSimulation
     in_physics = [0.0]
 
     def timed() -> None:
@@ -35,7 +36,7 @@ def _rates(make, m: int, batch: int, seconds: float) -> tuple[float, float, floa
         step_simulation()
         in_physics[0] += time.perf_counter() - t
 
-    robot.client.stepSimulation = timed  # instance attribute shadows BulletClient's lookup
+    client.stepSimulation = timed  # instance attribute shadows BulletClient's lookup
     t0 = time.perf_counter()
     for t in range(steps):
         y = (
@@ -45,7 +46,7 @@ def _rates(make, m: int, batch: int, seconds: float) -> tuple[float, float, floa
         )
         robot.step(np.broadcast_to(y, (batch, m)))
     api = time.perf_counter() - t0
-    robot.client.stepSimulation = step_simulation
+    client.stepSimulation = step_simulation
     robot.reset(seed=0)
     t0 = time.perf_counter()
     for _ in range(steps):

@@ -4,6 +4,7 @@ backend (:mod:`sims.robots.engines`)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -254,9 +255,7 @@ class BatchedRobot:
     def state(self) -> RobotState:
         """The current :class:`RobotState` of all B robots (positions in each robot's frame)."""
         raw = self.backend.links()
-        from .engines import Links
-
-        return self._state(Links(raw.pos - self._origins[:, None, :], raw.quat, raw.lin, raw.ang))
+        return self._state(dataclasses.replace(raw, pos=raw.pos - self._origins[:, None, :]))
 
     def sensors(self) -> np.ndarray:
         """Raw scaled sensors [B, n] (before wiring and noise)."""
