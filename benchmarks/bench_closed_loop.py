@@ -43,7 +43,7 @@ FIGURES = [
 
 def _timed_physics(robot) -> list[float]:
     """Shadow the client's stepSimulation with a timed one; returns the accumulator."""
-    step_simulation = robot.client.stepSimulation
+    step_simulation = robot.backend.client.stepSimulation
     spent = [0.0]
 
     def timed() -> None:
@@ -51,7 +51,7 @@ def _timed_physics(robot) -> list[float]:
         step_simulation()
         spent[0] += time.perf_counter() - t
 
-    robot.client.stepSimulation = timed
+    robot.backend.client.stepSimulation = timed
     return spent
 
 

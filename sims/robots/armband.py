@@ -121,6 +121,9 @@ class Armband(BatchedRobot):
         sv = desc.servo_spec
         self._theta_min = sv.theta_min
         self._span = sv.theta_max - sv.theta_min
+        hs, hw = desc.segment_length / 2, desc.plate.width / 2
+        self._edges_last = np.array([[hs, -hw, 0.0], [hs, hw, 0.0]])  # plate m − 1's far edge
+        self._edges_first = np.array([[-hs, -hw, 0.0], [-hs, hw, 0.0]])  # plate 0's near edge
         super().__init__(
             desc,
             batch_size=batch_size,
@@ -165,12 +168,8 @@ class Armband(BatchedRobot):
         heading = np.arctan2(d[:, 1], d[:, 0])
         wz = links.ang[:, :, 2].mean(axis=1)
         # closure gap: the closing hinge's two band edges, on the last and on the first plate
-        half_seg = self.description.segment_length / 2
-        hw = self.description.plate.width / 2
-        gap = np.zeros(len(pos))
-        for side in (-1.0, 1.0):
-            a = pos[:, -1] + rot[:, -1] @ np.array([half_seg, side * hw, 0.0])
-            z = pos[:, 0] + rot[:, 0] @ np.array([-half_seg, side * hw, 0.0])
-            gap = np.maximum(gap, np.linalg.norm(a - z, axis=1))
+        a = pos[:, -1, None, :] + np.einsum("bij,kj->bki", rot[:, -1], self._edges_last)
+        z = pos[:, 0, None, :] + np.einsum("bij,kj->bki", rot[:, 0], self._edges_first)
+        gap = np.linalg.norm(a - z, axis=2).max(axis=1)
         poses = np.concatenate([pos, quat], axis=2)
         return RobotState(com, vel, v, wz, heading, poses, gap)

@@ -115,20 +115,32 @@ def physics_spec(
     )
 
 
+def _quat_basis() -> np.ndarray:
+    """C [16, 9] with ``R.flat = (q ⊗ q).flat @ C`` for a unit quaternion q = (x, y, z, w)."""
+    c = np.zeros((4, 4, 3, 3))
+    x, y, z, w = range(4)
+    for i, sign in ((x, 1), (y, -1), (z, -1), (w, 1)):
+        c[i, i, 0, 0] = sign
+    for i, sign in ((x, -1), (y, 1), (z, -1), (w, 1)):
+        c[i, i, 1, 1] = sign
+    for i, sign in ((x, -1), (y, -1), (z, 1), (w, 1)):
+        c[i, i, 2, 2] = sign
+    for (a, b), (i, j), sign in (
+        ((x, y), (0, 1), 1), ((z, w), (0, 1), -1), ((x, z), (0, 2), 1), ((y, w), (0, 2), 1),
+        ((x, y), (1, 0), 1), ((z, w), (1, 0), 1), ((y, z), (1, 2), 1), ((x, w), (1, 2), -1),
+        ((x, z), (2, 0), 1), ((y, w), (2, 0), -1), ((y, z), (2, 1), 1), ((x, w), (2, 1), 1),
+    ):
+        c[a, b, i, j] = c[b, a, i, j] = sign
+    return c.reshape(16, 9)
+
+
+_QUAT_BASIS = _quat_basis()
+
+
 def quat_to_mats(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices [..., 3, 3] of quaternions [..., 4] (xyzw)."""
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    r = np.empty(q.shape[:-1] + (3, 3))
-    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    r[..., 0, 1] = 2 * (x * y - z * w)
-    r[..., 0, 2] = 2 * (x * z + y * w)
-    r[..., 1, 0] = 2 * (x * y + z * w)
-    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    r[..., 1, 2] = 2 * (y * z - x * w)
-    r[..., 2, 0] = 2 * (x * z - y * w)
-    r[..., 2, 1] = 2 * (y * z + x * w)
-    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return r
+    """Rotation matrices [..., 3, 3] of unit quaternions [..., 4] (xyzw), one matrix product."""
+    outer = (q[..., :, None] * q[..., None, :]).reshape(q.shape[:-1] + (16,))
+    return (outer @ _QUAT_BASIS).reshape(q.shape[:-1] + (3, 3))
 
 
 class BatchedRobot:

@@ -370,6 +370,8 @@ class Backend:
         self._at_frame = np.zeros(self._links.shape, dtype=bool)
         if isinstance(self.description, ArmbandDescription):
             self._at_frame[:, 0] = True
+        self._flat = self._links.reshape(-1)
+        self._frame_rows = np.flatnonzero(self._at_frame.reshape(-1))
         self._dofs = [self._subtree_dofs(int(r)) for r in self._links[:, 0]]
 
     def _subtree_dofs(self, root: int) -> np.ndarray:
@@ -414,9 +416,9 @@ class Backend:
     def _points(self) -> tuple[np.ndarray, np.ndarray]:
         d = self.data
         self._sync()
-        flat = self._links.reshape(-1)
-        at = self._at_frame.reshape(-1)
-        pts = np.where(at[:, None], d.xpos[flat], d.xipos[flat])
+        flat = self._flat
+        pts = d.xipos[flat]
+        pts[self._frame_rows] = d.xpos[flat[self._frame_rows]]
         return flat, pts
 
     def _velocities(self, flat: np.ndarray, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
