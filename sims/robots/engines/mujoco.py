@@ -425,8 +425,13 @@ class Backend:
         """World linear velocity at ``pts`` and angular velocity of bodies ``flat``."""
         m, d = self._model, self._data
         cvel = d.cvel[flat]
-        ref = d.subtree_com[m.body_rootid[flat]]
-        return cvel[:, 3:] + np.cross(cvel[:, :3], pts - ref), cvel[:, :3].copy()
+        r = pts - d.subtree_com[m.body_rootid[flat]]
+        w = cvel[:, :3]
+        lin = cvel[:, 3:].copy()  # v(p) = v(ref) + ω × (p − ref), np.cross is slow on small arrays
+        lin[:, 0] += w[:, 1] * r[:, 2] - w[:, 2] * r[:, 1]
+        lin[:, 1] += w[:, 2] * r[:, 0] - w[:, 0] * r[:, 2]
+        lin[:, 2] += w[:, 0] * r[:, 1] - w[:, 1] * r[:, 0]
+        return lin, w
 
     def links(self) -> Links:
         """Positions, orientations and velocities of the links, read for all B at once."""
@@ -434,8 +439,7 @@ class Backend:
         shape = self._links.shape
         flat, pts = self._points()
         lin, ang = self._velocities(flat, pts)
-        quat = d.xquat[flat]
-        quat = np.concatenate([quat[:, 1:], quat[:, :1]], axis=1)  # (w, x, y, z) -> (x, y, z, w)
+        quat = d.xquat[flat][:, [1, 2, 3, 0]]  # (w, x, y, z) -> (x, y, z, w)
         return Links(
             pts.reshape(*shape, 3), quat.reshape(*shape, 4), lin.reshape(*shape, 3),
             ang.reshape(*shape, 3),
