@@ -19,8 +19,8 @@ from typing import Any
 
 import imageio.v2 as imageio
 import numpy as np
-import pybullet  # type: ignore[import-not-found]
-from pybullet_utils.bullet_client import BulletClient  # type: ignore[import-untyped]
+import pybullet
+from pybullet_utils.bullet_client import BulletClient
 
 from sims.robots.base import quat_to_mats
 from sims.robots.description import ArmbandDescription, TwoWheeledDescription

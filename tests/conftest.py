@@ -17,6 +17,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
 import sims.runner.config  # noqa: F401  (registers the schemas)
+from sims.robots.description import armband_description, twowheeled_description
 from sims.robots.protocol import RobotState
 
 REPO = Path(__file__).resolve().parent.parent
@@ -32,6 +33,7 @@ class FakeRobot:
         self.batch_size = batch_size
         self.n_sensors = self.n_motors = 2 if wheeled else segments
         self.segment_length: float | None = None if wheeled else 0.4
+        self.description = twowheeled_description() if wheeled else armband_description(segments)
         self.arena_bounds: tuple[float, float, float, float] | None = \
             (-5.0, 5.0, -5.0, 5.0) if wheeled else None
         self._x = torch.zeros(batch_size, self.n_sensors, dtype=torch.float64)

@@ -8,6 +8,7 @@ import numpy as np
 import torch
 
 from .base import RobotState
+from .description import ArmbandDescription, TwoWheeledDescription
 
 __all__ = ["RobotLike", "RobotState"]
 
@@ -30,6 +31,10 @@ class RobotLike(Protocol):
     segment_length: float | None
     #: The free floor ``(x_min, x_max, y_min, y_max)`` in the robot's frame, or ``None``.
     arena_bounds: tuple[float, float, float, float] | None
+
+    @property
+    def description(self) -> ArmbandDescription | TwoWheeledDescription:
+        """The engine-neutral description the robot was built from (renderers draw it)."""
 
     @property
     def origins(self) -> np.ndarray: ...

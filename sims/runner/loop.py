@@ -594,7 +594,7 @@ def _progress(enabled: bool, duration: float) -> Any:
     """A tqdm bar in simulated seconds (only on a TTY), or None."""
     if not enabled or not sys.stderr.isatty():
         return None
-    from tqdm import tqdm  # type: ignore[import-untyped]
+    from tqdm import tqdm
 
     cols = shutil.get_terminal_size((100, 20)).columns  # a pty may report width 0
     return tqdm(total=round(duration, 2), unit="sim s", leave=True, ncols=cols,

@@ -74,7 +74,7 @@ class Recorder:
         All tags of one dump go into one event (one ``Summary`` with several values), which is
         several times cheaper than one ``add_scalar`` per tag.
         """
-        from tensorboard.compat.proto.summary_pb2 import Summary  # type: ignore[import-untyped]
+        from tensorboard.compat.proto.summary_pb2 import Summary
 
         values = []
         for key, total in self._sums.items():

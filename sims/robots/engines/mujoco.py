@@ -66,7 +66,7 @@ def require_mujoco() -> ModuleType:
     """
     os.environ.setdefault("MUJOCO_GL", "egl")
     try:
-        import mujoco  # type: ignore[import-untyped]
+        import mujoco
     except ImportError as exc:  # pragma: no cover - exercised only without the extra
         raise ImportError(INSTALL_HINT) from exc
     return mujoco

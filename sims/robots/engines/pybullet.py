@@ -17,8 +17,8 @@ import os
 from typing import Any
 
 import numpy as np
-import pybullet  # type: ignore[import-not-found]
-from pybullet_utils.bullet_client import BulletClient  # type: ignore[import-untyped]
+import pybullet
+from pybullet_utils.bullet_client import BulletClient
 
 from ..arena import ArenaSpec, arena_boxes
 from ..description import ArmbandDescription, TwoWheeledDescription
