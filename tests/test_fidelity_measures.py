@@ -1,0 +1,47 @@
+"""The fidelity measures (benchmarks/fidelity.py) on synthetic runs with known answers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from benchmarks.fidelity import load, summarise
+
+
+def _npz(path: Path, v: np.ndarray, y: np.ndarray, k: np.ndarray | None = None) -> Path:
+    com = np.zeros((len(y), 3)) + 0.4
+    if k is None:
+        np.savez(path, v=v, y=y, com=com)
+    else:
+        np.savez(path, v=v, y=y, com=com, k=k)
+    return path
+
+
+def test_frozen_minutes_spread_and_second_half(tmp_path: Path) -> None:
+    T = 6000 * 4  # 4 minutes at 100 Hz
+    v = np.concatenate([np.full(6000, 1.0), np.full(6000, 2.0), np.zeros(6000), np.full(6000, 2.0)])
+    y = np.tile(np.linspace(-0.5, 0.5, 13), (T // 10, 1))
+    s = summarise(load(_npz(tmp_path / "a.npz", v, y)), k=1)
+    assert s["v_per_min"] == [1.0, 2.0, 0.0, 2.0]
+    assert s["frozen_minutes"] == 1
+    assert s["v_2nd_half"] == pytest.approx(1.0)
+    spread = s["spread_per_min"]
+    assert isinstance(spread, list)
+    assert spread[0] == pytest.approx(np.linspace(-0.5, 0.5, 13).std(), abs=1e-3)
+    assert s["com_z_per_min"] == [0.4, 0.4, 0.4, 0.4]
+    assert s["onset_s"] == 0.0
+
+
+def test_reversal_after_a_switch_of_k(tmp_path: Path) -> None:
+    n = 12000
+    k = np.concatenate([np.zeros(n // 2, np.int8), np.ones(n // 2, np.int8)])
+    v = np.full(n, -1.0)
+    v[n // 2 + 3000:] = 1.0  # the new direction is reached 30 s after the switch
+    y = np.zeros((n // 10, 13))
+    s = summarise(load(_npz(tmp_path / "b.npz", v, y, k)), k=0)
+    rev = s["reversal_s"]
+    assert isinstance(rev, list) and len(rev) == 1
+    # the window [t, t + 10 s) has mean 2f − 1 with f its share after 30 s: 0.3 at f = 0.65
+    assert rev[0] == pytest.approx(26.5, abs=0.05)
