@@ -4,8 +4,8 @@ Every function returns one value per robot, shape ``[B]``; sum them for a scalar
 independent, so the sum's gradient is each robot's own gradient). ``ξ``, ``x`` and targets are
 held fixed (pass detached tensors), exactly as the paper's learning rules assume.
 
-Closed forms (ALGORITHM.md section 1) live beside the losses so that tests can hold the two
-against each other, and the presets' fast path uses them.
+The closed forms of their descent directions, which the presets' learning steps use, are in
+:mod:`gso_torch.kernels`; the tests hold them equal to these losses' autograd gradients.
 """
 
 from __future__ import annotations
@@ -15,20 +15,17 @@ from torch import Tensor
 from torch.func import jacrev
 
 from .controller import Controller
-from .linalg import clip, inv, mv, outer, pinv
+from .linalg import clip, inv, mv, pinv
 from .models import ForwardModel
 
 __all__ = [
     "loop_jacobian",
-    "linear_loop_jacobian",
     "time_loop_error",
     "motor_time_loop_error",
     "prediction_error",
     "motor_teaching_error",
     "sensor_teaching_error",
     "sensor_target_to_motor",
-    "tle_descent_closed_form",
-    "motor_tle_descent_closed_form",
 ]
 
 
@@ -37,7 +34,8 @@ def loop_jacobian(controller: Controller, model: ForwardModel, x: Tensor) -> Ten
 
     Works for any forward model; the result stays differentiable with respect to the modules'
     parameters, so ``time_loop_error`` can be differentiated through it. For the linear model it
-    equals ``A G' C + S`` (paper Eq. 6).
+    equals ``A G' C + S`` (paper Eq. 7;
+    :func:`gso_torch.kernels.linear_loop_jacobian`).
     """
 
     def psi_summed(xb: Tensor) -> Tensor:
@@ -46,12 +44,6 @@ def loop_jacobian(controller: Controller, model: ForwardModel, x: Tensor) -> Ten
 
     J = jacrev(psi_summed)(x)  # [n, B, n]
     return J.permute(1, 0, 2)
-
-
-def linear_loop_jacobian(C: Tensor, A: Tensor, S: Tensor | None, y: Tensor) -> Tensor:
-    """``L = A G' C + S`` with ``G' = diag(1 − y²)`` (ALGORITHM.md section 1), ``[B, n, n]``."""
-    L = A @ ((1.0 - y * y).unsqueeze(-1) * C)
-    return L if S is None else L + S
 
 
 def time_loop_error(
@@ -78,8 +70,8 @@ def motor_time_loop_error(
 
     ``η = tanh(pinv(A) ξ)`` is the prediction error carried into motor space (held fixed),
     ``Z = C x + h + η`` and ``G' = diag(1 − tanh²(Z))``: the motor-space loop ``Lm = G' C A``
-    (ALGORITHM.md section 3). ``−½`` its gradient is the SeMoX step
-    ``χ (A v)ᵀ − ρ xᵀ`` (see :func:`motor_tle_descent_closed_form`); the preset's update adds the
+    (docs/algorithm.md section 3). ``−½`` its gradient is the SeMoX step ``χ (A v)ᵀ − ρ xᵀ``
+    (see :func:`gso_torch.kernels.motor_tle_descent_closed_form`); the preset's update adds the
     reference's clipping and a 1e-3 regulariser of ``RRᵀ`` to that direction.
     """
     A = model.motor_response()
@@ -117,7 +109,7 @@ def sensor_target_to_motor(A: Tensor, b: Tensor, x_target: Tensor) -> Tensor:
 def sensor_teaching_error(
     controller: Controller, model: ForwardModel, x: Tensor, x_target: Tensor
 ) -> Tensor:
-    """Sensor teaching: the motor teaching error of the mapped target (ALGORITHM.md section 2.3).
+    """Sensor teaching: the motor teaching error of the mapped target (docs/algorithm.md section 2, item 3).
 
     ``E = ‖y^G − K(x)‖²`` with ``y^G = clip_0.95(pinv(A)(x^G − b))``, A and b held fixed.
     """
@@ -126,56 +118,3 @@ def sensor_teaching_error(
         raise ValueError("sensor_teaching_error needs a model that is linear in y (motor_response)")
     target = sensor_target_to_motor(A.detach(), model.b.detach(), x_target)
     return motor_teaching_error(controller, x, target)
-
-
-def tle_descent_closed_form(
-    C: Tensor, h: Tensor, A: Tensor, S: Tensor | None, x: Tensor, xi: Tensor, lam: float = 1e-8
-) -> dict[str, Tensor]:
-    """``−½ ∂E_TLE/∂C`` and ``−½ ∂E_TLE/∂h`` in closed form (ALGORITHM.md section 1).
-
-    Returns a dict with ``dC = μ vᵀ − 2 (μ ⊙ y ⊙ ζ) xᵀ``, ``dh = −2 μ ⊙ y ⊙ ζ`` and the
-    intermediates ``y, gp (g'), L, Linv, v, chi, mu, zeta``.
-    """
-    y = torch.tanh(mv(C, x) + h)
-    gp = 1.0 - y * y
-    L = linear_loop_jacobian(C, A, S, y)
-    Linv = pinv(L, lam)
-    v = mv(Linv, xi)
-    chi = mv(Linv.transpose(-1, -2), v)
-    mu = gp * mv(A.transpose(-1, -2), chi)
-    zeta = mv(C, v)
-    myz = mu * y * zeta
-    dC = outer(mu, v) - 2.0 * outer(myz, x)
-    dh = -2.0 * myz
-    return dict(dC=dC, dh=dh, y=y, gp=gp, L=L, Linv=Linv, v=v, chi=chi, mu=mu, zeta=zeta)
-
-
-def motor_tle_descent_closed_form(
-    C: Tensor, h: Tensor, A: Tensor, x: Tensor, xi: Tensor, *, reg: float = 1e-3, clipped: bool = True
-) -> dict[str, Tensor]:
-    """SeMoX's controller direction (ALGORITHM.md section 3), before ε and the root-error factor.
-
-    ``dC = χ (A v)ᵀ − ρ xᵀ``, ``dh = −ρ``. With ``reg = 0`` and ``clipped = False`` this is
-    exactly ``−½ ∂/∂(C,h)`` of :func:`motor_time_loop_error`; the reference uses ``reg = 1e-3``
-    and the clips ``clip_3(z)``, ``clip_1(η)``, ``clip_3(v)``.
-
-    Returns ``dC, dh`` and the intermediates ``eta, Z, gp, R, chi, v, rho``.
-    """
-    eta = torch.tanh(mv(pinv(A, 1e-3), xi))
-    z = mv(C, x) + h
-    Z = (clip(z, 3.0) + clip(eta, 1.0)) if clipped else (z + eta)
-    tZ = torch.tanh(Z)
-    gp = 1.0 - tZ * tZ
-    zeta = eta / gp
-    R = C @ A
-    RRt = R @ R.transpose(-1, -2)
-    if reg:
-        RRt = RRt + reg * torch.eye(R.shape[-1], dtype=R.dtype, device=R.device)
-    chi = mv(inv(RRt), zeta)
-    v = mv(R.transpose(-1, -2), chi)
-    if clipped:
-        v = clip(v, 3.0)
-    rho = 2.0 * tZ * chi * zeta
-    dC = outer(chi, mv(A, v)) - outer(rho, x)
-    dh = -rho
-    return dict(dC=dC, dh=dh, eta=eta, Z=Z, gp=gp, R=R, chi=chi, v=v, rho=rho)

@@ -12,7 +12,9 @@ Both presets step along ``−½ × gradient``, so their ε is twice a textbook s
 makes that convention explicit (``HALF_GRADIENT``). With γ = 0 the step is exactly the unguided
 rule (Eq. 8).
 
-Two metric variants (ALGORITHM.md):
+The update itself is :func:`gso_torch.kernels.guided_update`, the one the presets' learning
+steps apply; this module gives it the interface of torch's optimizers. The two metrics
+(docs/algorithm.md sections 2 and 3) are those of :mod:`gso_torch.kernels`:
 
 - :func:`sensor_space_metric` (Sox): ``P = Aᵀ pinv(L)ᵀ pinv(L) A`` (= ``Aᵀ(LLᵀ)⁻¹A``).
 - :func:`motor_space_metric` (SeMoX): ``P = (Lm Lmᵀ + λ I)⁻¹`` with ``Lm = G' C A``.
@@ -26,8 +28,8 @@ import torch
 from torch import Tensor
 from torch.optim import Optimizer
 
-from .linalg import clip as clip_
-from .linalg import inv
+from .kernels import TORCH, guided_update, motor_space_metric, sensor_space_metric
+from .linalg import mv
 
 __all__ = [
     "HALF_GRADIENT",
@@ -39,25 +41,6 @@ __all__ = [
 
 #: The presets step along −½ × gradient: ``Δp = lr · HALF_GRADIENT · ∂E/∂p``.
 HALF_GRADIENT = -0.5
-
-
-def sensor_space_metric(A: Tensor, Linv: Tensor) -> Tensor:
-    """Sox's metric ``P = Aᵀ pinv(L)ᵀ pinv(L) A``, ``[B, m, m]``."""
-    LA = Linv @ A
-    return LA.transpose(-1, -2) @ LA
-
-
-def motor_space_metric(Lm: Tensor, reg: float = 1e-3) -> Tensor:
-    """SeMoX's metric ``P = (Lm Lmᵀ + reg I)⁻¹``, ``[B, m, m]``."""
-    eye = torch.eye(Lm.shape[-1], dtype=Lm.dtype, device=Lm.device)
-    return inv(Lm @ Lm.transpose(-1, -2) + reg * eye)
-
-
-def _per_robot(value: float | Tensor, like: Tensor) -> float | Tensor:
-    """Broadcast a ``[B]`` tensor against a parameter ``[B, ...]``; floats pass through."""
-    if isinstance(value, Tensor):
-        return value.reshape(value.shape + (1,) * (like.dim() - 1))
-    return value
 
 
 def guided_step(
@@ -75,57 +58,46 @@ def guided_step(
     damping_targets: Sequence[Tensor | None] | None = None,
     guidance_mask: Tensor | None = None,
 ) -> None:
-    """The guided homeokinetic update (paper Eq. 9), in place, one call per learning step.
+    """The guided homeokinetic update (paper Eq. 9) from gradients, in place.
 
-    For each parameter p (leading dimension B, one robot per row):
+    The functional form of :class:`GuidedHomeokinesis` (as ``torch.optim.sgd`` is of
+    ``torch.optim.SGD``): it turns the gradients into the directions ``d = −½ ∂E_TLE/∂p`` and
+    ``g = P (−½ ∂E_G/∂p)`` (P acts on the motor index, p's dim 1) and applies
+    :func:`gso_torch.kernels.guided_update`, the update that the presets' learning steps apply:
 
-    - TLE step ``s = lr · scale · (−½ ∂E_TLE/∂p)``
-    - guidance step ``g = γ · lr · P (−½ ∂E_G/∂p)`` (P acts on the motor index, p's dim 1)
-    - ``joint_clip`` (SeMoX): ``p += clip(s + g)``;
-      otherwise (Sox): ``p += clip(s)``, ``p += clip(d (p₀ − p)^{∘3})``, ``p += clip(g)``.
+    - ``joint_clip`` (SeMoX): ``p += clip(ε f d + γ ε g)``;
+    - otherwise (Sox): ``p += clip(ε f d)``, ``p += clip(κ (p₀ − p)^{∘3})``, ``p += clip(γ ε g)``.
 
     Args:
         params: parameters, e.g. ``[C, h]`` with shapes ``[B, m, n]`` and ``[B, m]``.
         tle_grads: ``∂E_TLE/∂p`` per parameter (None: no TLE step for it).
         guidance_grads: ``∂E_G/∂p`` per parameter, or None for no guidance this step.
         lr: ε, a float or ``[B]``.
-        gamma: γ, a float or ``[B]``. γ = 0 gives exactly the unguided rule.
+        gamma: γ, a float or ``[B]``. γ = 0 gives exactly the unguided rule (Eq. 8).
         clips: per-element step bound r of ``clip_r`` for each parameter.
         metric: the preconditioner P ``[B, m, m]``; None means the identity.
-        scale: factor on the TLE step only (SeMoX's root-error factor f), float or ``[B]``.
+        scale: f, the factor on the TLE step only (SeMoX's root-error factor), float or ``[B]``.
         joint_clip: clip the sum of both steps once (SeMoX) instead of each step (Sox).
-        damping: per parameter d of the cubic pull ``d (p₀ − p)^{∘3}`` toward ``damping_targets``.
+        damping: κ per parameter, the cubic pull ``κ (p₀ − p)^{∘3}`` toward ``damping_targets``.
         damping_targets: p₀ per parameter (None: no damping for it).
         guidance_mask: ``[B]`` bools, robots whose guidance applies this step.
     """
-    n = len(params)
-    damping = damping if damping is not None else [0.0] * n
-    damping_targets = damping_targets if damping_targets is not None else [None] * n
-    for i, p in enumerate(params):
-        g_tle = tle_grads[i]
-        step = None
-        if g_tle is not None:
-            step = (_per_robot(lr, p) * _per_robot(scale, p)) * (HALF_GRADIENT * g_tle)
-        g_step = None
-        if guidance_grads is not None and guidance_grads[i] is not None:
-            gg = HALF_GRADIENT * guidance_grads[i]
-            if metric is not None:
-                gg = metric @ gg if gg.dim() == 3 else (metric @ gg.unsqueeze(-1)).squeeze(-1)
-            g_step = (_per_robot(gamma, p) * _per_robot(lr, p)) * gg
-            if guidance_mask is not None:
-                g_step = torch.where(_per_robot(guidance_mask, p), g_step, torch.zeros_like(g_step))
-        if joint_clip:
-            total = step if g_step is None else (g_step if step is None else step + g_step)
-            if total is not None:
-                p.add_(clip_(total, clips[i]))
-            continue
-        if step is not None:
-            p.add_(clip_(step, clips[i]))
-        target = damping_targets[i]
-        if damping[i] and target is not None:
-            p.add_(clip_(damping[i] * (target - p) ** 3, clips[i]))
-        if g_step is not None:
-            p.add_(clip_(g_step, clips[i]))
+    descents = [None if g is None else HALF_GRADIENT * g for g in tle_grads]
+    guidances: list[Tensor | None] | None = None
+    if guidance_grads is not None:
+        guidances = []
+        for gg in guidance_grads:
+            if gg is not None:
+                gg = HALF_GRADIENT * gg
+                if metric is not None:
+                    gg = metric @ gg if gg.dim() == 3 else mv(metric, gg)
+            guidances.append(gg)
+        if guidance_mask is not None:
+            gamma = gamma * guidance_mask.to(params[0].dtype)
+    guided_update(
+        params, descents, guidances, lr=lr, gamma=gamma, clips=clips, scale=scale,
+        joint_clip=joint_clip, damping=damping, damping_targets=damping_targets, ops=TORCH,
+    )
 
 
 class GuidedHomeokinesis(Optimizer):

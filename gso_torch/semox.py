@@ -9,7 +9,7 @@ from ._checks import batch_len, per_robot, positive_int
 from ._types import PerRobot
 from .agent import Agent
 from .controller import Controller
-from .kernels import NUMPY, ops_for, semox_learn
+from .kernels import NUMPY, ops_for, semox_step
 from .models import LinearForwardModel
 
 __all__ = ["SeMoX"]
@@ -18,7 +18,7 @@ KERNELS = ("auto", "numpy", "torch")
 
 
 class SeMoX(Agent):
-    """The SeMoX preset (ALGORITHM.md section 3): motor-space TLE, guidance in motor space.
+    """The SeMoX preset (docs/algorithm.md section 3): motor-space TLE, guidance in motor space.
 
     Call t with ``x_t`` returns ``y_t = tanh(C x_t + H)`` computed before learning. Learning,
     from call ``buffer_size + 1`` on, with ``x = x_{t−1}``:
@@ -33,6 +33,10 @@ class SeMoX(Agent):
       ``C += clip_0.01(f ΔC + ΔC_g)``, ``H += clip_0.1(f ΔH + ΔH_g)``.
     - model: ``A += clip_0.01(ε_A f_A ξ y_{t−1}ᵀ)``, ``B += clip_0.01(0.2 ε_A f_A ξ)`` with
       ``f_A = 0.1 / √(ξᵀξ + 1e-6)``.
+
+    The step is :func:`gso_torch.kernels.semox_step`; with a cross-motor teacher
+    (:class:`~gso_torch.CrossMotorCoupling`, Eqs. 11–13) its teaching term is the paper's
+    guidance of the ARMBAND runs.
 
     Args:
         n_sensors: n ≥ 1.
@@ -118,5 +122,5 @@ class SeMoX(Agent):
         y_now = o.tanh(o.mv(s.C, xn) + s.H)
         if self._t >= self.learn_from:
             s.x_now, s.y_now, s.root_error = xn, y_now, self.root_error
-            semox_learn(o, s)
+            semox_step(s, ops=o)
         return torch.from_numpy(y_now) if o is NUMPY else y_now

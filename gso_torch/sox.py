@@ -11,14 +11,11 @@ from ._checks import batch_len, non_negative, per_robot
 from ._types import PerRobot
 from .agent import Agent
 from .controller import Controller
-from .kernels import NUMPY, ops_for, sox_learn
-from .linalg import clip, inv, mv, outer, pinv
-from .losses import (
-    loop_jacobian,
-    time_loop_error,
-)
+from .kernels import NUMPY, ops_for, sensor_space_metric, sox_model_step, sox_step
+from .linalg import clip, inv, mv, pinv
+from .losses import loop_jacobian, time_loop_error
 from .models import ForwardModel, LinearForwardModel
-from .optim import guided_step, sensor_space_metric
+from .optim import guided_step
 
 __all__ = ["Sox"]
 
@@ -27,13 +24,14 @@ KERNELS = ("auto", "numpy", "torch")
 
 
 class Sox(Agent):
-    """The Sox preset: sensor-space TLE (Eqs. 5–8) with guidance (Eq. 9), ALGORITHM.md section 2.
+    """The Sox preset: sensor-space TLE (Eqs. 5–8) with guidance (Eqs. 9–10), docs/algorithm.md §2.
 
-    Call t with ``x_t`` returns ``y_t = tanh(C x_t + h)`` computed before learning; learning
-    (from call 10 on) uses ``x = x_{t−1}``, the motor values sent ``y_s = y_{t−1}`` and
-    ``x' = x_t``: the model step on ``ξ = x' − (A y_s + S x + b)``, the TLE step of the
-    controller (Eq. 8) and, while a teaching target is pending and γ > 0, the guidance step
-    ``ΔC = γ ε_C (P δ) xᵀ`` with ``P = Aᵀ(LLᵀ)⁻¹A`` and ``δ = (y^G − y_s) ⊙ g'`` (Eqs. 9–10).
+    Call t with ``x_t`` returns ``y_t = tanh(C x_t + h)`` (Eq. 2) computed before learning;
+    learning (from call 10 on) uses ``x = x_{t−1}``, the motor values sent ``y_s = y_{t−1}`` and
+    ``x' = x_t``: the model step on ``ξ = x' − (A y_s + S x + b)`` (Eqs. 3–4), the TLE step of
+    the controller (Eq. 8) and, while a teaching target is pending and γ > 0 (the teaching
+    variant), the guidance step ``ΔC = γ ε_C (P δ) xᵀ`` with ``P = Aᵀ(LLᵀ)⁻¹A`` and
+    ``δ = (y^G − y_s) ⊙ g'`` (Eqs. 9–10). The step is :func:`gso_torch.kernels.sox_step`.
 
     Args:
         n_sensors: n ≥ 1.
@@ -49,8 +47,9 @@ class Sox(Agent):
         model: None for the linear model, an ``nn.Module`` forward model (e.g.
             :class:`~gso_torch.MLPForwardModel`), or a callable ``(n, m, batch_size=, dtype=,
             device=) -> ForwardModel`` (a Hydra ``_partial_``).
-        backend: ``"closed_form"`` (fast, ALGORITHM.md formulas) or ``"autograd"`` (the losses of
-            :mod:`gso_torch.losses` differentiated by autograd; required for non-linear models).
+        backend: ``"closed_form"`` (fast, the formulas of docs/algorithm.md) or ``"autograd"``
+            (the losses of :mod:`gso_torch.losses` differentiated by autograd; required for
+            non-linear models).
             The two are equal to rounding (tested).
         kernel: for the closed form, ``"auto"`` (numpy views on CPU, torch elsewhere),
             ``"numpy"`` or ``"torch"`` (equal results, tested).
@@ -164,18 +163,10 @@ class Sox(Agent):
             s.damping, s.causeaware = self.damping, self.causeaware
             if not self.extended_model:
                 s.S = None
-            sox_learn(o, s)
+            sox_step(s, ops=o)
             if mask is not None:
                 self.teach_pending.logical_and_(~mask)
         return torch.from_numpy(y_now) if o is NUMPY else y_now
-
-    def _model_step_linear(self, x: Tensor, xi: Tensor, y_hat: Tensor) -> None:
-        M, d, eps_a = self.model, self.damping, self.eps_a[:, None]
-        M.A.add_(clip(eps_a[..., None] * outer(xi, y_hat), 0.1))
-        M.A.add_(clip(d * (self.A0 - M.A) ** 3, 0.1))
-        if self.extended_model:
-            M.S.add_(clip(eps_a[..., None] * outer(xi, x) - 10.0 * d * M.S, 0.1))
-        M.b.add_(clip(eps_a * xi - d * M.b, 0.1))
 
     def _learn_autograd(self, x: Tensor, y_s: Tensor, x_next: Tensor) -> None:
         K, M = self.controller, self.model
@@ -190,7 +181,9 @@ class Sox(Agent):
                 y = K(x)
         # model step
         if isinstance(M, LinearForwardModel):
-            self._model_step_linear(x, xi, y + self.causeaware * mv(pinv(M.A), xi))
+            y_hat = y + self.causeaware * mv(pinv(M.A), xi)
+            S = M.S if self.extended_model else None
+            sox_model_step(M.A, S, M.b, x, xi, y_hat, eps_a=self.eps_a, damping=self.damping, A0=self.A0)
             J_y = M.A
         else:
             self._model_step_autograd(y_s, x, x_next)

@@ -1,4 +1,4 @@
-"""Autograd gradients of every loss against the closed forms of ALGORITHM.md, in float64."""
+"""Autograd gradients of every loss against the closed forms of docs/algorithm.md, in float64."""
 
 from __future__ import annotations
 
@@ -6,18 +6,20 @@ import pytest
 import torch
 
 from gso_torch import Controller, LinearForwardModel, MLPForwardModel
+from gso_torch.kernels import (
+    linear_loop_jacobian,
+    motor_tle_descent_closed_form,
+    tle_descent_closed_form,
+)
 from gso_torch.linalg import mv, outer
 from gso_torch.losses import (
-    linear_loop_jacobian,
     loop_jacobian,
     motor_teaching_error,
     motor_time_loop_error,
-    motor_tle_descent_closed_form,
     prediction_error,
     sensor_target_to_motor,
     sensor_teaching_error,
     time_loop_error,
-    tle_descent_closed_form,
 )
 
 
@@ -69,7 +71,7 @@ def test_motor_time_loop_error_gradient_equals_semox_direction(B, n, m):
     K, M, x, xi = random_modules(B, n, m, extended=False)
     E = motor_time_loop_error(K, M, x, xi)
     gC, gh = torch.autograd.grad(E.sum(), [K.C, K.h])
-    cf = motor_tle_descent_closed_form(K.C.detach(), K.h.detach(), M.A.detach(), x, xi, reg=0.0, clipped=False)
+    cf = motor_tle_descent_closed_form(K.C.detach(), K.h.detach(), M.A.detach(), x, xi, clipped=False)
     torch.testing.assert_close(-0.5 * gC, cf["dC"], atol=1e-12, rtol=1e-10)
     torch.testing.assert_close(-0.5 * gh, cf["dh"], atol=1e-12, rtol=1e-10)
 
@@ -78,9 +80,10 @@ def test_motor_tle_reference_direction_tends_to_exact_gradient_as_regulariser_va
     K, M, x, xi = random_modules(2, 4, 4, extended=False)
     xi = 0.05 * xi  # small errors: the clips are inactive, only the regulariser differs
     args = (K.C.detach(), K.h.detach(), M.A.detach(), x, xi)
-    exact = motor_tle_descent_closed_form(*args, reg=0.0, clipped=False)["dC"]
+    exact = motor_tle_descent_closed_form(*args, clipped=False)["dC"]
+    eye = torch.eye(4, dtype=torch.float64)
     rel = [
-        ((motor_tle_descent_closed_form(*args, reg=r, clipped=True)["dC"] - exact).norm() / exact.norm()).item()
+        ((motor_tle_descent_closed_form(*args, reg_eye=r * eye)["dC"] - exact).norm() / exact.norm()).item()
         for r in (1e-3, 1e-5, 1e-7)
     ]
     assert rel[0] > rel[1] > rel[2] and rel[2] < 1e-4

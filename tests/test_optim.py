@@ -6,7 +6,8 @@ import pytest
 import torch
 
 from gso_torch import Controller, GuidedHomeokinesis, LinearForwardModel, guided_step
-from gso_torch.losses import motor_teaching_error, time_loop_error, tle_descent_closed_form
+from gso_torch.kernels import tle_descent_closed_form
+from gso_torch.losses import motor_teaching_error, time_loop_error
 from gso_torch.optim import motor_space_metric, sensor_space_metric
 
 

@@ -1,4 +1,4 @@
-"""The presets against the authors' reference implementation (ALGORITHM.md section 5)."""
+"""The presets against the authors' reference implementation (docs/algorithm.md section 5)."""
 
 from __future__ import annotations
 
@@ -98,8 +98,8 @@ def test_other_streams_n13_autograd_vs_closed_form_and_float32(preset):
 def test_semox_fused_kernel_equals_losses_plus_guidance_optimizer():
     """One SeMoX learning step = the closed-form direction of ``motor_time_loop_error`` plus
     ``guided_step`` with the motor-space metric (Eq. 9), the reference composition."""
+    from gso_torch.kernels import motor_tle_descent_closed_form
     from gso_torch.linalg import clip, outer
-    from gso_torch.losses import motor_tle_descent_closed_form
     from gso_torch.optim import guided_step, motor_space_metric
 
     a = SeMoX(5, 5, c_init=0.9, gamma_teach=0.01, gamma_cont=0.005, batch_size=2, buffer_size=3)
@@ -114,7 +114,7 @@ def test_semox_fused_kernel_equals_losses_plus_guidance_optimizer():
     y_now = a.step(x_now)
     # the same step, composed from the library's pieces
     xi = x_now - (A @ y_prev.unsqueeze(-1)).squeeze(-1) - B
-    cf = motor_tle_descent_closed_form(C, H, A, x, xi)
+    cf = motor_tle_descent_closed_form(C, H, A, x, xi, reg_eye=1e-3 * torch.eye(5, dtype=torch.float64))
     f = 0.1 / torch.sqrt((cf["v"] ** 2).sum(-1) + 1e-6)
     P = motor_space_metric(cf["gp"].unsqueeze(-1) * cf["R"])
     delta = 0.005 * (y_prev - y_now) * cf["gp"] + 0.01 * (target - y_prev) * cf["gp"]
