@@ -1,7 +1,7 @@
 """Microseconds per robot-step of the Sox and SeMoX presets against plain float64 numpy.
 
 Run: ``python -m benchmarks.bench_agents [--quick]``. One process, one thread (as one core of a
-sweep runs it), the numpy baseline measured in the same run. Goals (issue 2): at B = 1 within
+sweep runs it), the numpy baseline measured in the same run. Goals: at B = 1 within
 1.5x of numpy; at B = 256 under 5 µs per robot-step for n = 13.
 """
 

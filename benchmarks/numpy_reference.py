@@ -1,4 +1,4 @@
-"""A plain float64 numpy implementation of the Sox and SeMoX rules (ALGORITHM.md sections 2–3).
+"""A plain float64 numpy implementation of the Sox and SeMoX rules (docs/algorithm.md sections 2–3).
 
 It exists as the speed baseline of ``bench_agents`` and as an independent oracle: the tests hold
 it equal to the torch presets. Batched over a leading dimension B with numpy's stacked linalg.

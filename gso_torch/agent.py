@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 import torch
 from torch import Tensor, nn
 
 from ._checks import positive_int
+from .controller import Controller
+from .models import ForwardModel
 
 __all__ = ["Agent", "NONFINITE_POLICIES"]
 
@@ -29,6 +32,18 @@ class Agent(nn.Module):
 
     #: learning starts at this call (the first calls only fill the history)
     learn_from: int = 0
+
+    # set by the subclasses' _build (modules) and _init_history (buffers)
+    controller: Controller
+    model: ForwardModel
+    t: Tensor
+    x_prev: Tensor
+    y_prev: Tensor
+    teach_target: Tensor
+    teach_pending: Tensor
+    nonfinite_count: Tensor
+    diag_tle: Tensor
+    diag_prediction_error: Tensor
 
     def __init__(
         self,
@@ -55,20 +70,20 @@ class Agent(nn.Module):
         self._lazy_batch = batch_size is None
         self.batch_size = batch_size or 1
         self._t = 0  # python mirror of the buffer t (no device sync per step)
-        self._view_cache = None
+        self._view_cache: tuple[SimpleNamespace, SimpleNamespace] | None = None
 
     # --- state shared by all agents -------------------------------------------------------
     def _init_history(self) -> None:
         B, n, m = self.batch_size, self.n_sensors, self.n_motors
-        kw = dict(dtype=self.dtype, device=self._device)
+        dt, dev = self.dtype, self._device
         self.register_buffer("t", torch.zeros((), dtype=torch.int64))
-        self.register_buffer("x_prev", torch.zeros(B, n, **kw))
-        self.register_buffer("y_prev", torch.zeros(B, m, **kw))
-        self.register_buffer("teach_target", torch.zeros(B, m, **kw))
-        self.register_buffer("teach_pending", torch.zeros(B, dtype=torch.bool, device=self._device))
-        self.register_buffer("nonfinite_count", torch.zeros(B, dtype=torch.int64, device=self._device))
-        self.register_buffer("diag_tle", torch.zeros(B, **kw))
-        self.register_buffer("diag_prediction_error", torch.zeros(B, **kw))
+        self.register_buffer("x_prev", torch.zeros(B, n, dtype=dt, device=dev))
+        self.register_buffer("y_prev", torch.zeros(B, m, dtype=dt, device=dev))
+        self.register_buffer("teach_target", torch.zeros(B, m, dtype=dt, device=dev))
+        self.register_buffer("teach_pending", torch.zeros(B, dtype=torch.bool, device=dev))
+        self.register_buffer("nonfinite_count", torch.zeros(B, dtype=torch.int64, device=dev))
+        self.register_buffer("diag_tle", torch.zeros(B, dtype=dt, device=dev))
+        self.register_buffer("diag_prediction_error", torch.zeros(B, dtype=dt, device=dev))
         self._unbatched = False
         self._t = 0
         self._view_cache = None
@@ -78,7 +93,7 @@ class Agent(nn.Module):
         """Name -> tensor of everything a learning kernel reads or updates in place."""
         return {}
 
-    def _views(self, ops) -> SimpleNamespace:
+    def _views(self, ops: SimpleNamespace) -> SimpleNamespace:
         """The state as arrays of ``ops``' kind: numpy views sharing memory, or the tensors."""
         cache = self._view_cache
         if cache is None or cache[0] is not ops:
@@ -188,23 +203,25 @@ class Agent(nn.Module):
 
     def set_sensor_teaching(self, target: Tensor | np.ndarray) -> None:
         """Sensor teaching: ``y^G = clip_0.95(pinv(A)(x^G − b))`` with the current A, b
-        (ALGORITHM.md section 2.3), used as a motor target by the next learning step."""
+        (docs/algorithm.md section 2, item 3), used as a motor target by the next learning step."""
         from .losses import sensor_target_to_motor
 
         xb = self._as_batch(target, "target", self.n_sensors)
         if not bool(torch.isfinite(xb).all()):
             raise ValueError("target contains NaN or Inf")
         with torch.no_grad():
-            y_target = sensor_target_to_motor(self.model.A, self.model.b, xb.expand(self.batch_size, -1))
+            model: Any = self.model  # the models linear in y have A and b
+            y_target = sensor_target_to_motor(model.A, model.b, xb.expand(self.batch_size, -1))
         self.set_motor_teaching(y_target)
 
     def diagnostics(self) -> dict[str, Tensor]:
         """Per-robot values ``[B]`` of the last learning step: tle, prediction_error, norm_C, norm_A."""
+        model: Any = self.model
         return dict(
             tle=self.diag_tle.clone(),
             prediction_error=self.diag_prediction_error.clone(),
             norm_C=torch.linalg.matrix_norm(self.controller.C.detach()),
-            norm_A=torch.linalg.matrix_norm(self.model.A.detach()),
+            norm_A=torch.linalg.matrix_norm(model.A.detach()),
         )
 
     def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):  # type: ignore[override]

@@ -125,7 +125,11 @@ def linear_loop_jacobian(C: Array, A: Array, S: Array | None, y: Array) -> Array
 
     ``[B, n, n]`` for numpy or torch arrays; ``S = None`` for the model without ``S x``.
     """
-    L = A @ ((1.0 - y * y)[..., None] * C)
+    return _loop_jacobian(C, A, S, 1.0 - y * y)
+
+
+def _loop_jacobian(C: Array, A: Array, S: Array | None, gp: Array) -> Array:
+    L = A @ (gp[..., None] * C)
     return L if S is None else L + S
 
 
@@ -163,7 +167,7 @@ def tle_descent_closed_form(
     o = ops
     y = o.tanh(o.mv(C, x) + h)
     gp = 1.0 - y * y
-    L = linear_loop_jacobian(C, A, S, y)
+    L = _loop_jacobian(C, A, S, gp)
     Linv = o.inv(L, lam)
     v = o.mv(Linv, xi)
     chi = o.mv(o.T(Linv), v)
@@ -261,10 +265,20 @@ def motor_space_metric(Lm: Array, reg: float = 1e-3, *, ops: SimpleNamespace = T
 
 
 def _rows(value: float | Array, ndim: int) -> float | Array:
-    """A per-robot ``[B]`` value shaped to broadcast against a ``[B, ...]`` parameter."""
+    """A float, or a per-robot ``[B]`` value shaped to broadcast against a ``[B, ...]`` parameter."""
     if isinstance(value, (int, float)):
         return value
-    return value.reshape(value.shape + (1,) * (ndim - 1))
+    return value[_ROW_INDEX[ndim]] if ndim < 4 else value.reshape(value.shape + (1,) * (ndim - 1))
+
+
+_ROW_INDEX = {1: (slice(None),), 2: (slice(None), None), 3: (slice(None), None, None)}
+
+
+def _times(factor: float | Array, value: float | Array, ndim: int) -> float | Array:
+    """``factor · value`` with a float or per-robot ``[B]`` factor; a factor of 1.0 is skipped."""
+    if isinstance(factor, (int, float)):
+        return value if factor == 1.0 else factor * value
+    return _rows(factor, ndim) * value
 
 
 def guided_update(
@@ -313,9 +327,9 @@ def guided_update(
         nd = p.ndim
         eps = _rows(lr, nd)
         d = descents[i]
-        step = None if d is None else (eps * _rows(scale, nd)) * d
+        step = None if d is None else _times(scale, eps, nd) * d
         g = None if guidances is None else guidances[i]
-        g_step = None if g is None else (_rows(gamma, nd) * eps) * g
+        g_step = None if g is None else _times(gamma, eps, nd) * g
         r = clips[i]
         if joint_clip:
             total = step if g_step is None else (g_step if step is None else step + g_step)

@@ -1,4 +1,4 @@
-"""Batched linear algebra with the reference's regularised fallbacks (ALGORITHM.md section 0)."""
+"""Batched linear algebra with the reference's regularised fallbacks (docs/algorithm.md section 0)."""
 
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ def inv(M: Tensor, lam: float = 1e-8) -> Tensor:
 
 
 def pinv(M: Tensor, lam: float = 1e-8) -> Tensor:
-    """Pseudo-inverse of ``[..., r, c]`` as the reference computes it (ALGORITHM.md section 0).
+    """Pseudo-inverse of ``[..., r, c]`` as the reference computes it (docs/algorithm.md section 0).
 
     ``(MᵀM)⁻¹Mᵀ`` if r > c, else ``Mᵀ(MMᵀ)⁻¹`` (the exact inverse for square invertible M). The
     Gram matrix's inverse falls back to ``(Gram + lam I)⁻¹`` only where it is not finite.
@@ -71,7 +71,7 @@ def solve(M: Tensor, b: Tensor, lam: float = 1e-8) -> Tensor:
 
 
 def solve_pinv(M: Tensor, b: Tensor, lam: float = 1e-8) -> Tensor:
-    """``pinv(M) b`` (ALGORITHM.md section 0), by a solve where M is square."""
+    """``pinv(M) b`` (docs/algorithm.md section 0), by a solve where M is square."""
     if M.shape[-1] == M.shape[-2]:
         return solve(M, b, lam)
     return mv(pinv(M, lam), b)

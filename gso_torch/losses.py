@@ -10,6 +10,8 @@ The closed forms of their descent directions, which the presets' learning steps 
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 from torch import Tensor
 from torch.func import jacrev
@@ -109,12 +111,13 @@ def sensor_target_to_motor(A: Tensor, b: Tensor, x_target: Tensor) -> Tensor:
 def sensor_teaching_error(
     controller: Controller, model: ForwardModel, x: Tensor, x_target: Tensor
 ) -> Tensor:
-    """Sensor teaching: the motor teaching error of the mapped target (docs/algorithm.md section 2, item 3).
+    """Sensor teaching: the motor teaching error of the mapped target (docs/algorithm.md §2, item 3).
 
     ``E = ‖y^G − K(x)‖²`` with ``y^G = clip_0.95(pinv(A)(x^G − b))``, A and b held fixed.
     """
     A = model.motor_response()
     if A is None:
         raise ValueError("sensor_teaching_error needs a model that is linear in y (motor_response)")
-    target = sensor_target_to_motor(A.detach(), model.b.detach(), x_target)
+    linear: Any = model  # the models linear in y have an offset b
+    target = sensor_target_to_motor(A.detach(), linear.b.detach(), x_target)
     return motor_teaching_error(controller, x, target)

@@ -7,7 +7,7 @@ these members is an agent or a teacher, the presets of this package and the test
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 from torch import Tensor
@@ -66,3 +66,15 @@ class TeacherLike(Protocol):
     def state_dict(self) -> dict[str, Any]: ...
 
     def load_state_dict(self, state: dict[str, Any]) -> None: ...
+
+
+if TYPE_CHECKING:  # the type checker holds the library's classes to these Protocols
+    from .semox import SeMoX
+    from .sox import Sox
+    from .teachers import Teacher
+    from .wrappers import CrossMotorCoupling, GuidedAgent
+
+    def _conforms(
+        sox: Sox, semox: SeMoX, guided: GuidedAgent, cmc: CrossMotorCoupling, teacher: Teacher
+    ) -> tuple[AgentLike, AgentLike, AgentLike, AgentLike, TeacherLike]:
+        return sox, semox, guided, cmc, teacher

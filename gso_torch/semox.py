@@ -55,6 +55,13 @@ class SeMoX(Agent):
         dtype, device: as usual.
     """
 
+    model: LinearForwardModel
+    eps_c: Tensor
+    eps_a: Tensor
+    gamma_teach: Tensor
+    gamma_cont: Tensor
+    error_mean: Tensor
+
     def __init__(
         self,
         n_sensors: int,
@@ -91,13 +98,13 @@ class SeMoX(Agent):
 
     def _build(self) -> None:
         B, n, m = self.batch_size, self.n_sensors, self.n_motors
-        kw = dict(dtype=self.dtype, device=self._device)
-        self.controller = Controller(n, m, B, init_feedback=self.c_init, **kw)
-        self.model = LinearForwardModel(n, m, B, extended=False, **kw)
+        dt, dev = self.dtype, self._device
+        self.controller = Controller(n, m, B, init_feedback=self.c_init, dtype=dt, device=dev)
+        self.model = LinearForwardModel(n, m, B, extended=False, dtype=dt, device=dev)
         for k, v in self._hyper.items():
-            self.register_buffer(k, per_robot(k, v, B, self.dtype, self._device))
-        self.register_buffer("error_mean", torch.full((B,), 0.2, **kw))
-        self._reg_eye = 1e-3 * torch.eye(m, **kw)
+            self.register_buffer(k, per_robot(k, v, B, dt, dev))
+        self.register_buffer("error_mean", torch.full((B,), 0.2, dtype=dt, device=dev))
+        self._reg_eye = 1e-3 * torch.eye(m, dtype=dt, device=dev)
         self._init_history()
 
     @property

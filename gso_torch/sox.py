@@ -60,6 +60,13 @@ class Sox(Agent):
 
     learn_from = 10
 
+    _model_factory: ForwardModel | Callable[..., ForwardModel] | None
+    gamma: Tensor
+    eps_c: Tensor
+    eps_a: Tensor
+    C0: Tensor
+    A0: Tensor
+
     def __init__(
         self,
         n_sensors: int,
@@ -105,27 +112,26 @@ class Sox(Agent):
 
     def _build(self) -> None:
         B, n, m = self.batch_size, self.n_sensors, self.n_motors
-        kw = dict(dtype=self.dtype, device=self._device)
-        self.controller = Controller(n, m, B, init_feedback=self.init_feedback, **kw)
+        dt, dev = self.dtype, self._device
+        self.controller = Controller(n, m, B, init_feedback=self.init_feedback, dtype=dt, device=dev)
         factory = self._model_factory
         if factory is None:
-            self.model = LinearForwardModel(n, m, B, extended=self.extended_model, **kw)
+            self.model = LinearForwardModel(n, m, B, extended=self.extended_model, dtype=dt, device=dev)
         elif isinstance(factory, ForwardModel):
             if factory.batch_size != B or factory.n_sensors != n or factory.n_motors != m:
                 raise ValueError(
                     f"model has (n, m, B) = ({factory.n_sensors}, {factory.n_motors}, "
                     f"{factory.batch_size}), the agent needs ({n}, {m}, {B})"
                 )
-            self.model = factory.to(**kw)
+            self.model = factory.to(dtype=dt, device=dev)
         elif callable(factory):
-            self.model = factory(n, m, batch_size=B, **kw)
+            self.model = factory(n, m, batch_size=B, dtype=dt, device=dev)
         else:
             raise ValueError(f"model must be a ForwardModel, a factory or None, got {factory!r}")
         for k, v in self._hyper.items():
             self.register_buffer(k, per_robot(k, v, B, self.dtype, self._device))
-        eye_c = torch.eye(m, n, **kw)
-        self.register_buffer("C0", 1.2 * eye_c)
-        self.register_buffer("A0", torch.eye(n, m, **kw))
+        self.register_buffer("C0", 1.2 * torch.eye(m, n, dtype=dt, device=dev))
+        self.register_buffer("A0", torch.eye(n, m, dtype=dt, device=dev))
         self._init_history()
 
     # ----------------------------------------------------------------------------------------
@@ -180,6 +186,7 @@ class Sox(Agent):
                 Linv = inv(L)
                 y = K(x)
         # model step
+        J_y: Tensor
         if isinstance(M, LinearForwardModel):
             y_hat = y + self.causeaware * mv(pinv(M.A), xi)
             S = M.S if self.extended_model else None
@@ -219,7 +226,13 @@ class Sox(Agent):
         J = jacrev(lambda yb: self.model(yb, x).sum(0))(y)  # [n, B, m]
         return J.permute(1, 0, 2)
 
-    def _controller_step(self, tle_grads, guide, metric, mask) -> None:
+    def _controller_step(
+        self,
+        tle_grads: list[Tensor],
+        guide: list[Tensor] | None,
+        metric: Tensor | None,
+        mask: Tensor | None,
+    ) -> None:
         K = self.controller
         guided_step(
             [K.C, K.h],

@@ -160,8 +160,10 @@ class CrossMotorTeacher(Teacher):
         self._cache: dict[int, tuple[Tensor, Tensor, bool]] = {}
 
     def k_at(self, t: int) -> int | None:
-        if self.perm is not None:
-            return None
+        return None if self.perm is not None else self._k(t)
+
+    def _k(self, t: int) -> int:
+        """k(t) of the permutation (for a teacher without an explicit ``perm``)."""
         if self.switch_every is None:
             return self.k
         return self.k_sequence[(t // self.switch_every) % len(self.k_sequence)]
@@ -171,12 +173,12 @@ class CrossMotorTeacher(Teacher):
         if self.perm is not None:
             full = self.perm
         else:
-            full = [[j] for j in cross_motor_permutation(self.n_motors, self.k_at(t))]
+            full = [[j] for j in cross_motor_permutation(self.n_motors, self._k(t))]
         coupled = set(self._coupled)
         return [full[i] if i in coupled else [i] for i in range(self.n_motors)]
 
     def _mixing(self, t: int, like: Tensor) -> tuple[Tensor, bool]:
-        key = -99 if self.perm is not None else self.k_at(t)
+        key = -99 if self.perm is not None else self._k(t)
         hit = self._cache.get(key)
         if hit is None or hit[0].dtype != like.dtype or hit[0].device != like.device:
             srcs = self.sources(t)

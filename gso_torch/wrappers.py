@@ -15,7 +15,7 @@ __all__ = ["GuidedAgent", "CrossMotorCoupling"]
 
 
 class GuidedAgent(nn.Module):
-    """A controller plus a teacher, with the reference's timing (ALGORITHM.md section 4).
+    """A controller plus a teacher, with the reference's timing (docs/algorithm.md section 4).
 
     At call t: read the last motor values ``y_{t−1}``, run the controller's step on ``x_t``,
     then ask the teacher for the target of the next learning step. ``teacher=None`` gives the
@@ -26,6 +26,8 @@ class GuidedAgent(nn.Module):
         teacher: a :class:`~gso_torch.teachers.Teacher` or None.
     """
 
+    t: Tensor
+
     def __init__(self, controller: Agent, teacher: Teacher | None = None) -> None:
         super().__init__()
         if not isinstance(controller, Agent):
@@ -35,6 +37,7 @@ class GuidedAgent(nn.Module):
         self.controller = controller
         self.teacher = teacher
         self.register_buffer("t", torch.zeros((), dtype=torch.int64))
+        self._t = 0  # python mirror of the buffer t (no tensor read per step)
 
     @property
     def n_sensors(self) -> int:
@@ -52,10 +55,10 @@ class GuidedAgent(nn.Module):
         """One control step; returns ``y`` (``[m]`` or ``[B, m]``, as ``x``)."""
         ctrl = self.controller
         last_y = ctrl.y_prev.clone()
-        last_x = ctrl.x_prev.clone() if int(ctrl.t) > 0 else None
+        last_x = ctrl.x_prev.clone() if ctrl._t > 0 else None
         y = ctrl.step(x)
         if self.teacher is not None:
-            t = int(self.t)
+            t = self._t
             if last_y.shape[0] != ctrl.batch_size:  # the first call fixed a larger batch
                 last_y = last_y.expand(ctrl.batch_size, -1)
             with torch.no_grad():
@@ -66,6 +69,7 @@ class GuidedAgent(nn.Module):
                 else:  # the teacher's target is [B, m] and finite (built from finite y)
                     ctrl._set_teaching(target.to(ctrl.dtype))
         self.t.add_(1)
+        self._t += 1
         return y
 
     def k_at(self, t: int) -> int | None:
@@ -100,6 +104,7 @@ class GuidedAgent(nn.Module):
             self.teacher.load_state_dict(teacher_sd)
         if "t" in sd:
             self.t.copy_(sd.pop("t"))
+        self._t = int(self.t)
         if strict and sd:
             raise RuntimeError(f"Unexpected key(s) in state_dict: {sorted(sd)}")
 

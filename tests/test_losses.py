@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 
 from gso_torch import Controller, LinearForwardModel, MLPForwardModel
 from gso_torch.kernels import (
+    NUMPY,
     linear_loop_jacobian,
     motor_tle_descent_closed_form,
     tle_descent_closed_form,
@@ -152,3 +154,65 @@ def test_mlp_loop_jacobian_matches_finite_differences_and_tle_is_differentiable(
             em = time_loop_error(K, M, x, xi)[b].item()
             K.C[b, i, j] += h
         assert abs((ep - em) / (2 * h) - gC[b, i, j].item()) < 1e-6 * max(1.0, abs(gC[b, i, j].item()))
+
+
+@pytest.mark.parametrize("B,n,m", [(3, 4, 4), (2, 6, 3), (2, 3, 5)])
+def test_closed_forms_equal_in_numpy_and_torch(B, n, m):
+    K, M, x, xi = random_modules(B, n, m)
+    C, h, A, S = (t.detach() for t in (K.C, K.h, M.A, M.S))
+    reg = 1e-3 * torch.eye(m, dtype=torch.float64)
+    pairs = [
+        (tle_descent_closed_form(C, h, A, S, x, xi),
+         tle_descent_closed_form(C.numpy(), h.numpy(), A.numpy(), S.numpy(), x.numpy(), xi.numpy(), ops=NUMPY)),
+        (motor_tle_descent_closed_form(C, h, A, x, xi, reg_eye=reg),
+         motor_tle_descent_closed_form(C.numpy(), h.numpy(), A.numpy(), x.numpy(), xi.numpy(),
+                                       reg_eye=reg.numpy(), ops=NUMPY)),
+    ]
+    for t_out, n_out in pairs:
+        assert set(t_out) == set(n_out)
+        for k in t_out:
+            np.testing.assert_allclose(n_out[k], t_out[k].numpy(), atol=1e-12, rtol=1e-12, err_msg=k)
+
+
+def test_sox_step_equals_autograd_losses_with_guided_step():
+    """One Sox learning step with a teaching target (the closed forms of ``sox_step``) equals
+    the step composed from autograd: ``time_loop_error`` and ``motor_teaching_error``
+    differentiated, the model step, and ``guided_step`` with the sensor-space metric (Eq. 9)."""
+    from gso_torch import Sox
+    from gso_torch.kernels import sox_model_step
+    from gso_torch.linalg import pinv
+    from gso_torch.optim import guided_step, sensor_space_metric
+
+    B, n = 2, 5
+    a = Sox(n, n, teaching=True, gamma=0.05, batch_size=B, kernel="numpy")
+    rng = np.random.default_rng(7)
+    for _ in range(12):
+        a.step(torch.tensor(rng.uniform(-0.5, 0.5, (B, n))))
+    a.set_motor_teaching(torch.tensor(rng.uniform(-0.9, 0.9, (B, n))))
+    K = Controller(n, n, B)
+    M = LinearForwardModel(n, n, B)
+    with torch.no_grad():
+        for dst, src in ((K.C, a.controller.C), (K.h, a.controller.h), (M.A, a.model.A),
+                         (M.S, a.model.S), (M.b, a.model.b)):
+            dst.copy_(src)
+    x, y_s, target = a.x_prev.clone(), a.y_prev.clone(), a.teach_target.clone()
+    x_next = torch.tensor(rng.uniform(-0.5, 0.5, (B, n)))
+    a.step(x_next)
+    # the same step from the autograd losses
+    xi = (x_next - M(y_s, x)).detach()
+    gC, gh = torch.autograd.grad(time_loop_error(K, M, x, xi).sum(), [K.C, K.h])
+    Linv = torch.linalg.inv(loop_jacobian(K, M, x).detach())
+    with torch.no_grad():
+        y = K(x)
+        sox_model_step(M.A, M.S, M.b, x, xi, y + 0.01 * mv(pinv(M.A), xi),
+                       eps_a=a.eps_a, damping=1e-5, A0=a.A0)
+    y_eval = K(x) + (y_s - K(x)).detach()  # E_G at the motor values sent, through K
+    gG = torch.autograd.grad(((target - y_eval) ** 2).sum(), [K.C, K.h])
+    with torch.no_grad():
+        guided_step([K.C, K.h], [gC, gh], gG, lr=0.1, gamma=0.05, clips=[0.05, 0.05],
+                    metric=sensor_space_metric(M.A, Linv), damping=[1e-5, 0.0],
+                    damping_targets=[a.C0, None])
+    for mine, theirs in ((K.C, a.controller.C), (K.h, a.controller.h), (M.A, a.model.A),
+                         (M.S, a.model.S), (M.b, a.model.b)):
+        torch.testing.assert_close(mine.detach(), theirs.detach(), atol=1e-13, rtol=0)
+    assert not bool(a.teach_pending.any())  # the target was consumed

@@ -170,3 +170,15 @@ def test_runs_on_cuda():
     a = SeMoX(4, 4, device="cuda")
     y = a.step(torch.zeros(4, dtype=torch.float64, device="cuda"))
     assert y.device.type == "cuda"
+
+
+def test_agents_satisfy_agent_like():
+    from gso_torch.protocols import AgentLike
+
+    agents = [Sox(3, 2), SeMoX(3, 3), GuidedAgent(SeMoX(3, 3), CrossMotorTeacher(3, k=1)),
+              CrossMotorCoupling(SeMoX(3, 3))]
+    for agent in agents:
+        assert isinstance(agent, AgentLike), type(agent).__name__
+        y = agent.step(torch.zeros(1, agent.n_sensors, dtype=torch.float64))
+        assert y.shape == (1, agent.n_motors) and agent.batch_size == 1
+    assert not isinstance(torch.nn.Linear(2, 2), AgentLike)

@@ -137,3 +137,18 @@ def test_teacher_bad_input():
         CrossMotorTeacher(3, threshold=-1.0)
     with pytest.raises(ValueError, match="k_sequence"):
         CrossMotorTeacher(3, switch_every=10, k_sequence=(0, 3))
+
+
+def test_teachers_satisfy_teacher_like():
+    from gso_torch.protocols import TeacherLike
+
+    teachers = [
+        MotorSignalTeacher(n_motors=2),
+        CrossMotorTeacher(4, k=1),
+        PairwiseTeacher(),
+        SensorTeacher([0.1, 0.2]),
+        CrossSensorTeacher([1, 0]),
+    ]
+    for teacher in teachers:
+        assert isinstance(teacher, TeacherLike), type(teacher).__name__
+    assert not isinstance(object(), TeacherLike)
