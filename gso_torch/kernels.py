@@ -284,7 +284,7 @@ def _times(factor: float | Array, value: float | Array, ndim: int) -> float | Ar
 def guided_update(
     params: Sequence[Array],
     descents: Sequence[Array | None],
-    guidances: Sequence[Array | None] | None,
+    guidances: Sequence[Array | tuple[Array, Array] | None] | None,
     *,
     lr: float | Array,
     gamma: float | Array,
@@ -312,7 +312,9 @@ def guided_update(
     Args:
         params: the parameters, e.g. ``[C, h]`` with shapes ``[B, m, n]`` and ``[B, m]``.
         descents: ``d`` per parameter (None: no TLE step for it).
-        guidances: ``g`` per parameter (None: no guidance for it), or None for no guidance.
+        guidances: ``g`` per parameter (None: no guidance for it), or None for no guidance. A
+            pair ``(u, w)`` stands for the rank-one ``g = u wᵀ`` (the controller's
+            ``P (−½ ∂E_G/∂C) = (P δ) xᵀ``), formed after the factor ``γ ε`` scales u.
         lr: ε, a float or ``[B]``.
         gamma: γ, a float or ``[B]`` (0 for robots whose guidance does not apply now).
         clips: the bound r of ``clip_r`` per parameter.
@@ -329,7 +331,13 @@ def guided_update(
         d = descents[i]
         step = None if d is None else _times(scale, eps, nd) * d
         g = None if guidances is None else guidances[i]
-        g_step = None if g is None else _times(gamma, eps, nd) * g
+        if g is None:
+            g_step = None
+        elif isinstance(g, tuple):  # rank one: the factor scales u before the outer product
+            u, w = g
+            g_step = o.outer(_times(gamma, _rows(lr, u.ndim), u.ndim) * u, w)
+        else:
+            g_step = _times(gamma, eps, nd) * g
         r = clips[i]
         if joint_clip:
             total = step if g_step is None else (g_step if step is None else step + g_step)
@@ -410,7 +418,7 @@ def sox_step(s: SimpleNamespace, *, ops: SimpleNamespace = TORCH) -> None:
     guidance, gamma = None, 0.0
     if s.guide is not None:
         p_delta = o.mv(sensor_space_metric(A, d["Linv"], ops=o), (s.teach_target - y_s) * d["gp"])
-        guidance, gamma = (o.outer(p_delta, x), p_delta), s.gamma * s.guide
+        guidance, gamma = ((p_delta, x), p_delta), s.gamma * s.guide
     guided_update(
         (C, h), (d["dC"], d["dh"]), guidance, lr=s.eps_c, gamma=gamma, clips=(0.05, 0.05),
         damping=(s.damping, 0.0), damping_targets=(s.C0, None), ops=o,
@@ -460,7 +468,7 @@ def semox_step(s: SimpleNamespace, *, ops: SimpleNamespace = TORCH) -> None:
     f = 0.1 / o.sqrt(vv + 1e-6) if s.root_error & 1 else 1.0
     # the γs are inside δ, and the guidance is not scaled by f
     guided_update(
-        (C, H), (d["dC"], d["dh"]), (o.outer(p_delta, x), p_delta), lr=s.eps_c, gamma=1.0,
+        (C, H), (d["dC"], d["dh"]), ((p_delta, x), p_delta), lr=s.eps_c, gamma=1.0,
         clips=(0.01, 0.1), scale=f, joint_clip=True, ops=o,
     )
     # model, unless pain
