@@ -11,14 +11,11 @@ from ._checks import batch_len, non_negative, per_robot
 from ._types import PerRobot
 from .agent import Agent
 from .controller import Controller
-from .kernels import NUMPY, ops_for, sox_learn
-from .linalg import clip, inv, mv, outer, pinv
-from .losses import (
-    loop_jacobian,
-    time_loop_error,
-)
+from .kernels import NUMPY, ops_for, sensor_space_metric, sox_model_step, sox_step
+from .linalg import clip, inv, mv, pinv
+from .losses import loop_jacobian, time_loop_error
 from .models import ForwardModel, LinearForwardModel
-from .optim import guided_step, sensor_space_metric
+from .optim import guided_step
 
 __all__ = ["Sox"]
 
@@ -27,13 +24,14 @@ KERNELS = ("auto", "numpy", "torch")
 
 
 class Sox(Agent):
-    """The Sox preset: sensor-space TLE (Eqs. 5–8) with guidance (Eq. 9), ALGORITHM.md section 2.
+    """The Sox preset: sensor-space TLE (Eqs. 5–8) with guidance (Eqs. 9–10), docs/algorithm.md §2.
 
-    Call t with ``x_t`` returns ``y_t = tanh(C x_t + h)`` computed before learning; learning
-    (from call 10 on) uses ``x = x_{t−1}``, the motor values sent ``y_s = y_{t−1}`` and
-    ``x' = x_t``: the model step on ``ξ = x' − (A y_s + S x + b)``, the TLE step of the
-    controller (Eq. 8) and, while a teaching target is pending and γ > 0, the guidance step
-    ``ΔC = γ ε_C (P δ) xᵀ`` with ``P = Aᵀ(LLᵀ)⁻¹A`` and ``δ = (y^G − y_s) ⊙ g'`` (Eqs. 9–10).
+    Call t with ``x_t`` returns ``y_t = tanh(C x_t + h)`` (Eq. 2) computed before learning;
+    learning (from call 10 on) uses ``x = x_{t−1}``, the motor values sent ``y_s = y_{t−1}`` and
+    ``x' = x_t``: the model step on ``ξ = x' − (A y_s + S x + b)`` (Eqs. 3–4), the TLE step of
+    the controller (Eq. 8) and, while a teaching target is pending and γ > 0 (the teaching
+    variant), the guidance step ``ΔC = γ ε_C (P δ) xᵀ`` with ``P = Aᵀ(LLᵀ)⁻¹A`` and
+    ``δ = (y^G − y_s) ⊙ g'`` (Eqs. 9–10). The step is :func:`gso_torch.kernels.sox_step`.
 
     Args:
         n_sensors: n ≥ 1.
@@ -49,8 +47,9 @@ class Sox(Agent):
         model: None for the linear model, an ``nn.Module`` forward model (e.g.
             :class:`~gso_torch.MLPForwardModel`), or a callable ``(n, m, batch_size=, dtype=,
             device=) -> ForwardModel`` (a Hydra ``_partial_``).
-        backend: ``"closed_form"`` (fast, ALGORITHM.md formulas) or ``"autograd"`` (the losses of
-            :mod:`gso_torch.losses` differentiated by autograd; required for non-linear models).
+        backend: ``"closed_form"`` (fast, the formulas of docs/algorithm.md) or ``"autograd"``
+            (the losses of :mod:`gso_torch.losses` differentiated by autograd; required for
+            non-linear models).
             The two are equal to rounding (tested).
         kernel: for the closed form, ``"auto"`` (numpy views on CPU, torch elsewhere),
             ``"numpy"`` or ``"torch"`` (equal results, tested).
@@ -60,6 +59,13 @@ class Sox(Agent):
     """
 
     learn_from = 10
+
+    _model_factory: ForwardModel | Callable[..., ForwardModel] | None
+    gamma: Tensor
+    eps_c: Tensor
+    eps_a: Tensor
+    C0: Tensor
+    A0: Tensor
 
     def __init__(
         self,
@@ -106,27 +112,26 @@ class Sox(Agent):
 
     def _build(self) -> None:
         B, n, m = self.batch_size, self.n_sensors, self.n_motors
-        kw = dict(dtype=self.dtype, device=self._device)
-        self.controller = Controller(n, m, B, init_feedback=self.init_feedback, **kw)
+        dt, dev = self.dtype, self._device
+        self.controller = Controller(n, m, B, init_feedback=self.init_feedback, dtype=dt, device=dev)
         factory = self._model_factory
         if factory is None:
-            self.model = LinearForwardModel(n, m, B, extended=self.extended_model, **kw)
+            self.model = LinearForwardModel(n, m, B, extended=self.extended_model, dtype=dt, device=dev)
         elif isinstance(factory, ForwardModel):
             if factory.batch_size != B or factory.n_sensors != n or factory.n_motors != m:
                 raise ValueError(
                     f"model has (n, m, B) = ({factory.n_sensors}, {factory.n_motors}, "
                     f"{factory.batch_size}), the agent needs ({n}, {m}, {B})"
                 )
-            self.model = factory.to(**kw)
+            self.model = factory.to(dtype=dt, device=dev)
         elif callable(factory):
-            self.model = factory(n, m, batch_size=B, **kw)
+            self.model = factory(n, m, batch_size=B, dtype=dt, device=dev)
         else:
             raise ValueError(f"model must be a ForwardModel, a factory or None, got {factory!r}")
         for k, v in self._hyper.items():
             self.register_buffer(k, per_robot(k, v, B, self.dtype, self._device))
-        eye_c = torch.eye(m, n, **kw)
-        self.register_buffer("C0", 1.2 * eye_c)
-        self.register_buffer("A0", torch.eye(n, m, **kw))
+        self.register_buffer("C0", 1.2 * torch.eye(m, n, dtype=dt, device=dev))
+        self.register_buffer("A0", torch.eye(n, m, dtype=dt, device=dev))
         self._init_history()
 
     # ----------------------------------------------------------------------------------------
@@ -164,18 +169,10 @@ class Sox(Agent):
             s.damping, s.causeaware = self.damping, self.causeaware
             if not self.extended_model:
                 s.S = None
-            sox_learn(o, s)
+            sox_step(s, ops=o)
             if mask is not None:
                 self.teach_pending.logical_and_(~mask)
         return torch.from_numpy(y_now) if o is NUMPY else y_now
-
-    def _model_step_linear(self, x: Tensor, xi: Tensor, y_hat: Tensor) -> None:
-        M, d, eps_a = self.model, self.damping, self.eps_a[:, None]
-        M.A.add_(clip(eps_a[..., None] * outer(xi, y_hat), 0.1))
-        M.A.add_(clip(d * (self.A0 - M.A) ** 3, 0.1))
-        if self.extended_model:
-            M.S.add_(clip(eps_a[..., None] * outer(xi, x) - 10.0 * d * M.S, 0.1))
-        M.b.add_(clip(eps_a * xi - d * M.b, 0.1))
 
     def _learn_autograd(self, x: Tensor, y_s: Tensor, x_next: Tensor) -> None:
         K, M = self.controller, self.model
@@ -189,8 +186,11 @@ class Sox(Agent):
                 Linv = inv(L)
                 y = K(x)
         # model step
+        J_y: Tensor
         if isinstance(M, LinearForwardModel):
-            self._model_step_linear(x, xi, y + self.causeaware * mv(pinv(M.A), xi))
+            y_hat = y + self.causeaware * mv(pinv(M.A), xi)
+            S = M.S if self.extended_model else None
+            sox_model_step(M.A, S, M.b, x, xi, y_hat, eps_a=self.eps_a, damping=self.damping, A0=self.A0)
             J_y = M.A
         else:
             self._model_step_autograd(y_s, x, x_next)
@@ -226,7 +226,13 @@ class Sox(Agent):
         J = jacrev(lambda yb: self.model(yb, x).sum(0))(y)  # [n, B, m]
         return J.permute(1, 0, 2)
 
-    def _controller_step(self, tle_grads, guide, metric, mask) -> None:
+    def _controller_step(
+        self,
+        tle_grads: list[Tensor],
+        guide: list[Tensor] | None,
+        metric: Tensor | None,
+        mask: Tensor | None,
+    ) -> None:
         K = self.controller
         guided_step(
             [K.C, K.h],
