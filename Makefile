@@ -22,6 +22,7 @@ run: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check gso_torch sims tests benchmarks
+	$(BIN)/mypy
 	$(BIN)/python -m pytest -q -m "not slow and not benchmark"
 
 test-slow: $(STAMP)
@@ -32,6 +33,7 @@ bench: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check gso_torch sims tests benchmarks
+	$(BIN)/mypy
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -224,7 +224,7 @@ class Agent(nn.Module):
             norm_A=torch.linalg.matrix_norm(model.A.detach()),
         )
 
-    def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):  # type: ignore[override]
+    def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):
         t = state_dict.get("x_prev")
         if t is None:
             t = next((v for k, v in state_dict.items() if k.endswith(".x_prev")), None)

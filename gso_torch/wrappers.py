@@ -87,7 +87,7 @@ class GuidedAgent(nn.Module):
     def diagnostics(self) -> dict[str, Tensor]:
         return self.controller.diagnostics()
 
-    def state_dict(self, *args, **kwargs):  # type: ignore[override]
+    def state_dict(self, *args, **kwargs):
         sd = super().state_dict(*args, **kwargs)
         if self.teacher is not None:
             prefix = kwargs.get("prefix", "")
@@ -95,7 +95,7 @@ class GuidedAgent(nn.Module):
                 sd[f"{prefix}teacher.{k}"] = v
         return sd
 
-    def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):  # type: ignore[override]
+    def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):
         sd = dict(state_dict)
         teacher_sd = {k[len("teacher."):]: sd.pop(k) for k in list(sd) if k.startswith("teacher.")}
         ctrl_sd = {k[len("controller."):]: sd.pop(k) for k in list(sd) if k.startswith("controller.")}
