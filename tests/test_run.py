@@ -177,19 +177,40 @@ def test_positions_are_stored_in_each_robots_frame(compose_cfg, tmp_path: Path) 
     assert b0["area_coverage"] == alone["area_coverage"]
 
 
-@pytest.mark.skipif(not _has_twowheeled(), reason="sims.robots.TwoWheeled not exported yet")
-def test_pybullet_batch_gives_each_robot_its_own_metrics(compose_cfg, tmp_path: Path) -> None:
-    """TWOWHEELED in PyBullet, B = 2: robot 1 of the batch has the metrics of robot 1 run alone
-    (same seed, same arena), so its coverage is measured in its own arena."""
-    base = ("robot=twowheeled", "controller=sox", "teacher=pairwise", "guidance.gamma=0.01",
-            "duration=1", "figure_every=0", "progress=false")
+_ENGINE_BATCH_TOL = {"pybullet": 1e-9, "mujoco": 1e-6}
+_BATCH_CASES = {
+    "twowheeled": (("robot=twowheeled", "controller=sox", "teacher=pairwise", "guidance.gamma=0.01"),
+                   ("area_coverage", "mean_v", "mean_abs_v", "mean_abs_omega_z")),
+    "armband": (("robot=armband", "robot.segments=6", "controller=semox", "teacher=cross_motor",
+                 "teacher.k=1", "guidance.gamma=0.003"),
+                ("mean_v", "mean_abs_v", "dist")),
+}
+
+
+@pytest.mark.parametrize("engine", ["pybullet", "mujoco"])
+@pytest.mark.parametrize("kind", ["twowheeled", "armband"])
+def test_batch_gives_each_robot_its_own_metrics(compose_cfg, tmp_path: Path, kind: str,
+                                                engine: str) -> None:
+    """B = 2 in each engine: both robots start at their own frame's origin, and robot 1 of the
+    batch has the metrics of robot 1 run alone (same seed, same lane or arena), to 1e-9 in
+    PyBullet and to MuJoCo's batching tolerance (measured ~1e-8 on the state)."""
+    if engine == "mujoco":
+        pytest.importorskip("mujoco")
+    overrides, keys = _BATCH_CASES[kind]
+    base = (*overrides, f"robot.engine={engine}", "duration=1", "figure_every=0",
+            "progress=false")
     run(compose_cfg(*base, "batch_size=2", "seed=1", hydra=False), tmp_path / "batch")
     run(compose_cfg(*base, "seed=2", "robot.lane_offset=1", hydra=False), tmp_path / "alone")
     got = json.loads((tmp_path / "batch" / "b1" / "metrics.json").read_text())
     want = json.loads((tmp_path / "alone" / "metrics.json").read_text())
-    assert got["area_coverage"] > 0
-    for key in ("area_coverage", "mean_v", "mean_abs_v", "mean_abs_omega_z"):
-        assert got[key] == pytest.approx(want[key], abs=1e-9), key
+    starts = [np.load(tmp_path / "batch" / f"b{b}" / "timeseries.npz")["com_xy"][0]
+              for b in (0, 1)]
+    np.testing.assert_allclose(starts[0], starts[1], atol=1e-6)
+    assert np.abs(starts[0]).max() < 0.1
+    if kind == "twowheeled":
+        assert got["area_coverage"] > 0
+    for key in keys:
+        assert got[key] == pytest.approx(want[key], abs=_ENGINE_BATCH_TOL[engine]), key
 
 
 def test_remove_fresh_run_dir_keeps_real_runs(tmp_path: Path) -> None:
