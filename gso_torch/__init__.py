@@ -8,6 +8,7 @@ presets that compose them into agents with ``step(x) -> y``.
 from .agent import Agent
 from .controller import Controller
 from .models import ForwardModel, LinearForwardModel, MLPForwardModel
+from .neural import DeepSox, MLPController, VmapController
 from .optim import GuidedHomeokinesis, guided_step
 from .semox import SeMoX
 from .sox import Sox
@@ -27,6 +28,9 @@ __all__ = [
     "ForwardModel",
     "LinearForwardModel",
     "MLPForwardModel",
+    "DeepSox",
+    "MLPController",
+    "VmapController",
     "GuidedHomeokinesis",
     "guided_step",
     "Sox",

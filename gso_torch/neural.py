@@ -1,0 +1,694 @@
+"""Any differentiable controller in the guided homeokinetic loop (docs/neural.md).
+
+The paper's controller is ``y = tanh(C x + h)`` (Eq. 2) and its learning rules (Eqs. 8–9) are
+written for the matrix C. Here the same rules hold for any controller module
+``K_θ: x [B, n] -> y [B, m]`` and any forward model ``M_φ(y, x)``, by autograd:
+
+- the loop Jacobian ``L = ∂M(K(x), x)/∂x`` (Eq. 6) by :func:`torch.func.jacrev`;
+- the time-loop error ``E = ‖L⁻¹ ξ‖²`` (Eq. 7) and its gradient with respect to every controller
+  parameter (a second-order derivative through L);
+- the guidance step of Eq. 9: the problem-specific gradient ``δ = −½ ∂E_G/∂z`` in the space of the
+  motor preactivation z (``y = tanh(z)``), preconditioned by the metric
+  ``P = J_yᵀ (LLᵀ)⁻¹ J_y`` (``J_y = ∂M/∂y``, for the linear model A) and pulled back to the
+  parameters by the vector-Jacobian product ``(∂z/∂θ)ᵀ P δ``.
+
+For ``tanh(C x + h)`` with the linear model these are exactly the closed forms of
+docs/algorithm.md sections 1–2 (tested to 1e-10 in float64).
+
+A controller is a module whose parameters all have the robot index first (``[B, ...]``: each
+robot has its own), with ``forward(x [B, n]) -> y [B, m]`` in [−1, 1] and, preferably,
+``preactivation(x) -> z`` with ``y = tanh(z)``. :class:`gso_torch.Controller` (Eq. 2) and
+:class:`MLPController` are such modules; :class:`VmapController` makes one from any single-robot
+``nn.Module`` (B copies of its parameters, run with ``torch.func.functional_call`` and ``vmap``).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol, cast
+
+import torch
+from torch import Tensor, nn
+from torch.func import functional_call, jacrev, stack_module_state, vmap
+
+from ._checks import batch_len, non_negative, per_robot, positive_int
+from ._types import PerRobot
+from .agent import Agent
+from .controller import Controller
+from .linalg import clip, inv, mv, outer, pinv
+from .models import ForwardModel, LinearForwardModel, MLPForwardModel
+from .optim import sensor_space_metric
+
+__all__ = [
+    "ControllerModule",
+    "MLPController",
+    "VmapController",
+    "controller_parameters",
+    "general_loop_jacobian",
+    "motor_jacobian",
+    "general_time_loop_error",
+    "tle_gradients",
+    "preactivation_pullback",
+    "guidance_direction",
+    "DeepSox",
+]
+
+DTYPES = {"float32": torch.float32, "float64": torch.float64}
+
+
+class ControllerModule(Protocol):
+    """What the general learning rules need of a controller (any ``nn.Module`` of this shape).
+
+    Every parameter has the robot index first (``[B, ...]``); robots never share a parameter.
+    ``preactivation`` is optional: without it the guidance step is pulled back through y with
+    ``z = atanh(y)`` (see :func:`preactivation_pullback`).
+    """
+
+    n_sensors: int
+    n_motors: int
+    batch_size: int
+
+    def __call__(self, x: Tensor) -> Tensor: ...
+
+    def named_parameters(self) -> Any: ...
+
+
+# ----------------------------------------------------------------------------- controllers
+
+
+class _StackedLinear(nn.Module):
+    """B independent affine maps ``u [B, i] -> W u + b [B, o]`` (one weight matrix per robot).
+
+    The forward works with or without the robot index (``W [o, i]``, ``u [i]`` inside ``vmap``).
+    """
+
+    def __init__(self, weight: Tensor, bias: Tensor) -> None:
+        super().__init__()
+        self.weight = nn.Parameter(weight)
+        self.bias = nn.Parameter(bias)
+
+    def forward(self, u: Tensor) -> Tensor:
+        return mv(self.weight, u) + self.bias
+
+
+class MLPController(nn.Module):
+    """A batch of B deep controllers ``y = tanh(z)``, ``z = C x + h + W_out φ(x)``.
+
+    ``φ`` is a stack of hidden tanh layers ``u_k = tanh(W_k u_{k−1} + b_k)`` (``u_0 = x``) with
+    the widths ``hidden``. Each robot has its own weights (``[B, ...]``).
+
+    Initialisation (so that a fresh controller is the paper's ``tanh(c_init x)`` as closely as
+    the architecture allows):
+
+    - ``skip=True`` (default): C = c_init·I (the rectangular identity), h = 0, hidden weights
+      small random (uniform in ±1/√fan_in, from a generator seeded by ``seed``: no global RNG),
+      hidden biases 0 and ``W_out = 0``. The network starts as exactly ``tanh(c_init x)`` and
+      learns the rest, as the residual of :class:`~gso_torch.MLPForwardModel` does.
+    - ``skip=False``: no linear path. The first layer is ``a·I`` (rectangular) plus
+      ``init_noise``-scaled random entries, deeper hidden layers ``I`` plus noise and the output
+      layer ``(c_init / a)·I``; with the small gain ``a = init_gain`` the tanh units work near
+      their linear point, so ``z = c_init x + O(a² |x|³)`` on the first ``min(n, widths)``
+      channels. The noise keeps the units outside the identity path from staying dead.
+
+    Args:
+        n_sensors: n.
+        n_motors: m.
+        batch_size: B robots.
+        hidden: hidden-layer widths (at least one layer), e.g. ``(32,)`` or ``(64, 64)``.
+        c_init: the initial feedback strength (the paper's C = c_init·I).
+        skip: keep the linear path ``C x``.
+        init_gain: a, the first layer's gain without the skip path.
+        init_noise: scale of the random part of the weights without the skip path.
+        seed: seed of the initialisation (all robots of a batch start alike).
+        dtype, device: parameter dtype and device.
+
+    Shapes: ``forward(x: [B, n]) -> y: [B, m]``; :meth:`gain` ``-> [B, m, n]``.
+    """
+
+    def __init__(
+        self,
+        n_sensors: int,
+        n_motors: int,
+        batch_size: int = 1,
+        *,
+        hidden: Sequence[int] = (32,),
+        c_init: float = 1.0,
+        skip: bool = True,
+        init_gain: float = 0.1,
+        init_noise: float = 0.01,
+        seed: int = 0,
+        dtype: torch.dtype = torch.float64,
+        device: torch.device | str | None = None,
+    ) -> None:
+        super().__init__()
+        self.n_sensors = positive_int("n_sensors", n_sensors)
+        self.n_motors = positive_int("n_motors", n_motors)
+        self.batch_size = positive_int("batch_size", batch_size)
+        widths = [int(w) for w in hidden] if not isinstance(hidden, int) else [hidden]
+        if not widths:
+            raise ValueError("hidden must name at least one hidden-layer width, got []")
+        for w in widths:
+            positive_int("hidden", w)
+        if not math.isfinite(c_init):
+            raise ValueError(f"c_init must be a finite number, got {c_init!r}")
+        non_negative("init_noise", init_noise)
+        if not (isinstance(init_gain, (int, float)) and math.isfinite(init_gain) and init_gain > 0):
+            raise ValueError(f"init_gain must be a finite number > 0, got {init_gain!r}")
+        self.hidden = tuple(widths)
+        self.skip = bool(skip)
+        self.c_init = float(c_init)
+        gen = torch.Generator(device="cpu").manual_seed(int(seed))
+        B, n, m = batch_size, n_sensors, n_motors
+
+        def rand(o: int, i: int, scale: float) -> Tensor:
+            r = (torch.rand((o, i), generator=gen, dtype=torch.float64) * 2 - 1) * scale
+            return r.to(dtype=dtype, device=device)
+
+        def eye(o: int, i: int) -> Tensor:
+            return torch.eye(o, i, dtype=dtype, device=device)
+
+        def stack(w: Tensor) -> Tensor:
+            return w.expand(B, *w.shape).clone()
+
+        layers = []
+        d_in = n
+        for k, w in enumerate(widths):
+            if skip:
+                W = rand(w, d_in, 1.0 / math.sqrt(d_in))
+            else:
+                W = (init_gain if k == 0 else 1.0) * eye(w, d_in) + rand(w, d_in, init_noise)
+            layers.append(_StackedLinear(stack(W), torch.zeros(B, w, dtype=dtype, device=device)))
+            d_in = w
+        self.layers = nn.ModuleList(layers)
+        if skip:
+            self.C = nn.Parameter(stack(self.c_init * eye(m, n)))
+            w_out = torch.zeros(m, d_in, dtype=dtype, device=device)
+        else:
+            w_out = (self.c_init / init_gain) * eye(m, d_in)
+        self.W_out = nn.Parameter(stack(w_out))
+        self.h = nn.Parameter(torch.zeros(B, m, dtype=dtype, device=device))
+
+    def features(self, x: Tensor) -> Tensor:
+        """``φ(x)``: the last hidden layer's activity ``[B, widths[-1]]``."""
+        u = x
+        for layer in self.layers:
+            u = torch.tanh(layer(u))
+        return u
+
+    def preactivation(self, x: Tensor) -> Tensor:
+        """``z = C x + h + W_out φ(x)`` (without ``C x`` if ``skip=False``)."""
+        z = mv(self.W_out, self.features(x)) + self.h
+        if self.skip:
+            z = z + mv(self.C, x)
+        return z
+
+    def forward(self, x: Tensor) -> Tensor:
+        """``y = tanh(z)``, in (−1, 1)."""
+        return torch.tanh(self.preactivation(x))
+
+    @torch.no_grad()
+    def gain(self) -> Tensor:
+        """The network's linear gain ``[B, m, n]``: ``C + W_out W_L ⋯ W_1`` (tanh'(0) = 1).
+
+        It is ``∂z/∂x`` at ``x = 0`` while the hidden biases are 0, and the paper's C for a
+        network whose output weights are 0 (a fresh one with ``skip=True``).
+        """
+        G: Tensor = self.W_out
+        for layer in reversed(list(self.layers)):
+            G = G @ cast(_StackedLinear, layer).weight
+        return G + self.C if self.skip else G.clone()
+
+    def damping_targets(self) -> dict[str, Tensor]:
+        """The cubic damping's targets (Sox, docs/algorithm.md section 2): C toward 1.2·I."""
+        if not self.skip:
+            return {}
+        eye = torch.eye(self.n_motors, self.n_sensors, dtype=self.C.dtype, device=self.C.device)
+        return {"C": 1.2 * eye}
+
+
+class VmapController(nn.Module):
+    """B robots' copies of any single-robot module, run with ``functional_call`` and ``vmap``.
+
+    ``template`` maps one robot's sensors ``[n]`` to its motor preactivation ``z [m]``; the
+    controller's output is ``y = tanh(z)``. Each robot gets its own copy of the template's
+    parameters (all start equal), stored stacked ``[B, ...]`` as this module's parameters.
+
+    Args:
+        template: e.g. ``nn.Sequential(nn.Linear(n, 64), nn.Tanh(), nn.Linear(64, m))``.
+        n_sensors, n_motors: n and m (checked against the template's output).
+        batch_size: B.
+        dtype, device: parameter dtype and device.
+    """
+
+    def __init__(
+        self,
+        template: nn.Module,
+        n_sensors: int,
+        n_motors: int,
+        batch_size: int = 1,
+        *,
+        dtype: torch.dtype = torch.float64,
+        device: torch.device | str | None = None,
+    ) -> None:
+        super().__init__()
+        if not isinstance(template, nn.Module):
+            raise ValueError(f"template must be an nn.Module, got {type(template).__name__}")
+        self.n_sensors = positive_int("n_sensors", n_sensors)
+        self.n_motors = positive_int("n_motors", n_motors)
+        self.batch_size = positive_int("batch_size", batch_size)
+        base = copy.deepcopy(template).to(dtype=dtype, device=device)
+        params, buffers = stack_module_state([base] * batch_size)  # type: ignore[arg-type]
+        self._names = list(params)
+        self._buffers_names = list(buffers)
+        for name, p in params.items():
+            self.register_parameter(name.replace(".", "__"), nn.Parameter(p.detach().clone()))
+        for name, b in buffers.items():
+            self.register_buffer(name.replace(".", "__"), b.detach().clone())
+        self.__dict__["_template"] = base  # the structure only (not a submodule)
+        self._template: nn.Module
+        z = self._single_z(0, torch.zeros(n_sensors, dtype=dtype, device=device))
+        if z.shape != (n_motors,):
+            raise ValueError(
+                f"template maps [{n_sensors}] to {list(z.shape)}, the controller needs [{n_motors}]"
+            )
+
+    def _stacked(self) -> tuple[dict[str, Tensor], dict[str, Tensor]]:
+        p = {n: getattr(self, n.replace(".", "__")) for n in self._names}
+        b = {n: getattr(self, n.replace(".", "__")) for n in self._buffers_names}
+        return p, b
+
+    def _single_z(self, b: int, x: Tensor) -> Tensor:
+        p, bufs = self._stacked()
+        return functional_call(self._template, ({k: v[b] for k, v in p.items()},
+                                                {k: v[b] for k, v in bufs.items()}), (x,))
+
+    def preactivation(self, x: Tensor) -> Tensor:
+        """``z_b = template(θ_b; x_b)`` for every robot b, ``[B, m]``."""
+        p, bufs = self._stacked()
+
+        def one(pb: dict[str, Tensor], bb: dict[str, Tensor], xb: Tensor) -> Tensor:
+            return functional_call(self._template, (pb, bb), (xb,))
+
+        return vmap(one)(p, bufs, x)
+
+    def forward(self, x: Tensor) -> Tensor:
+        return torch.tanh(self.preactivation(x))
+
+
+# ----------------------------------------------------------------------------- general math
+
+
+def controller_parameters(controller: nn.Module) -> list[Tensor]:
+    """The learned parameters of a controller (those with ``requires_grad``), in module order."""
+    return [p for p in controller.parameters() if p.requires_grad]
+
+
+def general_loop_jacobian(controller: nn.Module, model: nn.Module, x: Tensor) -> Tensor:
+    """``L = ∂ψ/∂x`` of the loop ``ψ(x) = M(K(x), x)`` (paper Eq. 6) by ``jacrev``, ``[B, n, n]``.
+
+    The result stays differentiable with respect to the modules' parameters. Robots are
+    independent, so the Jacobian of ``Σ_b ψ_b`` with respect to ``x_b`` is robot b's own.
+    """
+
+    def psi_summed(xb: Tensor) -> Tensor:
+        return model(controller(xb), xb).sum(0)
+
+    return jacrev(psi_summed)(x).permute(1, 0, 2)
+
+
+def motor_jacobian(model: nn.Module, y: Tensor, x: Tensor) -> Tensor:
+    """``J_y = ∂M(y, x)/∂y``, ``[B, n, m]``: A for the linear model, else by ``jacrev``."""
+    response = getattr(model, "motor_response", None)
+    A = response() if response is not None else None
+    if A is not None:
+        return A
+    return jacrev(lambda yb: model(yb, x).sum(0))(y).permute(1, 0, 2)
+
+
+def general_time_loop_error(
+    controller: nn.Module, model: nn.Module, x: Tensor, xi: Tensor, lam: float = 1e-8
+) -> tuple[Tensor, Tensor]:
+    """The sensor-space time-loop error ``E = ‖L⁻¹ ξ‖²`` (Eq. 7) for any controller and model.
+
+    Args:
+        controller, model: the modules (their parameters receive the gradient).
+        x: the sensors the prediction was made from, ``[B, n]`` (held fixed).
+        xi: the prediction error ``ξ = x' − M(y, x)``, ``[B, n]`` (held fixed).
+        lam: regulariser, used only where L is singular (docs/algorithm.md section 0).
+
+    Returns:
+        ``(E [B], L⁻¹ [B, n, n])``; both differentiable with respect to the parameters.
+    """
+    Linv = inv(general_loop_jacobian(controller, model, x), lam)
+    v = mv(Linv, xi)
+    return (v * v).sum(-1), Linv
+
+
+def tle_gradients(
+    controller: nn.Module, model: nn.Module, x: Tensor, xi: Tensor, lam: float = 1e-8
+) -> tuple[list[Tensor], Tensor, Tensor]:
+    """``∂E_TLE/∂θ`` for every learned controller parameter θ (per robot, ``[B, ...]``).
+
+    The same gradient as differentiating :func:`general_time_loop_error`, computed the cheap
+    way: with ``v = L⁻¹ξ`` and ``χ = L⁻ᵀv`` held fixed, ``dE = −2 χᵀ (dL) v``, and
+    ``χᵀ L v = vᵀ ∇_x (χᵀ ψ(x))`` is one vector-Jacobian product, so
+    ``∂E/∂θ = −2 ∂/∂θ [vᵀ ∇_x (χᵀ ψ)]``: one double backward instead of one through all n rows
+    of L. L itself is taken by ``jacrev`` without a graph.
+
+    Returns:
+        ``(grads, E [B], L⁻¹ [B, n, n])``, all detached. For ``tanh(C x + h)`` and the linear
+        model, ``−½ grads`` are docs/algorithm.md's ``μ vᵀ − 2 (μ ⊙ y ⊙ ζ) xᵀ`` and
+        ``−2 μ ⊙ y ⊙ ζ`` (section 1).
+    """
+    params = controller_parameters(controller)
+    x = x.detach()
+    with torch.no_grad():
+        Linv = inv(general_loop_jacobian(controller, model, x), lam)
+        v = mv(Linv, xi.detach())
+        chi = mv(Linv.transpose(-1, -2), v)
+    with torch.enable_grad():
+        xg = x.requires_grad_(True)
+        psi = model(controller(xg), xg)
+        (gx,) = torch.autograd.grad((psi * chi).sum(), xg, create_graph=True)
+        grads = torch.autograd.grad((gx * v).sum(), params, allow_unused=True)
+    out = [torch.zeros_like(p) if g is None else -2.0 * g for p, g in zip(params, grads, strict=True)]
+    return out, (v * v).sum(-1), Linv
+
+
+def preactivation_pullback(controller: nn.Module, x: Tensor, w: Tensor) -> list[Tensor]:
+    """The vector-Jacobian product ``(∂z/∂θ)ᵀ w`` per robot, for every learned parameter θ.
+
+    ``z`` is the controller's ``preactivation(x)`` (``y = tanh(z)``). A controller without one is
+    pulled back through its output: ``(∂z/∂θ)ᵀ w = (∂y/∂θ)ᵀ (w / g')`` with ``g' = 1 − y²``, the
+    same for any module whose output is a tanh (and the definition of z = atanh(y) otherwise).
+    """
+    params = controller_parameters(controller)
+    pre = getattr(controller, "preactivation", None)
+    with torch.enable_grad():
+        if pre is not None:
+            out, vec = pre(x), w
+        else:
+            out = controller(x)
+            vec = w / (1.0 - out.detach() ** 2).clamp_min(1e-12)
+        grads = torch.autograd.grad(out, params, grad_outputs=vec, allow_unused=True)
+    return [torch.zeros_like(p) if g is None else g for p, g in zip(params, grads, strict=True)]
+
+
+def guidance_direction(
+    controller: nn.Module, x: Tensor, y_sent: Tensor, target: Tensor, metric: Tensor
+) -> list[Tensor]:
+    """The preconditioned problem-specific step of Eq. 9, pulled back to every parameter.
+
+    ``δ = (y^G − y_s) ⊙ g'`` is ``−½ ∂E_G/∂z`` of ``E_G = ‖y^G − y‖²`` (Eq. 10) at the motor
+    values sent ``y_s``, with ``g' = 1 − K(x)²`` of the current controller; the step direction is
+    ``(∂z/∂θ)ᵀ P δ``. For ``tanh(C x + h)`` that is ``(P δ) xᵀ`` for C and ``P δ`` for h: Eq. 9 as
+    docs/algorithm.md section 2 writes it.
+
+    Args:
+        controller: the controller.
+        x: ``[B, n]``, the sensors of the learning step.
+        y_sent: ``[B, m]``, the motor values sent at x.
+        target: ``[B, m]``, the teaching target y^G.
+        metric: P ``[B, m, m]`` (e.g. ``gso_torch.optim.sensor_space_metric(J_y, L⁻¹)``).
+    """
+    with torch.no_grad():
+        y = controller(x)
+        delta = (target - y_sent) * (1.0 - y * y)
+        w = mv(metric, delta)
+    return preactivation_pullback(controller, x, w)
+
+
+# ----------------------------------------------------------------------------- the agent
+
+
+def _dtype(value: torch.dtype | str) -> torch.dtype:
+    if isinstance(value, str):
+        if value not in DTYPES:
+            raise ValueError(f"dtype must be one of {sorted(DTYPES)}, got {value!r}")
+        return DTYPES[value]
+    return value
+
+
+def _per_param(v: Tensor, p: Tensor) -> Tensor:
+    """A ``[B]`` tensor shaped to broadcast against ``p [B, ...]``."""
+    return v.reshape((-1,) + (1,) * (p.dim() - 1))
+
+
+class DeepSox(Agent):
+    """Sox (docs/algorithm.md section 2) for any differentiable controller and forward model.
+
+    Call t with ``x_t`` returns ``y_t = K(x_t)`` computed before learning. Learning, from call 10
+    on, with ``x = x_{t−1}``, the motor values sent ``y_s = y_{t−1}`` and ``x' = x_t``:
+
+    1. ``ξ = x' − M(y_s, x)``; ``L = ∂M(K(x), x)/∂x`` by ``jacrev``; ``E = ‖L⁻¹ξ‖²`` (Eq. 7).
+    2. model: for :class:`~gso_torch.LinearForwardModel` Sox's rule (causeaware ``ŷ``, cubic
+       damping, ``clip_0.1``); for any other model ``φ += clip_0.1(ε_A (−½ ∂‖ξ‖²/∂φ))``.
+    3. controller (Eq. 8), every parameter θ: ``θ += clip_0.05(ε_C (−½ ∂E/∂θ))``, then the cubic
+       damping toward the controller's ``damping_targets()`` (C₀ = 1.2·I for C).
+    4. guidance (Eq. 9), while a target is pending and γ > 0:
+       ``θ += clip_0.05(γ ε_C (∂z/∂θ)ᵀ P δ)`` with ``P = J_yᵀ (LLᵀ)⁻¹ J_y`` (J_y after the model
+       step), ``δ = (y^G − y_s) ⊙ g'`` and ``∂z/∂θ`` at the parameters before step 3
+       (:func:`guidance_direction`).
+
+    With ``controller=Controller`` (``tanh(Cx + h)``) and the linear model this is the Sox preset
+    exactly (tested to 1e-10 in float64); with the defaults it is an :class:`MLPController` and
+    the :class:`~gso_torch.MLPForwardModel`.
+
+    The buffer ``C`` ``[B, m, n]`` is the controller's linear gain (``gain()``, for the paper's
+    controller its C), refreshed every learning step: what a runner draws as the controller
+    matrix and bounds by its largest-parameter check.
+
+    Args:
+        n_sensors: n ≥ 1.
+        n_motors: m ≥ 1.
+        teaching: enable guidance (targets are ignored otherwise).
+        gamma: γ ≥ 0, a float or one value per robot.
+        init_feedback: c_init of the default controller (``C = c_init·I``).
+        hidden: hidden widths of the default :class:`MLPController`.
+        skip: the default controller's linear path ``C x``.
+        seed: seed of the default controller's initialisation.
+        controller: None (an :class:`MLPController`), a controller module with B robots, or a
+            factory ``(n, m, batch_size=, dtype=, device=) -> module``.
+        model: None (an :class:`~gso_torch.MLPForwardModel` of width ``model_hidden``), a
+            :class:`~gso_torch.ForwardModel` with B robots, or a factory as for ``controller``.
+        model_hidden: width of the default model's hidden layer.
+        eps_c: ε_C, controller step (along −½ × gradient), per robot.
+        eps_a: ε_A, model step, per robot.
+        damping: d, the cubic damping (and the linear model's decay of S and b).
+        causeaware: c_a for the linear model (None: 0.01 with the extended model, 0 without).
+        extended_model: the default models' ``S x`` term.
+        batch_size: B robots (None: set by the first call).
+        nonfinite: ``"raise"`` or ``"hold"`` for NaN/Inf sensor values.
+        dtype: ``torch.float32``/``torch.float64`` or ``"float32"``/``"float64"``.
+        device: as usual.
+    """
+
+    learn_from = 10
+    controller: nn.Module
+    model: nn.Module
+    gamma: Tensor
+    eps_c: Tensor
+    eps_a: Tensor
+    C: Tensor
+    t: Tensor
+    x_prev: Tensor
+    y_prev: Tensor
+    teach_target: Tensor
+    teach_pending: Tensor
+    diag_tle: Tensor
+    diag_prediction_error: Tensor
+
+    def __init__(
+        self,
+        n_sensors: int,
+        n_motors: int,
+        teaching: bool = False,
+        gamma: PerRobot = 0.01,
+        init_feedback: float = 1.0,
+        *,
+        hidden: Sequence[int] = (32,),
+        skip: bool = True,
+        seed: int = 0,
+        controller: nn.Module | Callable[..., nn.Module] | None = None,
+        model: ForwardModel | Callable[..., ForwardModel] | None = None,
+        model_hidden: int = 32,
+        eps_c: PerRobot = 0.1,
+        eps_a: PerRobot = 0.1,
+        damping: float = 1e-5,
+        causeaware: float | None = None,
+        extended_model: bool = True,
+        batch_size: int | None = None,
+        nonfinite: str = "raise",
+        dtype: torch.dtype | str = torch.float64,
+        device: torch.device | str | None = None,
+    ) -> None:
+        dt = _dtype(dtype)
+        super().__init__(n_sensors, n_motors, batch_size, nonfinite=nonfinite, dtype=dt, device=device)
+        self.teaching = bool(teaching)
+        self.init_feedback = float(init_feedback)
+        self.hidden = tuple(int(w) for w in hidden)
+        self.skip = bool(skip)
+        self.seed = int(seed)
+        self.model_hidden = positive_int("model_hidden", model_hidden)
+        self.damping = non_negative("damping", damping)
+        ca = (0.01 if extended_model else 0.0) if causeaware is None else causeaware
+        self.causeaware = non_negative("causeaware", ca)
+        self.extended_model = bool(extended_model)
+        self.__dict__["_controller_factory"] = controller  # not submodules: built in _build
+        self.__dict__["_model_factory"] = model
+        self._hyper = dict(gamma=gamma, eps_c=eps_c, eps_a=eps_a)
+        longest = max(batch_len(v) for v in self._hyper.values())
+        for given in (controller, model):
+            if isinstance(given, nn.Module):
+                longest = max(longest, int(getattr(given, "batch_size", 1)))
+        if self._lazy_batch and longest > 1:  # per-robot values or given modules fix the batch
+            self.batch_size, self._lazy_batch = longest, False
+        self._build()
+
+    # ------------------------------------------------------------------------------------
+    def _module(self, given: Any, name: str, default: Callable[[], nn.Module]) -> nn.Module:
+        B, n, m = self.batch_size, self.n_sensors, self.n_motors
+        if given is None:
+            return default()
+        if isinstance(given, nn.Module):
+            dims = tuple(getattr(given, k, None) for k in ("n_sensors", "n_motors", "batch_size"))
+            if dims != (n, m, B):
+                raise ValueError(f"{name} has (n, m, B) = {dims}, the agent needs ({n}, {m}, {B})")
+            return given.to(dtype=self.dtype, device=self._device)
+        if callable(given):
+            return given(n, m, batch_size=B, dtype=self.dtype, device=self._device)
+        raise ValueError(f"{name} must be an nn.Module, a factory or None, got {given!r}")
+
+    def _build(self) -> None:
+        B, n, m = self.batch_size, self.n_sensors, self.n_motors
+        dt, dev = self.dtype, self._device
+        self.controller = self._module(
+            self._controller_factory, "controller",
+            lambda: MLPController(n, m, B, hidden=self.hidden, c_init=self.init_feedback,
+                                  skip=self.skip, seed=self.seed, dtype=dt, device=dev),
+        )
+        self.model = self._module(
+            self._model_factory, "model",
+            lambda: MLPForwardModel(n, m, B, hidden=self.model_hidden,
+                                    extended=self.extended_model, dtype=dt, device=dev),
+        )
+        for k, v in self._hyper.items():
+            self.register_buffer(k, per_robot(k, v, B, self.dtype, self._device))
+        for p in self.controller.parameters():
+            if p.requires_grad and (p.dim() == 0 or p.shape[0] != B):
+                raise ValueError("controller: every learned parameter needs the robot index first "
+                                 f"([B={B}, ...]), got shape {list(p.shape)}")
+        self._targets = self._damping_targets()
+        gain = self._gain()
+        self.register_buffer("C", gain if gain is not None else torch.zeros(B, m, n, dtype=dt, device=dev))
+        self._init_history()
+
+    def _damping_targets(self) -> list[Tensor | None]:
+        K = self.controller
+        named = dict(K.named_parameters())
+        if isinstance(K, Controller):
+            targets = {"C": 1.2 * torch.eye(self.n_motors, self.n_sensors, dtype=K.C.dtype,
+                                            device=K.C.device)}
+        else:
+            fn = getattr(K, "damping_targets", None)
+            targets = fn() if fn is not None else {}
+        by_id = {id(named[k]): v for k, v in targets.items() if k in named}
+        return [by_id.get(id(p)) for p in controller_parameters(K)]
+
+    def _gain(self) -> Tensor | None:
+        K = self.controller
+        if isinstance(K, Controller):
+            return K.C.detach().clone()
+        fn = getattr(K, "gain", None)
+        return fn().detach().clone() if fn is not None else None
+
+    # ------------------------------------------------------------------------------------
+    def _guidance_mask(self) -> Tensor | None:
+        if not self.teaching:
+            return None
+        mask = self.teach_pending & (self.gamma > 0)
+        return mask if bool(mask.any()) else None
+
+    def _learn_and_act(self, x_now: Tensor) -> Tensor:
+        y_now = self.controller(x_now)
+        if self._t >= self.learn_from:
+            self._learn(self.x_prev, self.y_prev, x_now)
+        return y_now
+
+    def _learn(self, x: Tensor, y_s: Tensor, x_next: Tensor) -> None:
+        K, M = self.controller, self.model
+        xi = (x_next - M(y_s, x)).detach()
+        grads, tle, Linv = tle_gradients(K, M, x, xi)
+        y = K(x)
+        self._model_step(x, y_s, x_next, xi, y)
+        mask = self._guidance_mask()
+        dirs = None
+        if mask is not None:  # at the parameters before this step, J_y after the model step
+            metric = sensor_space_metric(motor_jacobian(M, y, x), Linv)
+            dirs = guidance_direction(K, x, y_s, self.teach_target, metric)
+        params = controller_parameters(K)
+        eps_c, d = self.eps_c, self.damping
+        for p, g, target in zip(params, grads, self._targets, strict=True):
+            p.add_(clip(_per_param(eps_c, p) * (-0.5 * g), 0.05))
+            if d and target is not None:
+                p.add_(clip(d * (target - p) ** 3, 0.05))
+        if mask is not None and dirs is not None:
+            g = self.gamma * mask * eps_c
+            for p, dp in zip(params, dirs, strict=True):
+                p.add_(clip(_per_param(g, p) * dp, 0.05))
+            self.teach_pending.logical_and_(~mask)
+        self.diag_tle.copy_(tle)
+        self.diag_prediction_error.copy_((xi * xi).sum(-1))
+        gain = self._gain()
+        if gain is not None:
+            self.C.copy_(gain)
+
+    def _model_step(self, x: Tensor, y_s: Tensor, x_next: Tensor, xi: Tensor, y: Tensor) -> None:
+        M, eps_a = self.model, self.eps_a
+        if isinstance(M, LinearForwardModel):  # Sox's rule (docs/algorithm.md section 2)
+            d, e = self.damping, eps_a[:, None]
+            y_hat = y + self.causeaware * mv(pinv(M.A), xi)
+            A0 = torch.eye(self.n_sensors, self.n_motors, dtype=self.dtype, device=self._device)
+            M.A.add_(clip(e[..., None] * outer(xi, y_hat), 0.1))
+            M.A.add_(clip(d * (A0 - M.A) ** 3, 0.1))
+            if M.extended:
+                M.S.add_(clip(e[..., None] * outer(xi, x) - 10.0 * d * M.S, 0.1))
+            M.b.add_(clip(e * xi - d * M.b, 0.1))
+            return
+        params = [p for p in M.parameters() if p.requires_grad]
+        with torch.enable_grad():
+            pe = ((x_next - M(y_s, x)) ** 2).sum(-1)
+            grads = torch.autograd.grad(pe.sum(), params, allow_unused=True)
+        for p, g in zip(params, grads, strict=True):
+            if g is not None:
+                p.add_(clip(_per_param(eps_a, p) * (-0.5 * g), 0.1))
+
+    # ------------------------------------------------------------------------------------
+    def set_sensor_teaching(self, target: Tensor | Any) -> None:
+        """Sensor teaching ``y^G = clip_0.95(pinv(A)(x^G − b))`` with the model's linear part.
+
+        Raises:
+            ValueError: if the model has no linear part (attributes ``A`` and ``b``).
+        """
+        if getattr(self.model, "A", None) is None or getattr(self.model, "b", None) is None:
+            raise ValueError("set_sensor_teaching needs a model with a linear part (A and b), "
+                             f"got {type(self.model).__name__}")
+        super().set_sensor_teaching(target)
+
+    def diagnostics(self) -> dict[str, Tensor]:
+        """Per-robot ``[B]``: tle, prediction_error, norm_C (of the gain C), norm_A, max_param."""
+        out = dict(
+            tle=self.diag_tle.clone(),
+            prediction_error=self.diag_prediction_error.clone(),
+            norm_C=torch.linalg.matrix_norm(self.C),
+        )
+        A = getattr(self.model, "A", None)
+        if isinstance(A, Tensor):
+            out["norm_A"] = torch.linalg.matrix_norm(A.detach())
+        B = self.batch_size
+        out["max_param"] = torch.stack(
+            [p.detach().abs().reshape(B, -1).amax(1) for p in controller_parameters(self.controller)]
+        ).amax(0)
+        return out
