@@ -32,6 +32,7 @@ __all__ = [
     "SoxConfig",
     "SeMoXConfig",
     "MLPModelConfig",
+    "DeepConfig",
     "NoTeacherConfig",
     "CrossMotorTeacherConfig",
     "PairwiseTeacherConfig",
@@ -164,6 +165,41 @@ class SeMoXConfig:
     gamma_teach: Any = "${gso_gamma:${guidance.gamma},${guidance.gammas}}"
     gamma_cont: float = 0.005
     root_error: int = 3
+    nonfinite: str = "hold"
+    """NaN/Inf sensor values: "hold" the last finite value and count it, or "raise" (stop)."""
+
+
+# --------------------------------------------------------------------------- controller=deep
+# gso_torch.DeepSox: Sox's rules for a deep controller and the MLP model (docs/neural.md).
+
+
+@dataclass
+class DeepConfig:
+    """``gso_torch.DeepSox`` (an ``MLPController`` and the MLP model); ``gamma``/``teaching``
+    follow ``guidance``."""
+
+    _target_: str = "gso_torch.DeepSox"
+    teaching: Any = "${gso_any_positive:${guidance.gamma},${guidance.gammas}}"
+    gamma: Any = "${gso_gamma:${guidance.gamma},${guidance.gammas}}"
+    init_feedback: float = 1.0
+    """c_init: the controller starts as tanh(c_init x)."""
+    hidden: list[int] = field(default_factory=lambda: [32])
+    """Hidden-layer widths of the controller, e.g. [64, 64]."""
+    skip: bool = True
+    """Keep the linear path C x beside the hidden layers."""
+    seed: int = 0
+    """Seed of the controller's initialisation."""
+    model_hidden: int = 32
+    """Width of the MLP forward model's hidden layer."""
+    eps_c: float = 0.1
+    eps_a: float = 0.1
+    damping: float = 1e-5
+    causeaware: float = 0.01
+    extended_model: bool = True
+    dtype: str = "float64"
+    """float64 or float32."""
+    device: str = "cpu"
+    """Torch device of the agent (the runner's robots are on the CPU)."""
     nonfinite: str = "hold"
     """NaN/Inf sensor values: "hold" the last finite value and count it, or "raise" (stop)."""
 
@@ -384,6 +420,7 @@ def register() -> None:
         ("controller", "sox", SoxConfig),
         ("controller", "semox", SeMoXConfig),
         ("controller", "mlp_model", MLPModelConfig),
+        ("controller", "deep", DeepConfig),
         ("teacher", "none", NoTeacherConfig),
         ("teacher", "cross_motor", CrossMotorTeacherConfig),
         ("teacher", "pairwise", PairwiseTeacherConfig),
