@@ -109,8 +109,10 @@ class MLPController(nn.Module):
     - ``skip=False``: no linear path. The first layer is ``a·I`` (rectangular) plus
       ``init_noise``-scaled random entries, deeper hidden layers ``I`` plus noise and the output
       layer ``(c_init / a)·I``; with the small gain ``a = init_gain`` the tanh units work near
-      their linear point, so ``z = c_init x + O(a² |x|³)`` on the first ``min(n, widths)``
-      channels. The noise keeps the units outside the identity path from staying dead.
+      their linear point, so ``z = c_init x (1 − O(a² x²))`` on the first ``min(n, widths)``
+      channels (|y − tanh(c_init x)| < 0.01 for |x| ≤ 1 at a = 0.1). The units outside the
+      identity path get random input weights (scale ``init_noise``) so that they do not stay
+      dead; the identity path's rows get none, so they do not disturb the start.
 
     Args:
         n_sensors: n.
@@ -177,8 +179,9 @@ class MLPController(nn.Module):
         for k, w in enumerate(widths):
             if skip:
                 W = rand(w, d_in, 1.0 / math.sqrt(d_in))
-            else:
-                W = (init_gain if k == 0 else 1.0) * eye(w, d_in) + rand(w, d_in, init_noise)
+            else:  # the identity path's rows stay exact; the other units get the noise
+                W = (init_gain if k == 0 else 1.0) * eye(w, d_in)
+                W[min(w, d_in):] = rand(w - min(w, d_in), d_in, init_noise)
             layers.append(_StackedLinear(stack(W), torch.zeros(B, w, dtype=dtype, device=device)))
             d_in = w
         self.layers = nn.ModuleList(layers)
@@ -327,6 +330,19 @@ def motor_jacobian(model: nn.Module, y: Tensor, x: Tensor) -> Tensor:
     return jacrev(lambda yb: model(yb, x).sum(0))(y).permute(1, 0, 2)
 
 
+def _inv(L: Tensor, lam: float) -> Tensor:
+    """``L⁻¹`` (:func:`gso_torch.linalg.inv`); a robot whose L is not finite gets NaN, not an error.
+
+    A non-finite parameter thus stays that robot's own (the runner's fault check stops it).
+    """
+    finite = torch.isfinite(L).flatten(-2).all(-1)
+    if bool(finite.all()):
+        return inv(L, lam)
+    eye = torch.eye(L.shape[-1], dtype=L.dtype, device=L.device)
+    Linv = inv(torch.where(finite[..., None, None], L, eye), lam)
+    return torch.where(finite[..., None, None], Linv, torch.full_like(Linv, math.nan))
+
+
 def general_time_loop_error(
     controller: nn.Module, model: nn.Module, x: Tensor, xi: Tensor, lam: float = 1e-8
 ) -> tuple[Tensor, Tensor]:
@@ -341,7 +357,7 @@ def general_time_loop_error(
     Returns:
         ``(E [B], L⁻¹ [B, n, n])``; both differentiable with respect to the parameters.
     """
-    Linv = inv(general_loop_jacobian(controller, model, x), lam)
+    Linv = _inv(general_loop_jacobian(controller, model, x), lam)
     v = mv(Linv, xi)
     return (v * v).sum(-1), Linv
 
@@ -365,7 +381,7 @@ def tle_gradients(
     params = controller_parameters(controller)
     x = x.detach()
     with torch.no_grad():
-        Linv = inv(general_loop_jacobian(controller, model, x), lam)
+        Linv = _inv(general_loop_jacobian(controller, model, x), lam)
         v = mv(Linv, xi.detach())
         chi = mv(Linv.transpose(-1, -2), v)
     with torch.enable_grad():
@@ -569,11 +585,7 @@ class DeepSox(Agent):
             lambda: MLPController(n, m, B, hidden=self.hidden, c_init=self.init_feedback,
                                   skip=self.skip, seed=self.seed, dtype=dt, device=dev),
         )
-        self.model = self._module(
-            self._model_factory, "model",
-            lambda: MLPForwardModel(n, m, B, hidden=self.model_hidden,
-                                    extended=self.extended_model, dtype=dt, device=dev),
-        )
+        self.model = self._module(self._model_factory, "model", self._default_model)
         for k, v in self._hyper.items():
             self.register_buffer(k, per_robot(k, v, B, self.dtype, self._device))
         for p in self.controller.parameters():
@@ -584,6 +596,15 @@ class DeepSox(Agent):
         gain = self._gain()
         self.register_buffer("C", gain if gain is not None else torch.zeros(B, m, n, dtype=dt, device=dev))
         self._init_history()
+
+    def _default_model(self) -> nn.Module:
+        """The MLP model, every robot starting as robot 0 (so a batch equals single agents)."""
+        M = MLPForwardModel(self.n_sensors, self.n_motors, self.batch_size, hidden=self.model_hidden,
+                            extended=self.extended_model, dtype=self.dtype, device=self._device)
+        with torch.no_grad():
+            for p in M.parameters():
+                p.copy_(p[:1].expand_as(p))
+        return M
 
     def _damping_targets(self) -> list[Tensor | None]:
         K = self.controller
@@ -649,7 +670,7 @@ class DeepSox(Agent):
         M, eps_a = self.model, self.eps_a
         if isinstance(M, LinearForwardModel):  # Sox's rule (docs/algorithm.md section 2)
             d, e = self.damping, eps_a[:, None]
-            y_hat = y + self.causeaware * mv(pinv(M.A), xi)
+            y_hat = y + self.causeaware * mv(pinv(torch.nan_to_num(M.A)), xi)
             A0 = torch.eye(self.n_sensors, self.n_motors, dtype=self.dtype, device=self._device)
             M.A.add_(clip(e[..., None] * outer(xi, y_hat), 0.1))
             M.A.add_(clip(d * (A0 - M.A) ** 3, 0.1))
