@@ -47,6 +47,7 @@ __all__ = [
     "VmapController",
     "controller_parameters",
     "general_loop_jacobian",
+    "fast_loop_jacobian",
     "motor_jacobian",
     "general_time_loop_error",
     "tle_gradients",
@@ -321,12 +322,43 @@ def general_loop_jacobian(controller: nn.Module, model: nn.Module, x: Tensor) ->
     return jacrev(psi_summed)(x).permute(1, 0, 2)
 
 
+#: Modules whose forward broadcasts over extra leading dimensions (``[k, B, n]`` inputs with
+#: ``[B, ...]`` parameters): their Jacobians are taken by one replicated backward pass.
+_BROADCASTING = (Controller, MLPController, LinearForwardModel, MLPForwardModel)
+
+
+def _replicated_jacobian(f: Callable[[Tensor], Tensor], u: Tensor, k: int) -> Tensor:
+    """``∂f(u)/∂u`` ``[B, k, d]`` for a batched ``f: [..., B, d] -> [..., B, k]``.
+
+    ``u`` is replicated k times (``[k, B, d]``); copy i is pulled back with the i-th unit
+    vector, so a single backward pass of the k-fold batch gives all k rows: no ``vmap``.
+    """
+    with torch.enable_grad():
+        U = u.detach().expand(k, *u.shape).clone().requires_grad_(True)
+        out = f(U)  # [k, B, k]
+        eye = torch.eye(k, dtype=out.dtype, device=out.device)
+        (G,) = torch.autograd.grad(out, U, grad_outputs=eye[:, None, :].expand_as(out))
+    return G.transpose(0, 1)
+
+
+def fast_loop_jacobian(controller: nn.Module, model: nn.Module, x: Tensor) -> Tensor:
+    """``L`` as :func:`general_loop_jacobian`, without a graph, by one replicated backward pass
+    where both modules broadcast (the modules of this package), else by ``jacrev``."""
+    if isinstance(controller, _BROADCASTING) and isinstance(model, _BROADCASTING):
+        return _replicated_jacobian(lambda u: model(controller(u), u), x, x.shape[-1])
+    with torch.no_grad():
+        return general_loop_jacobian(controller, model, x)
+
+
 def motor_jacobian(model: nn.Module, y: Tensor, x: Tensor) -> Tensor:
-    """``J_y = ∂M(y, x)/∂y``, ``[B, n, m]``: A for the linear model, else by ``jacrev``."""
+    """``J_y = ∂M(y, x)/∂y``, ``[B, n, m]``: A for the linear model, else by autograd."""
     response = getattr(model, "motor_response", None)
     A = response() if response is not None else None
     if A is not None:
         return A
+    n = x.shape[-1]
+    if isinstance(model, _BROADCASTING):
+        return _replicated_jacobian(lambda u: model(u, x.expand(n, *x.shape)), y, n)
     return jacrev(lambda yb: model(yb, x).sum(0))(y).permute(1, 0, 2)
 
 
@@ -371,7 +403,7 @@ def tle_gradients(
     way: with ``v = L⁻¹ξ`` and ``χ = L⁻ᵀv`` held fixed, ``dE = −2 χᵀ (dL) v``, and
     ``χᵀ L v = vᵀ ∇_x (χᵀ ψ(x))`` is one vector-Jacobian product, so
     ``∂E/∂θ = −2 ∂/∂θ [vᵀ ∇_x (χᵀ ψ)]``: one double backward instead of one through all n rows
-    of L. L itself is taken by ``jacrev`` without a graph.
+    of L. L itself is taken without a graph (:func:`fast_loop_jacobian`).
 
     Returns:
         ``(grads, E [B], L⁻¹ [B, n, n])``, all detached. For ``tanh(C x + h)`` and the linear
@@ -381,7 +413,7 @@ def tle_gradients(
     params = controller_parameters(controller)
     x = x.detach()
     with torch.no_grad():
-        Linv = _inv(general_loop_jacobian(controller, model, x), lam)
+        Linv = _inv(fast_loop_jacobian(controller, model, x), lam)
         v = mv(Linv, xi.detach())
         chi = mv(Linv.transpose(-1, -2), v)
     with torch.enable_grad():

@@ -465,3 +465,17 @@ def test_controller_deep_run_interrupted_and_resumed_is_bitwise(tmp_path, monkey
     ta, tb = np.load(ref / "timeseries.npz"), np.load(run / "timeseries.npz")
     for k in ta.files:
         assert ta[k].tobytes() == tb[k].tobytes(), k
+
+
+def test_fast_jacobians_equal_jacrev():
+    from gso_torch.neural import fast_loop_jacobian, motor_jacobian
+
+    K, M, x, _ = perturbed_mlp(3, 5, 4)
+    torch.testing.assert_close(fast_loop_jacobian(K, M, x), general_loop_jacobian(K, M, x).detach(),
+                               atol=1e-13, rtol=0)
+    y = K(x).detach()
+    ref = torch.func.jacrev(lambda yb: M(yb, x).sum(0))(y).permute(1, 0, 2)
+    torch.testing.assert_close(motor_jacobian(M, y, x), ref, atol=1e-13, rtol=0)
+    V = VmapController(nn.Sequential(nn.Linear(5, 6), nn.Tanh(), nn.Linear(6, 4)), 5, 4, 3)
+    torch.testing.assert_close(fast_loop_jacobian(V, M, x), general_loop_jacobian(V, M, x).detach(),
+                               atol=1e-13, rtol=0)
