@@ -319,7 +319,7 @@ def test_batched_deep_agent_equals_single_ones():
     batched = DeepSox(n, m, teaching=True, gamma=gammas, hidden=(8,))
     singles = [DeepSox(n, m, teaching=True, gamma=gv, batch_size=1, hidden=(8,)) for gv in gammas]
     g = torch.Generator().manual_seed(3)
-    for t in range(40):
+    for _ in range(40):
         x = 0.5 * torch.randn(B, n, generator=g, dtype=F64)
         target = 0.9 * torch.tanh(torch.randn(B, m, generator=g, dtype=F64))
         batched.set_motor_teaching(target)
