@@ -479,3 +479,16 @@ def test_fast_jacobians_equal_jacrev():
     V = VmapController(nn.Sequential(nn.Linear(5, 6), nn.Tanh(), nn.Linear(6, 4)), 5, 4, 3)
     torch.testing.assert_close(fast_loop_jacobian(V, M, x), general_loop_jacobian(V, M, x).detach(),
                                atol=1e-13, rtol=0)
+
+
+def test_the_examples_of_docs_neural_md_run():
+    import re
+
+    text = (Path(__file__).resolve().parent.parent / "docs" / "neural.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert blocks
+    for code in blocks:
+        scope: dict = {"__name__": "__doc_example__"}
+        exec(compile(code, "docs/neural.md", "exec"), scope)
+        y = scope["custom"].step(torch.zeros(13, dtype=F64))
+        assert y.shape == (13,)
