@@ -11,7 +11,7 @@ import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
-from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator  # type: ignore[import-untyped]
 
 R = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("runs")
 OUT = Path(sys.argv[2]) if len(sys.argv) > 2 else Path(".")
