@@ -263,7 +263,7 @@ class VmapController(nn.Module):
         self.n_motors = positive_int("n_motors", n_motors)
         self.batch_size = positive_int("batch_size", batch_size)
         base = copy.deepcopy(template).to(dtype=dtype, device=device)
-        params, buffers = stack_module_state([base] * batch_size)  # type: ignore[arg-type]
+        params, buffers = stack_module_state([base] * batch_size)
         self._names = list(params)
         self._buffers_names = list(buffers)
         for name, p in params.items():
@@ -534,8 +534,8 @@ class DeepSox(Agent):
     """
 
     learn_from = 10
-    controller: nn.Module
-    model: nn.Module
+    controller: nn.Module  # type: ignore[assignment]  # any controller, not only Eq. 2
+    model: nn.Module  # type: ignore[assignment]
     gamma: Tensor
     eps_c: Tensor
     eps_a: Tensor

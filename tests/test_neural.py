@@ -20,7 +20,7 @@ from conftest import CONF
 from hydra import compose, initialize_config_dir
 from torch import nn
 
-import sims.run as R
+import sims.runner.cli as R
 from gso_torch import (
     Controller,
     DeepSox,
@@ -30,8 +30,8 @@ from gso_torch import (
     Sox,
     VmapController,
 )
+from gso_torch.kernels import tle_descent_closed_form
 from gso_torch.linalg import mv, outer
-from gso_torch.losses import tle_descent_closed_form
 from gso_torch.neural import (
     controller_parameters,
     general_loop_jacobian,
