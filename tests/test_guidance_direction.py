@@ -1,4 +1,4 @@
-"""The key behaviour of the paper on our ARMBAND, with the calibration of conf/ (issue 5).
+"""The key behaviour of the paper on our ARMBAND, with the calibration of conf/.
 
 ARMBAND m = 13 under SeMoX + cross-motor coupling, built from the same configs as ``gso-run``:
 with a medium γ_S it starts rolling within a few simulated minutes, forward for k = 1 and backward
