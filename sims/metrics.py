@@ -18,6 +18,9 @@ __all__ = [
     "rho_vk",
     "pearson_from_sums",
     "window_mean",
+    "trailing_mean",
+    "trailing_label",
+    "WINDOWS_S",
     "box_index",
     "sliding_mean",
     "area_coverage",
@@ -99,8 +102,15 @@ def pearson_from_sums(
     return np.where((var_b > 1e-12) & (var_a > 1e-12), np.clip(r, -1.0, 1.0), np.nan)
 
 
+#: The windowed velocity means logged and plotted (TensorBoard ``motion/v_trailing_<name>``,
+#: run.png, gso-report's Fig. 4b/5b): name -> window length in seconds.
+WINDOWS_S = {"10s": 10.0, "1min": 60.0}
+
+
 def window_mean(v: np.ndarray, end: int, window: int) -> np.ndarray:
-    """Mean over the last ``window`` samples before ``end`` along axis 0 (fewer at the start).
+    """The trailing mean at one time: the mean of the last ``window`` samples before ``end``.
+
+    This is :func:`trailing_mean` evaluated at sample ``end - 1`` (fewer samples at the start).
 
     Args:
         v: Samples, shape [T, ...].
@@ -117,8 +127,43 @@ def window_mean(v: np.ndarray, end: int, window: int) -> np.ndarray:
     return np.asarray(v[max(0, end - window) : end].mean(0))
 
 
+def trailing_mean(v: np.ndarray, window: int) -> np.ndarray:
+    """Trailing sliding mean: ``out[i] = mean(v[max(0, i - window + 1) : i + 1])``.
+
+    The one definition of a windowed mean of the TensorBoard log, run.png and gso-report: the
+    value at time ``t`` averages the ``window`` samples that end at ``t``; before a full window
+    has passed (``i < window - 1``) it averages the samples so far. Plots show it from the
+    first full window on (:func:`trailing_label` names it).
+
+    Args:
+        v: Samples, shape [T].
+        window: Window length in samples, >= 1.
+
+    Returns:
+        Array of shape [T]; entry ``i`` belongs to time ``(i + 1) * dt`` (the end of the window).
+    """
+    v = np.asarray(v, dtype=np.float64)
+    if v.ndim != 1:
+        raise ValueError(f"v must be one-dimensional, got shape {v.shape}")
+    if window < 1:
+        raise ValueError(f"Invalid window: {window} (must be >= 1)")
+    c = np.concatenate(([0.0], np.cumsum(v, dtype=np.float64)))
+    i = np.arange(v.size)
+    lo = np.maximum(0, i - window + 1)
+    return (c[i + 1] - c[lo]) / (i + 1 - lo)
+
+
+def trailing_label(window_s: float) -> str:
+    """The name of :func:`trailing_mean` over ``window_s`` seconds in legends and axis labels."""
+    return f"{window_s:g}-s trailing mean"
+
+
 def sliding_mean(v: np.ndarray, window: int) -> np.ndarray:
     """Forward sliding mean: ``out[i] = mean(v[i : i + window])`` (the "valid" part only).
+
+    The window that *starts* at sample ``i``: what :func:`time_to_start` searches (the first
+    window from ``t`` on that exceeds the threshold). The windowed means that are logged and
+    plotted are the trailing ones of :func:`trailing_mean`.
 
     Args:
         v: Samples, shape [T].

@@ -30,6 +30,7 @@ import torch
 
 from gso_torch.protocols import AgentLike, TeacherLike
 from sims import metrics as M
+from sims._stdio import quiet_fds
 from sims.robots.protocol import RobotLike, RobotState
 
 from .checkpoint import (
@@ -184,6 +185,8 @@ class _Run:
     bar: Any = None
     fig_steps: int = 0
     """Control steps between figures (0: at the end only)."""
+    fig_at: int = -1
+    """The step the figures were last drawn at (the end draws them only if that is not it)."""
     ckpt_steps: int = 0
     """Control steps between checkpoints (0: at the end only)."""
 
@@ -199,7 +202,8 @@ class _Run:
         stats = _RunningStats(B, floor, spec.coverage_boxes)
         alive = np.ones(B, dtype=bool)
         spec.checkpoint_dir.mkdir(parents=True, exist_ok=True)
-        x = robot.reset(seed=spec.seed)
+        with quiet_fds(1):  # PyBullet prints argv[0]= from C when it connects
+            x = robot.reset(seed=spec.seed)
         last_dump, wall_before = 0, 0.0
         if resume is not None:
             x = _restore(robot, agent, resume, s, stats, alive, spec, T, x)
@@ -300,18 +304,19 @@ def _dump(r: _Run, a: int, b: int) -> dict[str, np.ndarray]:
     v = s.v[a:b]
     d = M.direction_signal(s.k[a:b]) if s.k is not None else None
     r.stats.update(v, d, s.com_xy[a:b])
+    # tag groups: behaviour/ (v, rho(v, k), coverage) sorts first in TensorBoard's dashboards
     per_robot = {
-        "motion/velocity": v.mean(0),
-        "motion/v_mean_10s": M.window_mean(s.v, b, int(round(10.0 / dt))),
-        "motion/v_mean_1min": M.window_mean(s.v, b, int(round(60.0 / dt))),
+        "behaviour/velocity": v.mean(0),
+        **{f"motion/v_trailing_{name}": M.window_mean(s.v, b, int(round(w / dt)))
+           for name, w in M.WINDOWS_S.items()},
         "motion/abs_omega_z": np.abs(s.omega_z[a:b]).mean(0),
         "guidance/gamma": np.asarray(r.spec.gammas, dtype=np.float64),
     }
     if s.k is not None:
         per_robot["guidance/k"] = np.full(len(r.recs), float(s.k[b - 1]))
-        per_robot["guidance/rho_vk"] = r.stats.rho()
+        per_robot["behaviour/rho_vk"] = r.stats.rho()
     if r.stats.grid is not None:
-        per_robot["motion/area_coverage"] = r.stats.coverage()
+        per_robot["behaviour/area_coverage"] = r.stats.coverage()
     diag = {k: val.detach().reshape(-1).numpy() for k, val in r.agent.diagnostics().items()}
     for key, val in diag.items():
         per_robot[f"learning/{key}"] = np.broadcast_to(val, (len(r.recs),))
@@ -346,6 +351,9 @@ def _figures(r: _Run) -> None:
     """The controller matrix as a heat map and the trajectory so far, per robot."""
     C = agent_tensor(r.agent, "C", 3)
     s, n = r.s, r.s.steps
+    if n == r.fig_at:
+        return
+    r.fig_at = n
     stride = max(1, n // 4000)
     for i, rec in enumerate(r.recs):
         if C is not None:
