@@ -1,8 +1,11 @@
 """One small recorder for everything a run logs: ``record(key, value)``, ``dump(step)``.
 
 TensorBoard (``torch.utils.tensorboard``) is the one backend. Tags are namespaced
-(``motion/velocity``, ``guidance/rho_vk``, ``learning/tle``). Values recorded between two dumps
-are averaged, so a decimated dump does not alias the signal.
+(``behaviour/velocity``, ``guidance/k``, ``learning/tle``; docs/monitoring.md lists them).
+Values recorded between two dumps are averaged, so a decimated dump does not alias the signal.
+Each run also writes a Custom Scalars layout (:data:`LAYOUT`: behaviour first, learning last)
+and, at its end, one HParams session over the fixed columns :data:`HPARAM_COLUMNS` and
+:data:`METRIC_COLUMNS`, the same for every robot and experiment.
 """
 
 from __future__ import annotations
@@ -16,7 +19,41 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Recorder", "write_json", "write_npz"]
+#: The HParams table's hyperparameter columns, and whether each is a string (else a number).
+#: Every run lists all of them; a value that does not apply to a run is left empty.
+HPARAM_COLUMNS: dict[str, bool] = {
+    "experiment": True, "robot": True, "engine": True, "segments": False, "controller": True,
+    "teacher": True, "k": False, "k_sequence": True, "switch_every": False,
+    "connections": False, "gamma": False, "seed": False, "duration": False,
+}
+#: The HParams table's metric columns (keys of metrics.json that are measures of the run).
+METRIC_COLUMNS = ("mean_v", "mean_abs_v", "rho_vk", "area_coverage", "dist", "tts",
+                  "mean_abs_omega_z", "sim_seconds", "realtime_factor")
+#: The tag prefix of the final metrics (one point per run, read by the HParams tab only: it is
+#: left out of :data:`LAYOUT`, and its name sorts after the live groups in the Scalars and
+#: Time Series dashboards).
+FINAL_TAG = "~final/"
+#: The Custom Scalars layout: one chart per entry, what the robot does first.
+LAYOUT: dict[str, dict[str, list[Any]]] = {
+    "behaviour and guidance": {
+        "velocity v (m/s): per dump, 10-s and 1-min trailing means":
+            ["Multiline", ["behaviour/velocity", "motion/v_trailing_10s", "motion/v_trailing_1min"]],
+        "ρ(v, k) so far (switching k)": ["Multiline", ["behaviour/rho_vk"]],
+        "area coverage (% of the arena's boxes)": ["Multiline", ["behaviour/area_coverage"]],
+        "k (cross-motor shift)": ["Multiline", ["guidance/k"]],
+    },
+    "motion": {
+        "|ω_z| (rad/s)": ["Multiline", ["motion/abs_omega_z"]],
+        "γ (guidance factor)": ["Multiline", ["guidance/gamma"]],
+    },
+    "learning": {
+        "time-loop error and prediction error": ["Multiline", ["learning/tle", "learning/prediction_error"]],
+        "norms of C and A": ["Multiline", ["learning/norm_C", "learning/norm_A"]],
+    },
+}
+
+__all = ["Recorder", "write_json", "write_npz", "HPARAM_COLUMNS", "METRIC_COLUMNS", "FINAL_TAG",
+           "LAYOUT"]
 
 
 def write_json(path: Path, obj: Any) -> None:
@@ -57,6 +94,8 @@ class Recorder:
         self._writer = SummaryWriter(log_dir=str(self.logdir), flush_secs=30, purge_step=purge_step)
         self._sums: dict[str, float] = {}
         self._counts: dict[str, int] = {}
+        if purge_step is None:
+            self.layout()
 
     def record(self, key: str, value: float) -> None:
         """Add one value of scalar ``key`` (averaged with the others until the next dump)."""
@@ -91,59 +130,112 @@ class Recorder:
         self._writer.add_figure(key, fig, global_step=step, close=True)
 
     def heatmap(self, key: str, matrix: np.ndarray, step: int, title: str = "") -> None:
-        """Write a matrix (e.g. the controller matrix C) as a heat map figure."""
+        """Write a matrix (e.g. the controller matrix C, motors x sensors) as a heat map figure:
+        integer index ticks, rows labelled "motor i", columns "sensor j"."""
         from matplotlib.figure import Figure
+        from matplotlib.ticker import MaxNLocator
 
-        fig = Figure(figsize=(4, 3.2))
+        fig = Figure(figsize=(4.4, 3.6), layout="constrained")
         ax = fig.add_subplot()
         lim = float(np.abs(matrix).max()) or 1.0
         im = ax.imshow(matrix, cmap="RdBu_r", vmin=-lim, vmax=lim)
-        fig.colorbar(im, ax=ax)
-        ax.set_xlabel("sensor")
-        ax.set_ylabel("motor")
-        ax.set_title(title)
+        fig.colorbar(im, ax=ax, label="value (unitless)")
+        for axis, n in ((ax.xaxis, matrix.shape[1]), (ax.yaxis, matrix.shape[0])):
+            if n <= 16:
+                axis.set_ticks(range(n))
+            else:
+                axis.set_major_locator(MaxNLocator(integer=True))
+        ax.set_xlabel("sensor j")
+        ax.set_ylabel("motor i")
+        ax.set_title(title, fontsize=9)
         self.figure(key, fig, step)
 
     def trajectory(self, key: str, xy: np.ndarray, step: int,
                    bounds: tuple[tuple[float, float], tuple[float, float]] | None = None) -> None:
-        """Write an (x, y) trajectory as a figure (``bounds``: ``((x0, x1), (y0, y1))`` limits)."""
+        """Write an (x, y) trajectory as a figure (``bounds``: ``((x0, x1), (y0, y1))`` limits).
+
+        Start and end are marked; without ``bounds`` (a robot on an open floor, the ARMBAND)
+        an arrow marks its forward direction, +x (docs/robots.md).
+        """
         from matplotlib.figure import Figure
 
-        fig = Figure(figsize=(4, 4))
+        fig = Figure(figsize=(4.4, 4), layout="constrained")
         ax = fig.add_subplot()
-        ax.plot(xy[:, 0], xy[:, 1], lw=0.6)
-        ax.plot(xy[-1:, 0], xy[-1:, 1], "o", ms=4)
+        ax.plot(xy[:, 0], xy[:, 1], lw=0.6, label="centre of mass")
+        ax.plot(xy[:1, 0], xy[:1, 1], "o", color="tab:green", ms=4, label="start")
+        ax.plot(xy[-1:, 0], xy[-1:, 1], "o", color="tab:red", ms=4, label="now")
         if bounds is not None:
             (x0, x1), (y0, y1) = bounds
             ax.set_xlim(x0, x1)
             ax.set_ylim(y0, y1)
+        else:
+            ax.annotate("forward (+x)", xy=(0.97, 0.05), xytext=(0.62, 0.05),
+                        xycoords="axes fraction", va="center", fontsize=8,
+                        arrowprops={"arrowstyle": "->"})
         # with fixed arena limits adjust the box ("datalim" would override the limits)
         ax.set_aspect("equal", adjustable="box" if bounds is not None else "datalim")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
+        ax.legend(fontsize=7, loc="upper left")
         self.figure(key, fig, step)
 
-    def hparams(self, hparams: Mapping[str, Any], metrics: Mapping[str, float | None]) -> None:
-        """Write the final metrics against the run's hyperparameters (the HParams tab).
+    def layout(self) -> None:
+        """Write the Custom Scalars layout :data:`LAYOUT` (once per event file)."""
+        self._writer.add_custom_scalars(LAYOUT)
 
-        Written into the same event file as the scalars (``SummaryWriter.add_hparams`` would
-        open a second run directory). ``None`` metrics are left out.
+    def hparams(self, hparams: Mapping[str, Any], metrics: Mapping[str, Any]) -> None:
+        """Write the run's HParams session: the hyperparameters against the final metrics.
+
+        Every run declares the same columns (:data:`HPARAM_COLUMNS`, :data:`METRIC_COLUMNS`),
+        so runs of different robots and experiments under one log dir share one table; a value
+        that is missing or ``None`` is an empty cell. The metric values are written as one
+        scalar each under :data:`FINAL_TAG`, where the HParams tab reads them.
+
+        Raises:
+            ValueError: A key of ``hparams`` is not one of :data:`HPARAM_COLUMNS`.
         """
-        from torch.utils.tensorboard.summary import hparams as hp_summary
+        import time
 
-        clean_hp = {k: _hp_value(v) for k, v in hparams.items()}
-        clean_m = {
-            f"hparam/{k}": float(v)
-            for k, v in metrics.items()
-            if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-        }
-        exp, ssi, sei = hp_summary(clean_hp, clean_m)
-        fw = self._writer._get_file_writer()
-        fw.add_summary(exp)
-        fw.add_summary(ssi)
-        fw.add_summary(sei)
-        for k, v in clean_m.items():
-            self._writer.add_scalar(k, v)
+        from tensorboard.plugins.hparams import api_pb2, metadata
+        from tensorboard.plugins.hparams import plugin_data_pb2 as pd
+
+        unknown = sorted(set(hparams) - set(HPARAM_COLUMNS))
+        if unknown:
+            raise ValueError(f"Invalid hparams keys: {unknown} (allowed: {list(HPARAM_COLUMNS)})")
+        experiment = api_pb2.Experiment(
+            hparam_infos=[api_pb2.HParamInfo(name=k, type=api_pb2.DATA_TYPE_STRING if is_str
+                                             else api_pb2.DATA_TYPE_FLOAT64)
+                          for k, is_str in HPARAM_COLUMNS.items()],
+            metric_infos=[api_pb2.MetricInfo(name=api_pb2.MetricName(tag=FINAL_TAG + k),
+                                             display_name=k) for k in METRIC_COLUMNS],
+        )
+        # an empty group name: every run is its own row, named by its run directory
+        start = pd.SessionStartInfo(start_time_secs=time.time())
+        for k, v in hparams.items():
+            if v is None:
+                continue
+            if HPARAM_COLUMNS[k]:
+                start.hparams[k].string_value = str(v)
+            else:
+                start.hparams[k].number_value = float(v)
+        self._hp_event(pd.HParamsPluginData(experiment=experiment), metadata.EXPERIMENT_TAG)
+        self._hp_event(pd.HParamsPluginData(session_start_info=start), metadata.SESSION_START_INFO_TAG)
+        for k in METRIC_COLUMNS:
+            v = metrics.get(k)
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+                self._writer.add_scalar(FINAL_TAG + k, float(v))
+        end = pd.SessionEndInfo(status=api_pb2.STATUS_SUCCESS, end_time_secs=time.time())
+        self._hp_event(pd.HParamsPluginData(session_end_info=end), metadata.SESSION_END_INFO_TAG)
+
+    def _hp_event(self, data: Any, tag: str) -> None:
+        """One HParams plugin summary (``data``: an ``HParamsPluginData``) under ``tag``."""
+        from tensorboard.compat.proto.summary_pb2 import Summary
+        from tensorboard.plugins.hparams import metadata
+
+        summary = Summary()
+        summary.value.add(tag=tag, metadata=metadata.create_summary_metadata(data),
+                          tensor=metadata.NULL_TENSOR)
+        self._writer._get_file_writer().add_summary(summary)
 
     def flush(self) -> None:
         """Flush the event file."""
@@ -170,9 +262,3 @@ def _wait_for_newer_name(logdir: Path) -> None:
     if stamps:
         while int(time.time()) <= max(stamps):
             time.sleep(0.05)
-
-
-def _hp_value(v: Any) -> bool | int | float | str:
-    if isinstance(v, (bool, int, float, str)):
-        return v
-    return str(v)
