@@ -8,6 +8,7 @@ defaults:
   - _self_
   - experiment: null
   - override hydra/launcher: joblib   # used by -m only: local parallel jobs (n_jobs = cores)
+  - override hydra/help: gso_run      # gso-run --help (conf/hydra/help/gso_run.yaml)
 
 experiment_name: default
 duration: 60.0          # simulated seconds
@@ -33,4 +34,7 @@ hydra:
     dir: outputs/${experiment_name}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
     dir: multirun/${experiment_name}/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}
+    subdir: ${gso_job_name:${hydra.job.num},${hydra.job.override_dirname}}   # e.g. gamma=0.003,seed=2
+  callbacks:
+    report_hint:   # a multirun's last line: the gso-report command for its sweep
+      _target_: sims.runner.cli.ReportHint

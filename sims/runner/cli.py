@@ -10,7 +10,10 @@ file's location (``<repo>/sims/runner/cli.py`` -> ``<repo>/conf``); that is what
 (``pip install -e .``) gives. An installed console script does not find configs relative to the
 working directory, so the path is made absolute here, when ``main`` is called.
 
-``@hydra.main`` only calls :func:`run`, a plain function of the composed config.
+``@hydra.main`` only calls :func:`run`, a plain function of the composed config. ``main`` also
+silences PyBullet's import banner, resolves ``--cfg`` output (``--resolve``), leaves Hydra's
+``HYDRA_FULL_ERROR`` hint off the one-line errors, and a multirun ends with the ``gso-report``
+command for its sweep (:class:`ReportHint`).
 """
 
 from __future__ import annotations
@@ -18,18 +21,22 @@ from __future__ import annotations
 import inspect
 import json
 import logging
+import math
 import os
 import shutil
+import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.errors import InstantiationException
+from hydra.experimental.callback import Callback
 from hydra.utils import get_class, instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from gso_torch.protocols import AgentLike, TeacherLike
+from sims._stdio import import_quietly
 from sims.robots.protocol import RobotLike
 
 from . import checkpoint as _ck
@@ -37,11 +44,32 @@ from . import config as _config  # registers schemas and resolvers
 from .faults import FAULT_KEYS, FaultBounds
 from .loop import RunSpec, simulate
 
-__all__ = ["config_dir", "build", "run", "main"]
+__all__ = ["config_dir", "build", "run", "main", "final_line", "ReportHint", "GROUPS"]
 
 log = logging.getLogger(__name__)
 
 _HYDRA_FILES = {"config.yaml", "hydra.yaml", "overrides.yaml"}
+
+#: The user-facing config groups of ``conf/`` and their line in ``gso-run --help``.
+GROUPS = {
+    "robot": "the simulated robot (docs/robots.md)",
+    "controller": "the self-organising controller: semox (ARMBAND), sox, sox_mlp",
+    "teacher": "the guidance: which teaching signal, e.g. cross_motor (k), pairwise, none",
+    "experiment": "a paper figure's setup and sweep (fig2 ... fig6b, *_quick: 20 s) or the demo",
+}
+
+
+def _help_groups() -> str:
+    """The groups of :data:`GROUPS` with their options (the files in ``conf/<group>/``)."""
+    lines = []
+    for group, line in GROUPS.items():
+        options = sorted(p.stem for p in (config_dir() / group).glob("*.yaml"))
+        lines.append(f"  {group:<11} {line}\n  {'':<11} {', '.join(options)}")
+    return "\n".join(lines)
+
+
+if not OmegaConf.has_resolver("gso_help_groups"):
+    OmegaConf.register_new_resolver("gso_help_groups", _help_groups)
 
 
 def config_dir() -> Path:
@@ -83,6 +111,7 @@ def build(cfg: DictConfig) -> tuple[RobotLike, AgentLike, TeacherLike | None]:
     """
     from gso_torch import GuidedAgent
 
+    import_quietly("pybullet")  # its build banner, printed from C
     B = int(cfg.batch_size)
     try:
         robot = instantiate(cfg.robot, batch_size=B, _convert_="all")
@@ -141,20 +170,41 @@ def _run_configs(cfg: DictConfig, B: int) -> list[dict[str, Any]]:
 
 
 def _hparams(c: dict[str, Any]) -> dict[str, Any]:
+    """The HParams columns of one run (sims.runner.recorder.HPARAM_COLUMNS), as in force:
+    with ``teacher.switch_every`` set, k follows ``k_sequence`` (``k`` is left empty)."""
+    t = c["teacher"]
+    switching = t.get("switch_every") is not None
     keys = {
+        "experiment": c.get("experiment_name"),
         "robot": c["robot"].get("_target_", "").rsplit(".", 1)[-1].lower(),
         "engine": c["robot"].get("engine"),
         "segments": c["robot"].get("segments"),
         "controller": c["controller"].get("_target_", "").rsplit(".", 1)[-1],
-        "teacher": (c["teacher"].get("_target_") or "none").rsplit(".", 1)[-1],
-        "k": c["teacher"].get("k"),
-        "connections": c["teacher"].get("connections"),
-        "switch_every": c["teacher"].get("switch_every"),
+        "teacher": (t.get("_target_") or "none").rsplit(".", 1)[-1],
+        "k": None if switching else t.get("k"),
+        "k_sequence": ",".join(map(str, t.get("k_sequence") or [])) if switching else None,
+        "switch_every": t.get("switch_every"),
+        "connections": t.get("connections"),
         "gamma": c["guidance"]["gamma"],
         "seed": c["seed"],
         "duration": c["duration"],
     }
     return {k: v for k, v in keys.items() if v is not None}
+
+
+def final_line(m: dict[str, Any], robots: int = 1) -> str:
+    """The last line of a run: status and the rounded main measures of robot 0.
+
+    ``n/a`` where a measure does not apply (ρ without a switching k, coverage without an arena).
+    """
+    def num(key: str, fmt: str, unit: str = "") -> str:
+        v = m.get(key)
+        return "n/a" if v is None or not math.isfinite(v) else f"{v:{fmt}}{unit}"
+
+    who = f" (robot 0 of {robots})" if robots > 1 else ""
+    return (f"gso-run: {m.get('status')}{who}, {m.get('sim_seconds', 0.0):.0f} s simulated: "
+            f"v = {num('mean_v', '+.3f', ' m/s')}, |v| = {num('mean_abs_v', '.3f', ' m/s')}, "
+            f"ρ(v,k) = {num('rho_vk', '+.2f')}, coverage = {num('area_coverage', '.2f', ' %')}")
 
 
 def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
@@ -217,7 +267,7 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     finally:
         robot.close()
     m0 = json.loads((run_dirs[0] / "metrics.json").read_text())
-    log.info("done: status %s, <v> %s, <|v|> %s", m0["status"], m0["mean_v"], m0["mean_abs_v"])
+    log.info("done: status %s", m0["status"])
     from sims.report import plot_run
 
     plots = [plot_run(d) for d in run_dirs]
@@ -225,6 +275,7 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     print(f"Plot: {plots[0]}" + (f" (and {len(plots) - 1} more)" if B > 1 else ""))
     print(f"Metrics: {run_dirs[0] / 'metrics.json'}")
     print(f"Open TensorBoard: tensorboard --logdir {run_dir}")
+    print(final_line(m0, B))
     return m0
 
 
@@ -283,6 +334,7 @@ def _task(cfg: DictConfig) -> None:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
         _config.validate(cfg)
+        _config.check_overrides(cfg, list(HydraConfig.get().overrides.task))
         if not (cfg.resume and _ck.finished_status(run_dir) is not None):
             _ck.check_output_dir(run_dir, float(cfg.faults.min_free_mb))
         run(cfg, run_dir)
@@ -292,9 +344,42 @@ def _task(cfg: DictConfig) -> None:
         raise
 
 
+class ReportHint(Callback):
+    """Hydra callback (``hydra.callbacks.report_hint``): a multirun's last line is the
+    ``gso-report`` command for its sweep dir."""
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        print(f"Sweep done. Report: gso-report {config.hydra.sweep.dir}", flush=True)
+
+
+class _NoHydraHint:
+    """``sys.stderr`` without Hydra's "Set the environment variable HYDRA_FULL_ERROR=1" line
+    (the errors of gso-run are one line that names the key; HYDRA_FULL_ERROR=1 still works)."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        if "HYDRA_FULL_ERROR" in text:
+            return len(text)
+        return self._stream.write(text)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
 def main() -> None:
     """Console entry point ``gso-run`` (a Hydra app over ``conf/``)."""
-    hydra.main(version_base="1.3", config_path=str(config_dir()), config_name="config")(_task)()
+    import_quietly("pybullet")
+    argv = sys.argv[1:]
+    if any(a in ("--cfg", "-c") or a.startswith("--cfg=") for a in argv) and "--resolve" not in argv:
+        sys.argv.append("--resolve")
+    stderr = sys.stderr
+    sys.stderr = _NoHydraHint(stderr)
+    try:
+        hydra.main(version_base="1.3", config_path=str(config_dir()), config_name="config")(_task)()
+    finally:
+        sys.stderr = stderr
 
 
 if __name__ == "__main__":

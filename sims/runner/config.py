@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -51,6 +52,7 @@ __all__ = [
     "CrossSensorTeacherConfig",
     "check_keys",
     "validate",
+    "check_overrides",
     "register",
 ]
 
@@ -470,6 +472,41 @@ def _gso_hydra_subdir(resume: Any) -> str | None:
     return None if bool(resume) else ".hydra"
 
 
+#: Overrides left out of a sweep job's directory name (they do not tell the jobs apart).
+_NOT_IN_JOB_NAME = ("experiment", "resume", "progress")
+
+
+def _gso_job_name(num: Any, override_dirname: Any) -> str:
+    """A sweep job's directory (and TensorBoard run) name from its overrides:
+    ``guidance.gamma=0.003,seed=2`` -> ``gamma=0.003,seed=2`` (the last part of each key);
+    the job number where no override is left."""
+    parts = []
+    for item in str(override_dirname or "").split(","):
+        key, eq, value = item.partition("=")
+        if not eq or key.lstrip("+~") in _NOT_IN_JOB_NAME:
+            continue
+        parts.append(f"{key.lstrip('+~').rsplit('.', 1)[-1]}={value}".replace("/", "_"))
+    return ",".join(parts) or str(num)
+
+
+def check_overrides(cfg: DictConfig, overrides: Sequence[str]) -> None:
+    """Refuse a command-line override that another key of ``cfg`` makes void.
+
+    ``teacher.k`` with ``teacher.switch_every`` set: k then follows ``teacher.k_sequence``.
+
+    Raises:
+        ConfigError: Naming the overridden key, the key that overrides it and what to set.
+    """
+    keys = {o.partition("=")[0].lstrip("+~") for o in overrides}
+    t = cfg.get("teacher")
+    if "teacher.k" in keys and t is not None and t.get("switch_every") is not None:
+        raise ConfigError(
+            f"gso-run: teacher.k={t.get('k')} has no effect with teacher.switch_every="
+            f"{t.switch_every}: k follows teacher.k_sequence={list(t.k_sequence)}; for a fixed k "
+            "set teacher.switch_every=null, or give the values as teacher.k_sequence=[...]"
+        )
+
+
 def register() -> None:
     """Register the schemas and resolvers (idempotent)."""
     cs = ConfigStore.instance()
@@ -488,7 +525,7 @@ def register() -> None:
     ):
         cs.store(group=f"schema/{group}", name=name, node=node)
     for name, fn in (("gso_gamma", _gso_gamma), ("gso_any_positive", _gso_any_positive),
-                     ("gso_hydra_subdir", _gso_hydra_subdir)):
+                     ("gso_hydra_subdir", _gso_hydra_subdir), ("gso_job_name", _gso_job_name)):
         if not OmegaConf.has_resolver(name):
             OmegaConf.register_new_resolver(name, fn)
     robot_configs.register()
