@@ -41,6 +41,22 @@ COLUMNS = ("mean_v", "mean_abs_v", "mean_v_2nd_half", "against_k_pct", "rho_vk",
            "area_coverage", "coverage_rel_pct", "mean_abs_omega_z")
 #: columns derived from a run's time series (not in metrics.json)
 DERIVED = ("mean_v_2nd_half", "against_k_pct")
+#: What each column of summary.md means (its footnote explains the columns it shows).
+COLUMN_NOTES = {
+    "mean_v": "⟨v⟩: mean signed velocity over the run (m/s)",
+    "mean_abs_v": "⟨|v|⟩: mean speed (m/s)",
+    "mean_v_2nd_half": "⟨v⟩ over the second half of the run (m/s)",
+    "against_k_pct": "% of the run's non-overlapping 10-s windows in which the mean of v·D "
+                     "(D = 2k − 1) is below −0.1 m/s, i.e. the robot moves against the guided "
+                     "direction",
+    "rho_vk": "ρ(v, k): correlation of v with D = 2k − 1 (needs a switching k)",
+    "dist": "distance rolled, ∫v dt, in segment lengths",
+    "tts": "time to start (s): the first t where the mean of v·D over [t, t + 10 s] exceeds "
+           "0.2 m/s; (n) counts the runs that started",
+    "area_coverage": "% of the 300 × 300 boxes of the arena visited",
+    "coverage_rel_pct": "area coverage in % of the mean coverage at the smallest swept value",
+    "mean_abs_omega_z": "⟨|ω_z|⟩: mean absolute yaw rate (rad/s)",
+}
 
 
 @dataclass
@@ -167,7 +183,8 @@ def summarize(runs: list[Run], key: str) -> list[dict[str, Any]]:
 # ------------------------------------------------------------------------------ output
 
 
-def _write_tables(rows: list[dict[str, Any]], out: Path, exp: str) -> None:
+def _write_tables(rows: list[dict[str, Any]], out: Path, exp: str,
+                  notes: list[str] | None = None) -> None:
     if not rows:
         return
     with open(out / "summary.csv", "w", newline="") as f:
@@ -185,8 +202,12 @@ def _write_tables(rows: list[dict[str, Any]], out: Path, exp: str) -> None:
             cells.append("—" if n == 0 else f"{m:.3g} ± {s:.2g}" + (f" ({n})" if n != r["n"] else ""))
         cells.append(str(r["completed"]))
         lines.append("| " + " | ".join(cells) + " |")
-    lines += ["", "mean ± std over runs; (n) where a measure exists for fewer runs (tts: runs that "
-              "started). coverage_rel_pct: % of the mean coverage at the smallest swept value."]
+    lines += ["", "value: the swept parameter; n: runs; completed: runs that ran to the end. Each "
+              "measure is mean ± std over the runs, with (n) where it exists for fewer runs; "
+              "— where it exists for none.", ""]
+    lines += [f"- {c}: {COLUMN_NOTES[c]}" for c in shown]
+    if notes:
+        lines += ["", *[f"Note: {n}" for n in notes]]
     (out / "summary.md").write_text("\n".join(lines) + "\n")
 
 
@@ -198,6 +219,8 @@ def _errorbar(ax, rows, col: str, label: str, log_x: bool) -> None:
     if log_x and np.any(x > 0):
         pos = x[x > 0]
         ax.set_xscale("symlog", linthresh=float(pos.min()))
+        ax.set_xticks(x, [f"{v:g}" for v in x], rotation=45 if x.size > 4 else 0)
+        ax.minorticks_off()
     ax.set_ylabel(label)
     ax.grid(alpha=0.3)
 
@@ -212,7 +235,12 @@ def _sweep_figure(rows, panels, xlabel: str, title: str, path: Path, log_x: bool
             _errorbar(ax, rows, col, label, log_x)
         if len(group) > 1:
             ax.legend()
-            ax.set_ylabel("")
+            names = [label.rsplit(" (", 1) for _, label in group]
+            units = {n[1] for n in names if len(n) == 2}
+            if len(units) == 1 and all(len(n) == 2 for n in names):
+                ax.set_ylabel(", ".join(n[0] for n in names) + f" ({units.pop()}")
+            else:
+                ax.set_ylabel(", ".join(label for _, label in group))
         ax.set_xlabel(xlabel)
     fig.suptitle(title)
     fig.savefig(path, dpi=120)
@@ -225,31 +253,48 @@ def _pick(runs: list[Run], key: str, want: float) -> list[Run]:
     return [r for r in runs if _param_value(r, key) == best][:3]
 
 
-def _time_figure(runs: list[Run], window_s: float, title: str, path: Path, with_d: bool) -> None:
+def _time_figure(runs: list[Run], window_s: float, title: str, path: Path, with_d: bool) -> str | None:
+    """v's trailing mean over ``window_s`` (:func:`sims.metrics.trailing_mean`, drawn from the
+    first full window on) for each run, and D = 2k − 1.
+
+    Returns:
+        ``None``, or why the panel is empty (no run is as long as the window).
+    """
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(8, 3.6), layout="constrained")
     ax = fig.add_subplot()
+    empty = None
+    longest = 0.0
     for r in runs:
         ts = r.series()
         dt = float(ts["dt"])
-        sm = M.sliding_mean(ts["v"], max(1, int(round(window_s / dt))))
-        if sm.size == 0:
-            sm = np.array([ts["v"].mean()])
-        stride = max(1, sm.size // 3000)
-        ax.plot((np.arange(sm.size) * dt)[::stride], sm[::stride], lw=0.8,
-                label=f"seed {r.get('seed')}")
+        w = max(1, int(round(window_s / dt)))
+        longest = max(longest, ts["v"].size * dt)
+        if ts["v"].size < w:
+            continue
+        tm = M.trailing_mean(ts["v"], w)[w - 1:]
+        t = (np.arange(tm.size) + w) * dt
+        stride = max(1, tm.size // 3000)
+        ax.plot(t[::stride], tm[::stride], lw=0.8, label=f"seed {r.get('seed')}")
     if with_d and runs and "k" in runs[0].series():
         ts = runs[0].series()
         ax.step(ts["t"][::10], M.direction_signal(ts["k"])[::10], "k--", lw=0.8, where="post",
                 label="D = 2k − 1")
+    if not ax.lines or (with_d and len(ax.lines) == 1):
+        empty = (f"{path.name} has no curve: its {window_s:g}-s window is longer than the runs "
+                 f"({longest:g} s simulated); run the sweep for longer than {window_s:g} s")
+        ax.text(0.5, 0.5, "no curve:\n" + empty.split(": ", 1)[1], transform=ax.transAxes,
+                ha="center", va="center", wrap=True)
     g = runs[0].get("guidance.gamma") if runs else None
     ax.set_title(f"{title} (γ_S = {g})")
     ax.set_xlabel("t (s)")
-    ax.set_ylabel(f"v̄ ({window_s:g}-s sliding mean, m/s)")
+    ax.set_ylabel(f"v, {M.trailing_label(window_s)} (m/s)")
     ax.axhline(0, color="gray", lw=0.5)
-    ax.legend(fontsize=7)
+    if ax.lines:
+        ax.legend(fontsize=7)
     fig.savefig(path, dpi=120)
+    return empty
 
 
 def _trajectories(runs: list[Run], path: Path) -> None:
@@ -277,8 +322,9 @@ def _trajectories(runs: list[Run], path: Path) -> None:
 
 
 def plot_run(run_dir: str | Path, path: str | Path | None = None) -> Path:
-    """One run's picture: v with its 10-s sliding mean (and D if k is taught) over time, and the
-    centre-of-mass trajectory. Written next to the run's ``metrics.json`` as ``run.png``."""
+    """One run's picture: v with its 10-s trailing mean (and D if k is taught) over time, and the
+    centre-of-mass trajectory (start, end, forward = +x). Written next to the run's
+    ``metrics.json`` as ``run.png``."""
     from matplotlib.figure import Figure
 
     run_dir = Path(run_dir)
@@ -286,11 +332,14 @@ def plot_run(run_dir: str | Path, path: str | Path | None = None) -> Path:
     dt = float(ts["dt"])
     fig = Figure(figsize=(11, 3.6), layout="constrained")
     ax = fig.add_subplot(1, 3, (1, 2))
-    t = np.arange(ts["v"].size) * dt
+    t = np.arange(1, ts["v"].size + 1) * dt
     stride = max(1, t.size // 5000)
     ax.plot(t[::stride], ts["v"][::stride], lw=0.4, color="0.7", label="v")
-    sm = M.sliding_mean(ts["v"], max(1, int(round(10.0 / dt))))
-    ax.plot(t[: sm.size][::stride], sm[::stride], lw=1.0, label="10-s mean")
+    window_s = M.WINDOWS_S["10s"]
+    w = max(1, int(round(window_s / dt)))
+    if ts["v"].size >= w:
+        tm = M.trailing_mean(ts["v"], w)
+        ax.plot(t[w - 1 :: stride], tm[w - 1 :: stride], lw=1.0, label=M.trailing_label(window_s))
     if "k" in ts:
         ax.step(t[::stride], M.direction_signal(ts["k"])[::stride], "k--", lw=0.8, where="post",
                 label="D = 2k − 1")
@@ -301,11 +350,15 @@ def plot_run(run_dir: str | Path, path: str | Path | None = None) -> Path:
     ax2 = fig.add_subplot(1, 3, 3)
     xy = ts["com_xy"]
     ax2.plot(xy[::stride, 0], xy[::stride, 1], lw=0.6)
-    ax2.plot(xy[:1, 0], xy[:1, 1], "go", ms=4)
+    ax2.plot(xy[:1, 0], xy[:1, 1], "o", color="tab:green", ms=4, label="start")
+    ax2.plot(xy[-1:, 0], xy[-1:, 1], "o", color="tab:red", ms=4, label="end")
+    ax2.annotate("forward (+x)", xy=(0.97, 0.05), xytext=(0.62, 0.05), xycoords="axes fraction",
+                 va="center", fontsize=8, arrowprops={"arrowstyle": "->"})
     ax2.set_aspect("equal", adjustable="datalim")
     ax2.set_xlabel("x (m)")
     ax2.set_ylabel("y (m)")
-    ax2.set_title("trajectory")
+    ax2.set_title("trajectory (centre of mass)")
+    ax2.legend(fontsize=7, loc="upper left")
     out = Path(path) if path is not None else run_dir / "run.png"
     fig.savefig(out, dpi=100)
     return out
@@ -315,7 +368,8 @@ def report(sweep_dir: str | Path, out: str | Path | None = None) -> dict[str, An
     """Write the figures and tables of the sweep in ``sweep_dir``.
 
     Returns:
-        ``{"experiment": ..., "param": ..., "rows": [...], "files": [...]}``.
+        ``{"experiment": ..., "param": ..., "rows": [...], "files": [...], "notes": [...]}``;
+        ``notes`` says why a panel is empty (also in summary.md).
 
     Raises:
         ValueError: If there are no runs, or runs of several experiments.
@@ -331,7 +385,7 @@ def report(sweep_dir: str | Path, out: str | Path | None = None) -> dict[str, An
     rows = summarize(runs, key)
     out = Path(out) if out is not None else Path(sweep_dir) / "report"
     out.mkdir(parents=True, exist_ok=True)
-    _write_tables(rows, out, exp)
+    notes: list[str] = []
     log_x = key == "guidance.gamma"
     if exp == "fig2":
         _sweep_figure(rows, [[("coverage_rel_pct", "area coverage (% of γ = 0)")],
@@ -339,21 +393,26 @@ def report(sweep_dir: str | Path, out: str | Path | None = None) -> dict[str, An
                       xlabel, "Fig. 2a: TWOWHEELED, pairwise teacher", out / "fig2a.png", log_x)
         _trajectories(runs, out / "fig2b.png")
     elif exp == "fig4":
-        _sweep_figure(rows, [[("mean_v", "⟨v⟩"), ("mean_abs_v", "⟨|v|⟩")]], xlabel,
-                      "Fig. 4a: ARMBAND, k = 1 (m/s)", out / "fig4a.png", log_x)
-        _time_figure(_pick(runs, key, 0.003), 60.0, "Fig. 4b", out / "fig4b.png", with_d=False)
+        _sweep_figure(rows, [[("mean_v", "⟨v⟩ (m/s)"), ("mean_abs_v", "⟨|v|⟩ (m/s)")]], xlabel,
+                      "Fig. 4a: ARMBAND, k = 1", out / "fig4a.png", log_x)
+        notes.append(_time_figure(_pick(runs, key, 0.003), 60.0, "Fig. 4b", out / "fig4b.png",
+                                  with_d=False) or "")
     elif exp == "fig5":
         _sweep_figure(rows, [[("mean_abs_v", "⟨|v|⟩ (m/s)")], [("rho_vk", "ρ(v, k)")]], xlabel,
                       "Fig. 5a: ARMBAND, k switched", out / "fig5a.png", log_x)
-        _time_figure(_pick(runs, key, 0.003), 10.0, "Fig. 5b", out / "fig5b.png", with_d=True)
+        notes.append(_time_figure(_pick(runs, key, 0.003), 10.0, "Fig. 5b", out / "fig5b.png",
+                                  with_d=True) or "")
     elif exp in ("fig6a", "fig6b"):
         _sweep_figure(rows, [[("dist", "dist (segment lengths)")], [("tts", "tts (s)")]], xlabel,
                       f"Fig. {exp[3:]}: ARMBAND, k = 1, γ = 0.003", out / f"{exp}.png", False)
     else:
         cols = [c for c in ("mean_v", "mean_abs_v") if any(r[f"{c}_n"] for r in rows)]
-        _sweep_figure(rows, [[(c, c) for c in cols]], xlabel, exp, out / f"{exp}.png", log_x)
+        _sweep_figure(rows, [[(c, f"{c} (m/s)") for c in cols]], xlabel, exp, out / f"{exp}.png",
+                      log_x)
+    notes = [n for n in notes if n]
+    _write_tables(rows, out, exp, notes)
     files = sorted(str(p) for p in out.iterdir())
-    return {"experiment": exp, "param": key, "rows": rows, "files": files}
+    return {"experiment": exp, "param": key, "rows": rows, "files": files, "notes": notes}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -370,6 +429,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{res['experiment']}: {len(res['rows'])} values of {res['param']}")
     for f in res["files"]:
         print(f"  {f}")
+    for n in res["notes"]:
+        print(f"gso-report: note: {n}")
 
 
 if __name__ == "__main__":
