@@ -111,7 +111,7 @@ def scalars(tb: Path) -> dict[str, list[tuple[int, float]]]:
     acc = EventAccumulator(str(tb), size_guidance={"scalars": 0})
     acc.Reload()
     return {t: [(e.step, e.value) for e in acc.Scalars(t)] for t in acc.Tags()["scalars"]
-            if not t.startswith("hparam/")}
+            if not t.startswith("~final/")}
 
 
 def assert_same_run(a: Path, b: Path) -> None:
@@ -259,15 +259,16 @@ def test_sweep_resume_skips_finished_and_resumes_interrupted(tmp_path) -> None:
             "hydra.launcher.n_jobs=1", f"hydra.sweep.dir={sweep}")
     r = gso_run(*args, conf=conf, env={"GSO_TEST_KILL_STEP": "170", "GSO_TEST_KILL_SEED": "2"})
     assert r.returncode == 0, r.stderr
-    assert json.loads((sweep / "0" / "metrics.json").read_text())["status"] == "completed"
-    assert json.loads((sweep / "1" / "metrics.json").read_text())["status"].startswith("interrupted")
-    done0 = (sweep / "0" / "metrics.json").stat().st_mtime_ns
+    job1, job2 = (next(sweep.glob(f"*seed={s}*")) for s in (1, 2))  # jobs named by overrides
+    assert json.loads((job1 / "metrics.json").read_text())["status"] == "completed"
+    assert json.loads((job2 / "metrics.json").read_text())["status"].startswith("interrupted")
+    done0 = (job1 / "metrics.json").stat().st_mtime_ns
     r = gso_run(*args, "resume=true", conf=conf)
     assert r.returncode == 0, r.stderr
     assert "already completed" in r.stdout and "resuming" in r.stdout
-    assert (sweep / "0" / "metrics.json").stat().st_mtime_ns == done0
+    assert (job1 / "metrics.json").stat().st_mtime_ns == done0
     R.run(cfg(*[a for a in BASE if not a.startswith("seed")], "seed=2"), tmp_path / "ref")
-    assert_same_run(tmp_path / "ref", sweep / "1")
+    assert_same_run(tmp_path / "ref", job2)
 
 
 # ------------------------------------------------------------------ numerical faults

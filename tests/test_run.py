@@ -63,13 +63,13 @@ def test_armband_end_to_end(tmp_path: Path) -> None:
     assert m["area_coverage"] is None
     assert set(ts["k"]) == {1}
     tags = scalars(out / "tb")
-    for tag in ("motion/velocity", "motion/v_mean_10s", "motion/v_mean_1min", "guidance/gamma",
+    for tag in ("behaviour/velocity", "motion/v_trailing_10s", "motion/v_trailing_1min", "guidance/gamma",
                 "guidance/k", "motion/abs_omega_z", "learning/tle", "learning/prediction_error",
                 "learning/norm_C", "learning/norm_A"):
         assert tag in tags, tag
-    assert tags["motion/velocity"].size == 30  # 300 steps / log_every 10
+    assert tags["behaviour/velocity"].size == 30  # 300 steps / log_every 10
     # logged velocity = means of the saved series over each 10-step block
-    np.testing.assert_allclose(tags["motion/velocity"], ts["v"].reshape(30, 10).mean(1), rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(tags["behaviour/velocity"], ts["v"].reshape(30, 10).mean(1), rtol=1e-5, atol=1e-7)
     np.testing.assert_allclose(tags["guidance/gamma"], 0.003, rtol=1e-6)
     cfg = (out / "config.yaml").read_text()
     assert "gamma_teach: 0.003" in cfg and "experiment_name" in cfg
@@ -103,8 +103,8 @@ def test_twowheeled_end_to_end(tmp_path: Path) -> None:
     )
     assert 0 < m["area_coverage"] < 100
     tags = scalars(out / "tb")
-    assert "motion/area_coverage" in tags and "guidance/rho_vk" not in tags
-    assert tags["motion/area_coverage"][-1] == pytest.approx(m["area_coverage"], rel=1e-5)
+    assert "behaviour/area_coverage" in tags and "behaviour/rho_vk" not in tags
+    assert tags["behaviour/area_coverage"][-1] == pytest.approx(m["area_coverage"], rel=1e-5)
 
 
 def test_batched_run_matches_metrics_per_robot(compose_cfg, tmp_path: Path) -> None:
@@ -121,7 +121,7 @@ def test_batched_run_matches_metrics_per_robot(compose_cfg, tmp_path: Path) -> N
         assert m["rho_vk"] == pytest.approx(M.rho_vk(ts["v"], ts["k"]))
         assert m["tts"] == M.time_to_start(ts["v"], 0.01, direction=M.direction_signal(ts["k"]))
         tags = scalars(d / "tb")
-        assert tags["guidance/rho_vk"][-1] == pytest.approx(m["rho_vk"], abs=1e-6)
+        assert tags["behaviour/rho_vk"][-1] == pytest.approx(m["rho_vk"], abs=1e-6)
         assert "seed: " + str(4 + b) in (d / "config.yaml").read_text()
 
 

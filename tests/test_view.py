@@ -1,0 +1,186 @@
+"""What a user meets: TensorBoard's layout and HParams table, the figures, the CLI's messages.
+
+The HParams table is read back through the TensorBoard HParams plugin's own HTTP API (what the
+dashboard asks), over the event files of runs of different robots and experiments.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from sims import metrics as M
+from sims.runner import config as C
+from sims.runner.cli import GROUPS, ReportHint, final_line, run
+from sims.runner.recorder import FINAL_TAG, HPARAM_COLUMNS, LAYOUT, METRIC_COLUMNS
+
+REPO = Path(__file__).resolve().parent.parent
+FAST = ("duration=2", "progress=false", "log_every=10")
+
+
+def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    env["PYTHONPATH"] = f"{REPO}{os.pathsep}{env.get('PYTHONPATH', '')}"
+    return subprocess.run([sys.executable, "-m", "sims.runner", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=120)
+
+
+def hparams_api(logdir: Path) -> tuple[dict, dict]:
+    """(experiment, session groups) as the HParams plugin serves them to the dashboard."""
+    from tensorboard.backend.event_processing import data_provider
+    from tensorboard.backend.event_processing import plugin_event_multiplexer as pem
+    from tensorboard.plugins import base_plugin
+    from tensorboard.plugins.hparams import hparams_plugin
+    from werkzeug import Request
+    from werkzeug.test import Client
+
+    mux = pem.EventMultiplexer()
+    mux.AddRunsFromDirectory(str(logdir))
+    mux.Reload()
+    ctx = base_plugin.TBContext(logdir=str(logdir), multiplexer=mux,
+                                data_provider=data_provider.MultiplexerDataProvider(mux, str(logdir)))
+    apps = hparams_plugin.HParamsPlugin(ctx).get_plugin_apps()
+
+    def app(environ, start_response):
+        return apps[Request(environ).path](environ, start_response)
+
+    client = Client(app)
+    exp = json.loads(client.post("/experiment", json={"experimentName": ""}).get_data())
+    statuses = ["STATUS_UNKNOWN", "STATUS_SUCCESS", "STATUS_FAILURE", "STATUS_RUNNING"]
+    groups = json.loads(client.post("/session_groups", json={
+        "experimentName": "", "allowedStatuses": statuses, "colParams": [], "startIndex": 0,
+        "sliceSize": 100}).get_data())
+    return exp, groups
+
+
+@pytest.fixture(scope="module")
+def two_runs(tmp_path_factory) -> Path:
+    """A ring (cross-motor k switched) and a wheeled robot (pairwise) under one log dir."""
+    from hydra import compose, initialize_config_dir
+
+    import conftest  # noqa: F401  (the fake robots)
+
+    root = tmp_path_factory.mktemp("logs")
+    for name, overrides in (
+        ("ring", ("robot=fake_ring", "teacher=cross_motor", "teacher.switch_every=50",
+                  "experiment_name=fig5", "guidance.gamma=0.003", "figure_every=2")),
+        ("wheeled", ("robot=fake_wheeled", "controller=sox", "teacher=pairwise",
+                     "experiment_name=fig2", "guidance.gamma=0.01", "figure_every=1")),
+    ):
+        with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+            cfg = compose(config_name="config", overrides=[*overrides, *FAST])
+        run(cfg, root / name)
+    return root
+
+
+def test_hparams_one_column_set_across_robots_and_experiments(two_runs: Path) -> None:
+    exp, groups = hparams_api(two_runs)
+    assert [h["name"] for h in exp["hparamInfos"]] == sorted(HPARAM_COLUMNS)
+    assert [m["name"]["tag"] for m in exp["metricInfos"]] == [FINAL_TAG + k for k in METRIC_COLUMNS]
+    assert not {"batch_index", "batch_size", "seed", "control_dt"} & {
+        m["displayName"] for m in exp["metricInfos"]}
+    rows = {g["name"]: g for g in groups["sessionGroups"]}
+    assert set(rows) == {"ring/tb", "wheeled/tb"}
+    ring, wheeled = rows["ring/tb"]["hparams"], rows["wheeled/tb"]["hparams"]
+    assert ring["experiment"] == "fig5" and wheeled["experiment"] == "fig2"
+    # k switches: k_sequence and switch_every are in force, the fixed k is empty
+    assert ring["k_sequence"] == "0,1" and ring["switch_every"] == 50 and "k" not in ring
+    assert ring["segments"] == 4 and "segments" not in wheeled  # empty cell, same column
+    values = {name: {m["name"]["tag"][len(FINAL_TAG):]: m["value"] for m in g["sessions"][0]["metricValues"]}
+              for name, g in rows.items()}
+    ring_m = json.loads((two_runs / "ring" / "metrics.json").read_text())
+    assert values["ring/tb"]["rho_vk"] == pytest.approx(ring_m["rho_vk"], abs=1e-6)
+    assert "area_coverage" in values["wheeled/tb"] and "area_coverage" not in values["ring/tb"]
+
+
+def test_tensorboard_tags_layout_and_images(two_runs: Path) -> None:
+    layout_tags = {t for cat in LAYOUT.values() for chart in cat.values() for t in chart[1]}
+    for name in ("ring", "wheeled"):
+        acc = EventAccumulator(str(two_runs / name / "tb"), size_guidance={"scalars": 0, "images": 0})
+        acc.Reload()
+        tags = acc.Tags()
+        assert not [t for t in tags["scalars"] if t.startswith("hparam/")]
+        live = {t for t in tags["scalars"] if not t.startswith(FINAL_TAG)}
+        shown = {t for t in live if t.split("/")[0] in ("behaviour", "motion", "guidance")}
+        assert shown <= layout_tags, shown - layout_tags
+        assert "behaviour/velocity" in live
+        # one image per figure step, also where the last figure step is the end of the run
+        for tag in ("learning/C", "motion/trajectory"):
+            steps = [e.step for e in acc.Images(tag)]
+            assert len(steps) == len(set(steps)) and steps[-1] == 200, (tag, steps)
+        # the one windowed mean: the logged value at each dump is the trailing mean there
+        v = np.load(two_runs / name / "timeseries.npz")["v"]
+        for key, window_s in M.WINDOWS_S.items():
+            ev = acc.Scalars(f"motion/v_trailing_{key}")
+            want = M.trailing_mean(v, int(round(window_s / 0.01)))[[e.step - 1 for e in ev]]
+            np.testing.assert_allclose([e.value for e in ev], want, rtol=1e-5, atol=1e-7)
+
+
+def test_trailing_mean_is_the_one_window() -> None:
+    v = np.arange(10.0)
+    np.testing.assert_allclose(M.trailing_mean(v, 3), [0, 0.5, 1, 2, 3, 4, 5, 6, 7, 8])
+    for end in (1, 2, 5, 10):
+        assert M.window_mean(v, end, 3) == pytest.approx(M.trailing_mean(v, 3)[end - 1])
+    assert M.trailing_label(10.0) == "10-s trailing mean"
+    with pytest.raises(ValueError, match="window"):
+        M.trailing_mean(v, 0)
+
+
+def test_help_names_the_app_groups_and_examples(tmp_path: Path) -> None:
+    r = cli("--help", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = r.stdout
+    assert out.startswith("gso-run: ") and "powered by Hydra" not in out
+    for group in GROUPS:
+        assert f"\n  {group} " in out
+    assert "armband, twowheeled" in out and "schema/" not in out
+    assert "== Examples ==" in out and "gso-run -m experiment=fig4_quick" in out
+    for noise in ("pybullet build time", "argv[0]"):
+        assert noise not in out + r.stderr
+
+
+def test_cfg_is_resolved_and_errors_have_no_hydra_hint(tmp_path: Path) -> None:
+    r = cli("--cfg", "job", "experiment=fig4", "guidance.gamma=0.003", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "gamma_teach: 0.003" in r.stdout and "${" not in r.stdout
+    r = cli("+guidance.gama=0.01", cwd=tmp_path)
+    assert r.returncode == 1
+    assert "unknown key guidance.gama" in r.stderr and "HYDRA_FULL_ERROR" not in r.stderr
+
+
+def test_teacher_k_with_switch_every_is_refused(tmp_path: Path, compose_cfg) -> None:
+    cfg = compose_cfg("experiment=fig5", hydra=False)
+    with pytest.raises(C.ConfigError, match=r"teacher.k=1 has no effect with teacher.switch_every"):
+        C.check_overrides(OmegaConf.merge(cfg, {"teacher": {"k": 1}}), ["experiment=fig5", "teacher.k=1"])
+    C.check_overrides(cfg, ["experiment=fig5"])  # the experiment's own k: not refused
+    C.check_overrides(compose_cfg("teacher.k=-1", hydra=False), ["teacher.k=-1"])  # fixed k
+    r = cli("experiment=fig5", "teacher.k=1", "duration=1", f"hydra.run.dir={tmp_path / 'r'}",
+            cwd=tmp_path)
+    assert r.returncode == 1 and "k follows teacher.k_sequence=[0, 1]" in r.stderr
+    assert not (tmp_path / "r").exists()
+
+
+def test_sweep_job_names_say_the_parameters() -> None:
+    name = C._gso_job_name
+    assert name(3, "experiment=fig4_quick,guidance.gamma=0.003,seed=2") == "gamma=0.003,seed=2"
+    assert name(3, "resume=true,robot.segments=13,teacher.connections=4") == "segments=13,connections=4"
+    assert name(5, "") == "5" and name(0, "experiment=fig4") == "0"
+    assert name(1, "+robot.mesh=a/b") == "mesh=a_b"
+
+
+def test_final_line_and_report_hint(capsys) -> None:
+    m = {"status": "completed", "sim_seconds": 20.0, "mean_v": 0.123456, "mean_abs_v": 0.5,
+         "rho_vk": None, "area_coverage": 1.23456}
+    assert final_line(m) == ("gso-run: completed, 20 s simulated: v = +0.123 m/s, |v| = 0.500 m/s, "
+                             "ρ(v,k) = n/a, coverage = 1.23 %")
+    assert "(robot 0 of 3)" in final_line(m, 3)
+    ReportHint().on_multirun_end(OmegaConf.create({"hydra": {"sweep": {"dir": "multirun/x/1"}}}))
+    assert capsys.readouterr().out.strip().endswith("gso-report multirun/x/1")
