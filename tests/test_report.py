@@ -90,10 +90,53 @@ def test_report_from_a_real_sweep(tmp_path: Path) -> None:
                         "progress=false", "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}"],
                        cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == f"Sweep done. Report: gso-report {sweep}"
+    assert "pybullet build time" not in r.stdout + r.stderr and "argv[0]" not in r.stdout
     runs = load_runs(sweep)
     assert len(runs) == 4 and all(run.overrides for run in runs)
+    assert {run.path.name for run in runs} == {f"duration=2,gamma={g},seed={s}"
+                                               for g in ("0", "0.003") for s in (1, 2)}
     r = subprocess.run([sys.executable, "-m", "sims.report", str(sweep)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert (sweep / "report" / "fig4a.png").exists() and (sweep / "report" / "fig4b.png").exists()
+    # 2-s runs: fig4b's 1-min window draws nothing, and the output and summary.md say so
+    assert "gso-report: note: fig4b.png has no curve: its 60-s window is longer" in r.stdout
+    assert "Note: fig4b.png has no curve" in (sweep / "report" / "summary.md").read_text()
     rows = list(csv.DictReader(open(sweep / "report" / "summary.csv")))
     assert [float(x["value"]) for x in rows] == [0.0, 0.003]
+
+
+def test_summary_footnote_explains_the_columns_shown(tmp_path: Path) -> None:
+    for n, (gamma, seed) in enumerate([(0.0, 1), (0.01, 2)]):
+        fake_run(tmp_path / str(n), "fig5", gamma, seed)
+    res = report(tmp_path)
+    md = (tmp_path / "report" / "summary.md").read_text()
+    header = md.splitlines()[2]
+    shown = [c.strip() for c in header.strip("|").split("|")][2:-1]
+    assert "against_k_pct" in shown
+    for col in shown:
+        assert f"\n- {col}: " in md, col
+    assert "below −0.1 m/s" in md and res["notes"] == []
+
+
+def test_empty_panel_is_reported(tmp_path: Path, capsys) -> None:
+    for n, (gamma, seed) in enumerate([(0.0, 1), (0.003, 2)]):
+        fake_run(tmp_path / str(n), "fig4", gamma, seed, steps=500)  # 5 s < fig4b's 1 min
+    main([str(tmp_path)])
+    out = capsys.readouterr().out
+    assert "note: fig4b.png has no curve: its 60-s window is longer than the runs (5 s" in out
+    assert "Note: fig4b.png has no curve" in (tmp_path / "report" / "summary.md").read_text()
+    rows = list(csv.DictReader(open(tmp_path / "report" / "summary.csv")))
+    assert all(r["against_k_pct_n"] == "0" for r in rows)  # no 10-s window in 5 s: no value
+
+
+def test_sweep_axis_ticks_at_the_swept_values() -> None:
+    from matplotlib.figure import Figure
+
+    from sims.report import _errorbar
+
+    rows = [{"value": v, "mean_v_mean": 0.1, "mean_v_std": 0.0} for v in (0.0, 0.0003, 0.001, 0.003)]
+    ax = Figure().add_subplot()
+    _errorbar(ax, rows, "mean_v", "⟨v⟩ (m/s)", log_x=True)
+    assert list(ax.get_xticks()) == [0.0, 0.0003, 0.001, 0.003]
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["0", "0.0003", "0.001", "0.003"]
