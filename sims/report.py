@@ -143,8 +143,9 @@ def _derived(run: Run) -> dict[str, float | None]:
     if ts["v"].size == 0:
         return {}
     out: dict[str, float | None] = {"mean_v_2nd_half": M.second_half_mean(ts["v"])}
-    if "k" in ts:
-        out["against_k_pct"] = 100.0 * M.windows_against(ts["v"], float(ts["dt"]), M.direction_signal(ts["k"]))
+    dt = float(ts["dt"])
+    if "k" in ts and ts["v"].size * dt >= 10.0:  # at least one 10-s window
+        out["against_k_pct"] = 100.0 * M.windows_against(ts["v"], dt, M.direction_signal(ts["k"]))
     return out
 
 
@@ -266,6 +267,7 @@ def _time_figure(runs: list[Run], window_s: float, title: str, path: Path, with_
     ax = fig.add_subplot()
     empty = None
     longest = 0.0
+    curves = 0
     for r in runs:
         ts = r.series()
         dt = float(ts["dt"])
@@ -277,11 +279,12 @@ def _time_figure(runs: list[Run], window_s: float, title: str, path: Path, with_
         t = (np.arange(tm.size) + w) * dt
         stride = max(1, tm.size // 3000)
         ax.plot(t[::stride], tm[::stride], lw=0.8, label=f"seed {r.get('seed')}")
+        curves += 1
     if with_d and runs and "k" in runs[0].series():
         ts = runs[0].series()
         ax.step(ts["t"][::10], M.direction_signal(ts["k"])[::10], "k--", lw=0.8, where="post",
                 label="D = 2k − 1")
-    if not ax.lines or (with_d and len(ax.lines) == 1):
+    if curves == 0:
         empty = (f"{path.name} has no curve: its {window_s:g}-s window is longer than the runs "
                  f"({longest:g} s simulated); run the sweep for longer than {window_s:g} s")
         ax.text(0.5, 0.5, "no curve:\n" + empty.split(": ", 1)[1], transform=ax.transAxes,
@@ -291,7 +294,7 @@ def _time_figure(runs: list[Run], window_s: float, title: str, path: Path, with_
     ax.set_xlabel("t (s)")
     ax.set_ylabel(f"v, {M.trailing_label(window_s)} (m/s)")
     ax.axhline(0, color="gray", lw=0.5)
-    if ax.lines:
+    if curves or with_d:
         ax.legend(fontsize=7)
     fig.savefig(path, dpi=120)
     return empty

@@ -20,7 +20,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from sims import metrics as M
 from sims.runner import config as C
 from sims.runner.cli import GROUPS, ReportHint, final_line, run
-from sims.runner.recorder import FINAL_TAG, HPARAM_COLUMNS, LAYOUT, METRIC_COLUMNS
+from sims.runner.recorder import FINAL_TAG, HPARAM_COLUMNS, HPARAM_FIRST, LAYOUT, METRIC_COLUMNS
 
 REPO = Path(__file__).resolve().parent.parent
 FAST = ("duration=2", "progress=false", "log_every=10")
@@ -64,9 +64,7 @@ def hparams_api(logdir: Path) -> tuple[dict, dict]:
 @pytest.fixture(scope="module")
 def two_runs(tmp_path_factory) -> Path:
     """A ring (cross-motor k switched) and a wheeled robot (pairwise) under one log dir."""
-    from hydra import compose, initialize_config_dir
-
-    import conftest  # noqa: F401  (the fake robots)
+    from hydra import compose, initialize_config_dir  # robot=fake_*: registered by conftest
 
     root = tmp_path_factory.mktemp("logs")
     for name, overrides in (
@@ -83,7 +81,8 @@ def two_runs(tmp_path_factory) -> Path:
 
 def test_hparams_one_column_set_across_robots_and_experiments(two_runs: Path) -> None:
     exp, groups = hparams_api(two_runs)
-    assert [h["name"] for h in exp["hparamInfos"]] == sorted(HPARAM_COLUMNS)
+    names = [h["name"] for h in exp["hparamInfos"]]  # the tab's order: HPARAM_FIRST, then by name
+    assert names == [*HPARAM_FIRST, *sorted(set(HPARAM_COLUMNS) - set(HPARAM_FIRST))]
     assert [m["name"]["tag"] for m in exp["metricInfos"]] == [FINAL_TAG + k for k in METRIC_COLUMNS]
     assert not {"batch_index", "batch_size", "seed", "control_dt"} & {
         m["displayName"] for m in exp["metricInfos"]}
@@ -159,7 +158,8 @@ def test_cfg_is_resolved_and_errors_have_no_hydra_hint(tmp_path: Path) -> None:
 def test_teacher_k_with_switch_every_is_refused(tmp_path: Path, compose_cfg) -> None:
     cfg = compose_cfg("experiment=fig5", hydra=False)
     with pytest.raises(C.ConfigError, match=r"teacher.k=1 has no effect with teacher.switch_every"):
-        C.check_overrides(OmegaConf.merge(cfg, {"teacher": {"k": 1}}), ["experiment=fig5", "teacher.k=1"])
+        C.check_overrides(compose_cfg("experiment=fig5", "teacher.k=1", hydra=False),
+                          ["experiment=fig5", "teacher.k=1"])
     C.check_overrides(cfg, ["experiment=fig5"])  # the experiment's own k: not refused
     C.check_overrides(compose_cfg("teacher.k=-1", hydra=False), ["teacher.k=-1"])  # fixed k
     r = cli("experiment=fig5", "teacher.k=1", "duration=1", f"hydra.run.dir={tmp_path / 'r'}",

@@ -352,6 +352,16 @@ class ReportHint(Callback):
         print(f"Sweep done. Report: gso-report {config.hydra.sweep.dir}", flush=True)
 
 
+def _cfg_part(argv: list[str]) -> str | None:
+    """The value of ``--cfg``/``-c`` in ``argv`` (job, hydra, all), or None."""
+    for i, a in enumerate(argv):
+        if a.startswith("--cfg="):
+            return a.split("=", 1)[1]
+        if a in ("--cfg", "-c") and i + 1 < len(argv):
+            return argv[i + 1]
+    return None
+
+
 class _NoHydraHint:
     """``sys.stderr`` without Hydra's "Set the environment variable HYDRA_FULL_ERROR=1" line
     (the errors of gso-run are one line that names the key; HYDRA_FULL_ERROR=1 still works)."""
@@ -371,9 +381,8 @@ class _NoHydraHint:
 def main() -> None:
     """Console entry point ``gso-run`` (a Hydra app over ``conf/``)."""
     import_quietly("pybullet")
-    argv = sys.argv[1:]
-    if any(a in ("--cfg", "-c") or a.startswith("--cfg=") for a in argv) and "--resolve" not in argv:
-        sys.argv.append("--resolve")
+    if _cfg_part(sys.argv[1:]) in ("job", "all") and "--resolve" not in sys.argv:
+        sys.argv.append("--resolve")  # (Hydra cannot resolve the hydra part on its own)
     stderr = sys.stderr
     sys.stderr = _NoHydraHint(stderr)
     try:

@@ -26,6 +26,9 @@ HPARAM_COLUMNS: dict[str, bool] = {
     "teacher": True, "k": False, "k_sequence": True, "switch_every": False,
     "connections": False, "gamma": False, "seed": False, "duration": False,
 }
+#: The columns the HParams tab lists first and shows by default (its first five): marked as
+#: "differs" (the values that usually tell runs apart), which sorts them ahead of the others.
+HPARAM_FIRST = ("experiment", "gamma", "k", "robot", "seed")
 #: The HParams table's metric columns (keys of metrics.json that are measures of the run).
 METRIC_COLUMNS = ("mean_v", "mean_abs_v", "rho_vk", "area_coverage", "dist", "tts",
                   "mean_abs_omega_z", "sim_seconds", "realtime_factor")
@@ -204,7 +207,8 @@ class Recorder:
             raise ValueError(f"Invalid hparams keys: {unknown} (allowed: {list(HPARAM_COLUMNS)})")
         experiment = api_pb2.Experiment(
             hparam_infos=[api_pb2.HParamInfo(name=k, type=api_pb2.DATA_TYPE_STRING if is_str
-                                             else api_pb2.DATA_TYPE_FLOAT64)
+                                             else api_pb2.DATA_TYPE_FLOAT64,
+                                             differs=k in HPARAM_FIRST)
                           for k, is_str in HPARAM_COLUMNS.items()],
             metric_infos=[api_pb2.MetricInfo(name=api_pb2.MetricName(tag=FINAL_TAG + k),
                                              display_name=k) for k in METRIC_COLUMNS],
