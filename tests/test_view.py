@@ -19,7 +19,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 from sims import metrics as M
 from sims.runner import config as C
-from sims.runner.cli import GROUPS, ReportHint, final_line, run
+from sims.runner.cli import GROUPS, ReportHint, _cfg_part, final_line, run
 from sims.runner.recorder import FINAL_TAG, HPARAM_COLUMNS, HPARAM_FIRST, LAYOUT, METRIC_COLUMNS
 
 REPO = Path(__file__).resolve().parent.parent
@@ -184,3 +184,10 @@ def test_final_line_and_report_hint(capsys) -> None:
     assert "(robot 0 of 3)" in final_line(m, 3)
     ReportHint().on_multirun_end(OmegaConf.create({"hydra": {"sweep": {"dir": "multirun/x/1"}}}))
     assert capsys.readouterr().out.strip().endswith("gso-report multirun/x/1")
+
+
+def test_cfg_part() -> None:
+    """``--cfg job``/``all`` gets ``--resolve``; ``--cfg hydra`` cannot be resolved on its own."""
+    assert _cfg_part(["--cfg", "job", "experiment=fig4"]) == "job"
+    assert _cfg_part(["-c", "all"]) == "all" and _cfg_part(["--cfg=hydra"]) == "hydra"
+    assert _cfg_part(["experiment=fig4"]) is None and _cfg_part(["--cfg"]) is None
