@@ -71,6 +71,7 @@ class Agent(nn.Module):
         self.batch_size = batch_size or 1
         self._t = 0  # python mirror of the buffer t (no device sync per step)
         self._view_cache: tuple[SimpleNamespace, SimpleNamespace] | None = None
+        self._np_hist: SimpleNamespace | None = None
 
     # --- state shared by all agents -------------------------------------------------------
     def _init_history(self) -> None:
@@ -87,6 +88,7 @@ class Agent(nn.Module):
         self._unbatched = False
         self._t = 0
         self._view_cache = None
+        self._np_hist = None
 
     # --- the kernels' view of the state ------------------------------------------------------
     def _state_arrays(self) -> dict[str, Tensor]:
@@ -104,6 +106,23 @@ class Agent(nn.Module):
             cache = (ops, SimpleNamespace(**arrays))
             self._view_cache = cache
         return cache[1]
+
+    def _history_arrays(self) -> SimpleNamespace | None:
+        """Numpy views (sharing memory) of the history and teaching buffers on CPU, else None.
+
+        The per-step bookkeeping (history copies, step counter, teaching targets) writes through
+        them: the same values as the tensor ops, without eager torch's per-operation overhead.
+        """
+        h = self._np_hist
+        if h is None or h.owner is not self._buffers.get("x_prev"):  # rebuilt or moved: renew
+            if self._device.type != "cpu" or self._buffers["x_prev"].device.type != "cpu":
+                return None
+            h = SimpleNamespace(
+                owner=self._buffers["x_prev"], t=self.t.numpy(), x_prev=self.x_prev.numpy(), y_prev=self.y_prev.numpy(),
+                teach_target=self.teach_target.numpy(), teach_pending=self.teach_pending.numpy(),
+            )
+            self.__dict__["_np_hist"] = h
+        return h
 
     def _build(self) -> None:
         """(Re)create parameters and buffers for ``self.batch_size`` robots."""
@@ -137,6 +156,13 @@ class Agent(nn.Module):
         return x
 
     def _prepare(self, x: Tensor | np.ndarray) -> Tensor:
+        if (
+            type(x) is Tensor and x.dtype is self.dtype and x.is_cpu and self._np_hist is not None
+            and x.shape == self.x_prev.shape and not x.requires_grad
+            and bool(np.isfinite(x.numpy()).all())
+        ):  # the common case of a control loop: a finite [B, n] batch, as built
+            self.__dict__["_unbatched"] = False
+            return x
         xb = self._as_batch(x, "x", self.n_sensors)
         unbatched = (x.dim() if isinstance(x, Tensor) else np.ndim(x)) == 1
         self._resize(xb.shape[0])
@@ -164,10 +190,16 @@ class Agent(nn.Module):
         xb = self._prepare(x)
         with torch.no_grad():
             y = self._learn_and_act(xb)
-            self.x_prev.copy_(xb)
-            self.y_prev.copy_(y)
-            self.t.add_(1)
-            self._t += 1
+            h = self._history_arrays()
+            if h is not None and y.is_cpu:
+                h.x_prev[...] = xb.detach().numpy()
+                h.y_prev[...] = y.detach().numpy()
+                h.t += 1
+            else:
+                self.x_prev.copy_(xb)
+                self.y_prev.copy_(y)
+                self.t.add_(1)
+            self.__dict__["_t"] = self._t + 1
         return self._out(y.clone())
 
     def _learn_and_act(self, x: Tensor) -> Tensor:
@@ -195,6 +227,11 @@ class Agent(nn.Module):
 
     def _set_teaching(self, target: Tensor) -> None:
         """Set a checked ``[B, m]`` (or ``[1, m]``) target: clip_0.95, pending for all robots."""
+        h = self._history_arrays()
+        if h is not None and target.is_cpu and target.dtype is self.dtype:
+            np.clip(target.detach().numpy(), -0.95, 0.95, out=h.teach_target)
+            h.teach_pending[...] = True
+            return
         if target.shape[0] == self.batch_size:
             torch.clamp(target, -0.95, 0.95, out=self.teach_target)
         else:
@@ -238,4 +275,5 @@ class Agent(nn.Module):
         result = super().load_state_dict(state_dict, strict=strict, assign=assign)
         self._t = int(self.t)
         self._view_cache = None
+        self._np_hist = None
         return result

@@ -158,6 +158,7 @@ class CrossMotorTeacher(Teacher):
                 if not srcs or any(not 0 <= j < n_motors for j in srcs):
                     raise ValueError(f"perm entries must be motor indices in [0, {n_motors}), got {perm!r}")
         self._cache: dict[int, tuple[Tensor, Tensor, bool]] = {}
+        self._np_index: dict[int, np.ndarray] = {}
 
     def k_at(self, t: int) -> int | None:
         return None if self.perm is not None else self._k(t)
@@ -197,6 +198,19 @@ class CrossMotorTeacher(Teacher):
         mix, single = self._mixing(t, last_y)
         mean = last_y[..., mix] if single else last_y @ mix.T
         return torch.where(mean.abs() >= self.threshold, mean, last_y)
+
+    def numpy_target(self, t: int, last_y: np.ndarray) -> np.ndarray:
+        """The target of :meth:`__call__` for a numpy ``last_y`` ``[B, m]`` (the same values;
+        the teacher needs neither x nor last_x)."""
+        mix, single = self._mixing(t, torch.from_numpy(last_y[:1, :1]))
+        if not single:
+            return self(t, torch.from_numpy(last_y), None).numpy()
+        key = -99 if self.perm is not None else self._k(t)
+        index = self._np_index.get(key)
+        if index is None:
+            index = self._np_index[key] = mix.numpy()
+        mean = last_y[..., index]
+        return np.where(np.abs(mean) >= self.threshold, mean, last_y)
 
 
 class PairwiseTeacher(CrossMotorTeacher):

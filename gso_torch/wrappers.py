@@ -53,7 +53,10 @@ class GuidedAgent(nn.Module):
 
     def step(self, x: Tensor | np.ndarray) -> Tensor:
         """One control step; returns ``y`` (``[m]`` or ``[B, m]``, as ``x``)."""
-        ctrl = self.controller
+        ctrl, teacher = self.controller, self.teacher
+        h = ctrl._history_arrays()
+        if h is not None and isinstance(teacher, CrossMotorTeacher) and ctrl._t > 0:
+            return self._step_numpy(ctrl, teacher, h, x)
         last_y = ctrl.y_prev.clone()
         last_x = ctrl.x_prev.clone() if ctrl._t > 0 else None
         y = ctrl.step(x)
@@ -70,6 +73,20 @@ class GuidedAgent(nn.Module):
                     ctrl._set_teaching(target.to(ctrl.dtype))
         self.t.add_(1)
         self._t += 1
+        return y
+
+    def _step_numpy(self, ctrl: Agent, teacher: CrossMotorTeacher, h, x: Tensor | np.ndarray) -> Tensor:
+        """:meth:`step` with a cross-motor teacher on CPU: the same values, the teacher and the
+        history on numpy views of the controller's buffers (no torch op per step)."""
+        last_y = h.y_prev.copy()
+        y = ctrl.step(x)
+        target = teacher.numpy_target(self._t, last_y)
+        if target is not None:
+            np.clip(target, -0.95, 0.95, out=h.teach_target)
+            h.teach_pending[...] = True
+        t = self._buffers["t"].numpy()
+        t += 1
+        self.__dict__["_t"] = self._t + 1
         return y
 
     def k_at(self, t: int) -> int | None:
