@@ -115,10 +115,10 @@ class Agent(nn.Module):
         """
         h = self._np_hist
         if h is None or h.owner is not self._buffers.get("x_prev"):  # rebuilt or moved: renew
-            if self._device.type != "cpu" or self._buffers["x_prev"].device.type != "cpu":
+            if self._device.type != "cpu" or self.x_prev.device.type != "cpu":
                 return None
             h = SimpleNamespace(
-                owner=self._buffers["x_prev"], t=self.t.numpy(), x_prev=self.x_prev.numpy(), y_prev=self.y_prev.numpy(),
+                owner=self.x_prev, t=self.t.numpy(), x_prev=self.x_prev.numpy(), y_prev=self.y_prev.numpy(),
                 teach_target=self.teach_target.numpy(), teach_pending=self.teach_pending.numpy(),
             )
             self.__dict__["_np_hist"] = h

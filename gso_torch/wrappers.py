@@ -84,7 +84,7 @@ class GuidedAgent(nn.Module):
         if target is not None:
             np.clip(target, -0.95, 0.95, out=h.teach_target)
             h.teach_pending[...] = True
-        t = self._buffers["t"].numpy()
+        t = self.t.numpy()
         t += 1
         self.__dict__["_t"] = self._t + 1
         return y
