@@ -4,7 +4,6 @@ backend (:mod:`sims.robots.engines`)."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -13,11 +12,12 @@ import numpy as np
 import torch
 
 from .description import PhysicsSpec, WiringSpec
+from .engines import Links
 from .io import check_motors, wire_sensors
 
 if TYPE_CHECKING:
     from .arena import ArenaSpec
-    from .engines import Description, EngineBackend, Links
+    from .engines import Description, EngineBackend
 
 __all__ = ["RobotState", "BatchedRobot", "CONTROL_DT", "check_int", "check_float", "quat_to_mats"]
 
@@ -267,7 +267,7 @@ class BatchedRobot:
     def state(self) -> RobotState:
         """The current :class:`RobotState` of all B robots (positions in each robot's frame)."""
         raw = self.backend.links()
-        return self._state(dataclasses.replace(raw, pos=raw.pos - self._origins[:, None, :]))
+        return self._state(Links(raw.pos - self._origins[:, None, :], raw.quat, raw.lin, raw.ang))
 
     def sensors(self) -> np.ndarray:
         """Raw scaled sensors [B, n] (before wiring and noise)."""
@@ -360,7 +360,11 @@ class BatchedRobot:
         cap = self.physics.speed_cap
         if cap is None:
             return
-        top = self.link_speeds().max(axis=1)
+        lin = self.backend.link_velocities()
+        sq = np.einsum("blk,blk->bl", lin, lin).max(axis=1)  # squared speeds: no sqrt per link
+        if not (sq > cap * cap * (1.0 - 1e-9)).any():  # nothing near the cap (the common case)
+            return
+        top = np.linalg.norm(lin, axis=2).max(axis=1)
         for b in np.flatnonzero(top > cap):
             self.backend.scale_velocities(int(b), cap / float(top[b]))
             self.speed_cap_hits += 1

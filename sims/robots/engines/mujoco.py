@@ -320,6 +320,8 @@ class Backend:
         self._data: Any = None
         self._renderers: dict[tuple[int, int], Any] = {}
         self._fresh = False
+        self._links_now: Links | None = None
+        """:meth:`links` of the current state (None: not read since the state changed)."""
 
     # ------------------------------------------------------------------ model
     def mjcf(self) -> str:
@@ -390,6 +392,7 @@ class Backend:
         self._data.ctrl[:] = 0.0
         mj.mj_forward(self._model, self._data)
         self._fresh = True
+        self._links_now = None
 
     def step(self, targets: np.ndarray | None, n: int) -> None:
         """Write the actuator targets once; MuJoCo runs the ``n`` physics steps."""
@@ -397,6 +400,7 @@ class Backend:
             self.data.ctrl[:] = targets.reshape(-1)
         self.mujoco.mj_step(self.model, self._data, nstep=n)
         self._fresh = False
+        self._links_now = None
 
     def _sync(self) -> None:
         """Poses and velocities of the bodies at the current qpos, qvel (after ``mj_step`` they
@@ -434,26 +438,30 @@ class Backend:
         return lin, w
 
     def links(self) -> Links:
-        """Positions, orientations and velocities of the links, read for all B at once."""
+        """Positions, orientations and velocities of the links, read for all B at once (once per
+        state: the arrays are shared by every read until the state changes; do not modify them)."""
+        if self._links_now is not None:
+            return self._links_now
         d = self.data
         shape = self._links.shape
         flat, pts = self._points()
         lin, ang = self._velocities(flat, pts)
         quat = d.xquat[flat][:, [1, 2, 3, 0]]  # (w, x, y, z) -> (x, y, z, w)
-        return Links(
+        self._links_now = Links(
             pts.reshape(*shape, 3), quat.reshape(*shape, 4), lin.reshape(*shape, 3),
             ang.reshape(*shape, 3),
         )
+        return self._links_now
 
     def link_velocities(self) -> np.ndarray:
-        """Linear velocities [B, L, 3] of the links' points."""
-        flat, pts = self._points()
-        return self._velocities(flat, pts)[0].reshape(*self._links.shape, 3)
+        """Linear velocities [B, L, 3] of the links' points (from :meth:`links`, read once)."""
+        return self.links().lin
 
     def scale_velocities(self, b: int, factor: float) -> None:
         """Scale robot ``b``'s free joint and hinge velocities (then mj_forward)."""
         self.data.qvel[self._dofs[b]] *= factor
         self._fresh = False
+        self._links_now = None
 
     # ------------------------------------------------------------------ snapshot, view, close
     def save(self) -> np.ndarray:
@@ -470,6 +478,7 @@ class Backend:
         mj.mj_setState(self.model, self._data, snapshot, mj.mjtState.mjSTATE_INTEGRATION)
         mj.mj_forward(self._model, self._data)
         self._fresh = True
+        self._links_now = None
 
     def render(
         self, target: np.ndarray, distance: float, width: int, height: int, yaw: float, pitch: float
@@ -510,3 +519,4 @@ class Backend:
         self._renderers = {}
         self._model = None
         self._data = None
+        self._links_now = None
