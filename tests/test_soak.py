@@ -122,3 +122,48 @@ def test_soak_armband_8x30min(tmp_path, monkeypatch) -> None:
             f"figure_every={duration / 30:g}", "progress=false")
     res = soak(tmp_path, monkeypatch, args, every=max(1, steps // 200), interrupt_at=int(steps * 0.3) + 21)
     check_flat(res, max_growth_mb=20.0)
+
+
+def test_series_stream_to_disk_memory_flat(tmp_path, monkeypatch) -> None:
+    """A run 30× longer than the series' first mapping (small chunks here): the columns grow and
+    leave memory as the run goes, RSS stays flat, and timeseries.npz equals the one of a run
+    mapped in one piece."""
+    import sims.runner.loop as L
+    import sims.runner.series as S
+
+    args = ("robot=fake_ring", "batch_size=8", "duration=60", "progress=false", "figure_every=0")
+    R.run(cfg(*args), tmp_path / "one")
+    monkeypatch.setattr(S, "CHUNK_ROWS", 200)
+    monkeypatch.setattr(L, "RELEASE_EVERY", 200)
+    monkeypatch.setattr(L, "RELEASE_KEEP", 100)
+    samples: list[float] = []
+    orig = R.build
+
+    def sampling_build(c):
+        robot, agent, teacher = orig(c)
+        step, n = robot.step, [0]
+
+        def sampled(y):
+            n[0] += 1
+            if n[0] % 100 == 0:
+                samples.append(rss_mb())
+                if n[0] == 3000:
+                    cols = sorted(p.name for p in (tmp_path / "chunks" / "series").iterdir())
+                    assert cols == ["com_xy.bin", "k.bin", "omega_z.bin", "v.bin", "x.bin", "y.bin"]
+            return step(y)
+
+        robot.step = sampled
+        return robot, agent, teacher
+
+    monkeypatch.setattr(R, "build", sampling_build)
+    R.run(cfg(*args), tmp_path / "chunks")
+    assert not (tmp_path / "chunks" / "series").exists()
+    for b in range(8):
+        one = np.load(tmp_path / "one" / f"b{b}" / "timeseries.npz")
+        chunked = np.load(tmp_path / "chunks" / f"b{b}" / "timeseries.npz")
+        assert sorted(one.files) == sorted(chunked.files)
+        for key in one.files:
+            assert one[key].tobytes() == chunked[key].tobytes(), key
+    s = np.array(samples)
+    q = len(s) // 4
+    assert np.median(s[-q:]) - np.median(s[q : 2 * q]) < 8.0, s.tolist()

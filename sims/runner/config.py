@@ -5,8 +5,8 @@ The YAML files in ``conf/`` name their schema first in their defaults list (e.g.
 a misspelt key or a value of the wrong type fails at composition, before Hydra creates a run
 directory. :func:`validate`, which the runner calls first thing in each job, checks what
 composition lets through: keys added with ``+`` that no schema has (:func:`check_keys`) and the
-range of every value (γ >= 0, m >= 3, k in ``K_VALUES``, 0 < duration with series that fit in
-memory, seed >= 0, ...). If it fails, the runner removes the run directory Hydra has just
+range of every value (γ >= 0, m >= 3, k in ``K_VALUES``, 0 < duration with series that fit on
+the disk, seed >= 0, ...). If it fails, the runner removes the run directory Hydra has just
 created (it holds only .hydra/), so no half-written run is left. (A Hydra callback cannot do it
 earlier: Hydra turns exceptions in callbacks into warnings.)
 
@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import shutil
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -292,27 +293,31 @@ def check_keys(cfg: DictConfig, path: str = "", schema: type | None = RunConfig)
             check_keys(child, f"{path}{key}.", _schema_of(child))
 
 
-def _memory_bytes() -> float:
-    """Physical memory of this machine (inf if unknown)."""
+def _disk_bytes(path: str | os.PathLike[str] = ".") -> float:
+    """Free disk space where the run writes (the working directory; inf if unknown)."""
     try:
-        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
-    except (ValueError, OSError, AttributeError):
+        return float(shutil.disk_usage(path).free)
+    except OSError:
         return math.inf
 
 
 def _check_duration(cfg: DictConfig, segments: int | None) -> None:
-    """duration > 0, and the run's series (allocated at the start) fit in memory."""
+    """duration > 0, and the run's files (series and motor log, streamed to disk as the run
+    goes, then timeseries.npz) fit on the disk: memory does not depend on the duration."""
     if not _number(cfg.duration) or cfg.duration <= 0:
         _fail("duration", cfg.duration, "a number of simulated seconds > 0")
     steps = cfg.duration / PhysicsSpec.control_dt
-    channels = 2 * (segments or 2)  # sensors + motors, float32, every timeseries_every steps
-    per_step = cfg.batch_size * (32 + 4 * channels / cfg.timeseries_every) + 1
-    mem = _memory_bytes()
-    if steps * per_step > mem:
-        limit = mem / per_step * PhysicsSpec.control_dt
+    m = segments or 2
+    # per robot-step: v, omega_z, com_xy (float64) in the series and again in timeseries.npz,
+    # the motor log (m float64), sensors + motors (float32) every timeseries_every steps, twice
+    per_step = cfg.batch_size * (2 * 32 + 8 * m + 2 * 4 * 2 * m / cfg.timeseries_every) + 2
+    disk = _disk_bytes()
+    if steps * per_step > disk:
+        limit = disk / per_step * PhysicsSpec.control_dt
         _fail("duration", cfg.duration,
-              f"simulated seconds in (0, {limit:.4g}]: the series of batch_size={cfg.batch_size} "
-              f"robot(s) must fit in this machine's {mem / 2**30:.0f} GiB of memory")
+              f"simulated seconds in (0, {limit:.4g}]: the series and motor log of "
+              f"batch_size={cfg.batch_size} robot(s) must fit in the {disk / 2**30:.0f} GiB free "
+              "on this disk")
 
 
 def validate(cfg: DictConfig) -> None:

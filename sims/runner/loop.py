@@ -44,6 +44,7 @@ from .checkpoint import (
 )
 from .faults import FaultBounds, FaultChecks, agent_tensor, freeze_diverged
 from .recorder import Recorder, write_json, write_npz
+from .series import SERIES_DIR, Column
 
 __all__ = ["RunSpec", "Series", "simulate", "compute_metrics", "floor_ranges"]
 
@@ -76,7 +77,12 @@ class RunSpec:
 
 @dataclass
 class Series:
-    """Full-rate series of B robots, [T, B, ...] (only the first ``steps`` rows are filled)."""
+    """Full-rate series of B robots, [T, B, ...] (only the first ``steps`` rows are filled).
+
+    The arrays are views of :class:`~sims.runner.series.Column` files in the checkpoint
+    directory, mapped for the first ``capacity`` rows (:meth:`grow` maps more) and released from
+    memory as the run goes (:meth:`release`): memory stays flat for any duration.
+    """
 
     dt: float
     v: np.ndarray
@@ -90,19 +96,66 @@ class Series:
     end: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     """Per robot: number of valid steps (< steps where that robot stopped early)."""
     status: list[str] = field(default_factory=list)
+    columns: dict[str, Column] = field(default_factory=dict)
+    capacity: int = 0
+    """Full-rate rows mapped now."""
 
     @classmethod
-    def allocate(cls, robot: RobotLike, T: int, every: int, has_k: bool) -> Series:
-        """Arrays for T steps of ``robot``'s B robots (np.full: the pages are touched now, so
-        memory use is flat during the run)."""
-        B = robot.batch_size
-        return cls(
-            dt=float(robot.control_dt), v=np.full((T, B), 0.0), com_xy=np.full((T, B, 2), 0.0),
-            omega_z=np.full((T, B), 0.0), k=np.full(T, 0, dtype=np.int8) if has_k else None,
-            x=np.full((T // every + 1, B, robot.n_sensors), 0.0, dtype=np.float32),
-            y=np.full((T // every + 1, B, robot.n_motors), 0.0, dtype=np.float32),
-            every=every, end=np.full(B, -1, dtype=np.int64), status=["completed"] * B,
-        )
+    def allocate(cls, robot: RobotLike, T: int, every: int, has_k: bool, directory: Path,
+                 keep: int = 0) -> Series:
+        """Columns for T steps of ``robot``'s B robots in ``directory`` (zeros until written);
+        ``keep``: steps of existing columns to keep (resume)."""
+        B, nd = robot.batch_size, T // every + 1
+        kd = (keep + every - 1) // every
+        shapes: dict[str, tuple[int, tuple[int, ...], Any, int]] = {
+            "v": (T, (B,), np.float64, keep), "com_xy": (T, (B, 2), np.float64, keep),
+            "omega_z": (T, (B,), np.float64, keep),
+            "x": (nd, (B, robot.n_sensors), np.float32, kd),
+            "y": (nd, (B, robot.n_motors), np.float32, kd),
+        }
+        if has_k:
+            shapes["k"] = (T, (), np.int8, keep)
+        cols = {name: Column(directory / f"{name}.bin", rows, row, dtype, keep=k)
+                for name, (rows, row, dtype, k) in shapes.items()}
+        empty = np.zeros(0)
+        s = cls(dt=float(robot.control_dt), v=empty, com_xy=empty, omega_z=empty, k=None, x=empty,
+                y=empty, every=every, end=np.full(B, -1, dtype=np.int64),
+                status=["completed"] * B, columns=cols)
+        s.grow(max(keep, 1))
+        return s
+
+    def grow(self, need: int) -> None:
+        """Map at least ``need`` full-rate rows (and the decimated rows they imply)."""
+        c = self.columns
+        for name in ("v", "com_xy", "omega_z", "k"):
+            if name in c:
+                c[name].grow(need)
+        for name in ("x", "y"):
+            c[name].grow((need - 1) // self.every + 1)
+        self.v, self.com_xy, self.omega_z = c["v"].a, c["com_xy"].a, c["omega_z"].a
+        self.k = c["k"].a if "k" in c else None
+        self.x, self.y = c["x"].a, c["y"].a
+        self.capacity = min(self.v.shape[0], (self.x.shape[0] - 1) * self.every + 1)
+
+    def flush(self) -> None:
+        """Write every column's rows to its file now (before a checkpoint)."""
+        for col in self.columns.values():
+            col.flush()
+
+    def release(self, upto: int) -> None:
+        """Drop the full-rate rows ``[0, upto)`` (and their decimated rows) from memory."""
+        for name, col in self.columns.items():
+            col.release(upto // self.every if name in ("x", "y") else upto)
+
+    def remove(self) -> None:
+        """Delete the column files (the run completed: timeseries.npz holds the series)."""
+        for col in self.columns.values():
+            col.remove()
+        for folder in {col.path.parent for col in self.columns.values()}:
+            try:
+                folder.rmdir()
+            except OSError:  # not empty: something else lives there
+                pass
 
 
 def floor_ranges(bounds: tuple[float, float, float, float] | None) -> Floor | None:
@@ -170,7 +223,6 @@ class _Run:
     stats: _RunningStats
     alive: np.ndarray
     motors: MotorLog
-    mbuf: torch.Tensor
     recs: list[Recorder]
     checks: FaultChecks
     x: torch.Tensor
@@ -194,7 +246,10 @@ class _Run:
         B, dt = robot.batch_size, float(robot.control_dt)
         T = max(1, int(round(spec.duration / dt)))
         has_k = teacher is not None and teacher.k_at(0) is not None
-        s = Series.allocate(robot, T, spec.timeseries_every, has_k)
+        streamed = resume is not None and isinstance(resume.get("series"), dict) \
+            and "rows" in resume["series"]
+        s = Series.allocate(robot, T, spec.timeseries_every, has_k, spec.checkpoint_dir / SERIES_DIR,
+                            keep=int(resume["step"]) if streamed and resume is not None else 0)
         floor = floor_ranges(robot.arena_bounds)
         stats = _RunningStats(B, floor, spec.coverage_boxes)
         alive = np.ones(B, dtype=bool)
@@ -211,7 +266,7 @@ class _Run:
                           capacity=max(spec.log_every, 1), start=s.steps)
         r = cls(robot=robot, agent=agent, k_source=teacher if has_k else None, spec=spec, s=s,
                 T=T, floor=floor, stats=stats, alive=alive, motors=motors,
-                mbuf=torch.from_numpy(motors.buf), recs=recs,
+                recs=recs,
                 checks=FaultChecks(agent, B, spec.faults), x=x, last_dump=last_dump,
                 bar=_progress(spec.progress, spec.duration),
                 fig_steps=_steps(spec.figure_every, dt), ckpt_steps=_steps(spec.checkpoint_every, dt))
@@ -251,16 +306,19 @@ def _steps(seconds: float, dt: float) -> int:
 def _control_step(r: _Run, t: int) -> None:
     """One control step: agent, robot, state -> the preallocated series."""
     s = r.s
+    if t >= s.capacity:
+        s.grow(t + 1)
     y = r.agent.step(r.x)
+    yn = y.detach().numpy()
     if t % s.every == 0:
         s.x[t // s.every] = r.x.detach().numpy()
-        s.y[t // s.every] = y.detach().numpy()
-    if not torch.isfinite(y).all():
+        s.y[t // s.every] = yn
+    if not np.isfinite(yn).all():
         y, bad = freeze_diverged(y)
         r.stop_robots(np.flatnonzero(bad), "diverged (non-finite motor values)", t)
     if r.dead is not None:
         y = y.masked_fill(r.dead, 0.0)
-    r.mbuf[t - r.motors.start] = y
+    r.motors.buf[t - r.motors.start] = y.detach().numpy()
     r.x = r.robot.step(y)
     st = r.st = r.robot.state()
     s.v[t] = st.v
@@ -272,6 +330,12 @@ def _control_step(r: _Run, t: int) -> None:
 
 
 # ------------------------------------------------------------------------------ decimated
+
+
+#: Every RELEASE_EVERY control steps the series rows older than RELEASE_KEEP steps (the longest
+#: running window, 1 min at 100 Hz, and then some) leave the process's memory (kept on disk).
+RELEASE_EVERY = 2000
+RELEASE_KEEP = 8000
 
 
 def _decimated(r: _Run) -> bool:
@@ -291,6 +355,8 @@ def _decimated(r: _Run) -> bool:
         _figures(r)
     if r.ckpt_steps and n % r.ckpt_steps == 0:
         _checkpoint(r)
+    if n % RELEASE_EVERY == 0:
+        r.s.release(n - RELEASE_KEEP)
     return True
 
 
@@ -361,6 +427,7 @@ def _checkpoint(r: _Run, end: np.ndarray | None = None, final: bool = False) -> 
     """
     s, spec = r.s, r.spec
     r.motors.sync(s.steps)
+    s.flush()
     for rec in r.recs:
         rec.flush()
     n, nd = s.steps, (s.steps + s.every - 1) // s.every
@@ -373,10 +440,7 @@ def _checkpoint(r: _Run, end: np.ndarray | None = None, final: bool = False) -> 
         "gammas": list(map(float, spec.gammas)),
         "run_dirs": [str(p) for p in spec.run_dirs],
         "x": np.array(r.x.detach().numpy(), dtype=np.float64),
-        "series": None if done else {
-            "v": s.v[:n], "com_xy": s.com_xy[:n], "omega_z": s.omega_z[:n],
-            "k": None if s.k is None else s.k[:n], "x": s.x[:nd], "y": s.y[:nd],
-        },
+        "series": None if done else {"rows": n, "rows_xy": nd, "dir": SERIES_DIR},
         "alive": r.alive.copy(),
         "end": (s.end if end is None else end).copy(),
         "status": list(s.status),
@@ -422,6 +486,7 @@ def _finish(r: _Run, signum: int | None) -> None:
         r.recs[b].close()
     if all(st == "completed" for st in s.status):
         (spec.checkpoint_dir / MOTORS).unlink(missing_ok=True)  # only needed to resume
+        s.remove()
 
 
 def _series_arrays(s: Series, b: int) -> dict[str, np.ndarray]:
@@ -510,11 +575,13 @@ def _restore(robot: RobotLike, agent: AgentLike, ck: dict[str, Any], s: Series,
     agent.load_state_dict(ck["agent"])
     set_rng_state(ck["rng"])
     ser = ck["series"]
-    nd = ser["x"].shape[0]
-    s.v[:n], s.com_xy[:n], s.omega_z[:n] = ser["v"], ser["com_xy"], ser["omega_z"]
-    if s.k is not None:
-        s.k[:n] = ser["k"]
-    s.x[:nd], s.y[:nd] = ser["x"], ser["y"]
+    if "rows" not in ser:  # the series in the checkpoint itself (written before the columns)
+        nd = ser["x"].shape[0]
+        s.grow(max(n, 1))
+        s.v[:n], s.com_xy[:n], s.omega_z[:n] = ser["v"], ser["com_xy"], ser["omega_z"]
+        if s.k is not None:
+            s.k[:n] = ser["k"]
+        s.x[:nd], s.y[:nd] = ser["x"], ser["y"]
     s.steps = n
     s.end[:] = ck["end"]
     alive[:] = ck["alive"]
