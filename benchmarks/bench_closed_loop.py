@@ -1,28 +1,30 @@
-"""Benchmark: the closed loop as ``gso-run`` runs it, against bare physics of the same world.
+"""Benchmark: the closed loop as ``gso-run`` runs it, against the bare physics of the same world.
 
-For ARMBAND m = 13 and 40 at B = 1, 16, 64 (``--quick``: m = 13, B = 1 and 16):
+Per engine, for ARMBAND m = 13 and 40 at B = 1, 16, 64 (``--quick``: m = 13, B = 1 and 16):
 
-- ``bare``: the ``stepSimulation`` calls alone, timed inside the closed-loop run (the same world
-  on the same trajectory: bare physics without our servo law, agent, metrics or logs);
+- ``bare``: the physics engine's own stepping alone (PyBullet's ``stepSimulation``, MuJoCo's
+  ``mj_step``), timed inside the closed-loop run: the same world on the same trajectory, without
+  our servo law, reads, agent, metrics or logs;
 - ``closed``: robot + batched SeMoX agent + cross-motor teacher + series/metrics + TensorBoard
-  logging, i.e. :func:`sims.runner.loop.simulate` with the experiment's settings, writing to a temp dir;
-- their ratio, and simulated seconds (of all B robots) per wall second per core.
+  logging, i.e. :func:`sims.runner.loop.simulate` with the experiment's settings, writing to a
+  temp dir;
+- their ratio; rates are simulated seconds of all B robots per wall second, one thread.
 
-Then the wall time of each paper figure at full size on this machine, extrapolated from the
-measured closed-loop rate at the batch size the experiment configs use, with the 2 cores of this
-machine running 2 processes, and the sum: the full reproduction.
-
-Run: ``python -m benchmarks.bench_closed_loop [--quick] [--seconds S]``.
+:func:`reproduction_hours` extrapolates the wall time of each paper figure at full size from the
+measured closed-loop rates (one process per core). Run:
+``python -m benchmarks.bench_closed_loop [--quick] [--seconds S] [--engines pybullet mujoco]``;
+``python -m benchmarks`` prints these tables with the goals.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import tempfile
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import torch
 
@@ -31,8 +33,10 @@ from gso_torch.teachers import CrossMotorTeacher
 from sims.robots import Armband
 from sims.runner.loop import RunSpec, simulate
 
-#: (figure, robot segments list, runs, duration s) per docs/reproduction/README.md
-FIGURES = [
+ENGINES = ("pybullet", "mujoco")
+
+#: (figure, ring sizes (None: TWOWHEELED), runs per ring size, duration s), the paper's sizes.
+FIGURES: list[tuple[str, list[int] | None, int, float]] = [
     ("fig2 (TWOWHEELED, 6 γ × 5 × 20 min)", None, 6 * 5, 1200.0),
     ("fig4 (8 γ × 5 × 30 min)", [13], 8 * 5, 1800.0),
     ("fig5 (8 γ × 5 × 30 min)", [13], 8 * 5, 1800.0),
@@ -41,21 +45,37 @@ FIGURES = [
 ]
 
 
-def _timed_physics(robot) -> list[float]:
-    """Shadow the client's stepSimulation with a timed one; returns the accumulator."""
-    step_simulation = robot.backend.client.stepSimulation
+def _timed_physics(robot: Any) -> list[float]:
+    """Shadow the engine's own stepping call with a timed one; returns the accumulator [s]."""
     spent = [0.0]
+    be = robot.backend
+    if robot.engine == "pybullet":
+        step_simulation = be.client.stepSimulation
 
-    def timed() -> None:
-        t = time.perf_counter()
-        step_simulation()
-        spent[0] += time.perf_counter() - t
+        def timed() -> None:
+            t = time.perf_counter()
+            step_simulation()
+            spent[0] += time.perf_counter() - t
 
-    robot.backend.client.stepSimulation = timed
+        be.client.stepSimulation = timed
+    else:
+        mj = be.mujoco
+
+        class _Timed:  # the module with a timed mj_step (the backend reads ``self.mujoco``)
+            def __getattr__(self, name: str) -> Any:
+                return getattr(mj, name)
+
+            @staticmethod
+            def mj_step(model: Any, data: Any, nstep: int = 1) -> None:
+                t = time.perf_counter()
+                mj.mj_step(model, data, nstep=nstep)
+                spent[0] += time.perf_counter() - t
+
+        be.mujoco = _Timed()
     return spent
 
 
-def run_closed(robot, agent, gamma: float, seconds: float) -> tuple[float, float]:
+def run_closed(robot: Any, agent: Any, gamma: float, seconds: float) -> tuple[float, float]:
     """(bare, closed) simulated seconds of all robots per wall second of ``simulate``'s loop."""
     B = robot.batch_size
     spent = _timed_physics(robot)
@@ -71,69 +91,105 @@ def run_closed(robot, agent, gamma: float, seconds: float) -> tuple[float, float
     return seconds * B / spent[0], seconds * B / loop_wall
 
 
-def armband_rates(m: int, B: int, seconds: float) -> tuple[float, float]:
-    robot = Armband(segments=m, batch_size=B)
+def armband_rates(m: int, B: int, seconds: float, engine: str = "pybullet") -> tuple[float, float]:
+    """(bare, closed) of ARMBAND m, B rings under SeMoX + cross-motor coupling (γ 0.003, k 1)."""
+    robot = Armband(segments=m, batch_size=B, engine=engine)
     agent = GuidedAgent(SeMoX(m, m, c_init=0.5, gamma_cont=0.005, gamma_teach=0.003, batch_size=B),
                         CrossMotorTeacher(m, k=1))
     return run_closed(robot, agent, 0.003, seconds)
 
 
-def twowheeled_rates(B: int, seconds: float) -> tuple[float, float]:
+def twowheeled_rates(B: int, seconds: float, engine: str = "pybullet") -> tuple[float, float]:
+    """(bare, closed) of B TWOWHEELED robots under Sox with pairwise teaching (γ 0.01)."""
     from gso_torch import PairwiseTeacher, Sox
     from sims.robots import TwoWheeled
 
-    robot = TwoWheeled(batch_size=B)
+    robot = TwoWheeled(batch_size=B, engine=engine)
     agent = GuidedAgent(Sox(2, 2, teaching=True, gamma=0.01, batch_size=B), PairwiseTeacher())
     return run_closed(robot, agent, 0.01, seconds)
 
 
+def default_seconds(m: int, B: int) -> float:
+    """Simulated seconds per measurement: about the same wall time for every case."""
+    base = 6.0 if B == 1 else 1.5 if B <= 16 else 0.5
+    return base * (13 / m) ** 0.5
+
+
+def best_of(n: int, f: Callable[[], tuple[float, float]]) -> tuple[float, float]:
+    """The best (bare, closed) of ``n`` runs: the one least disturbed by other processes."""
+    runs = [f() for _ in range(n)]
+    return max(runs, key=lambda r: r[1])
+
+
+def measure(engines: Sequence[str], sizes: Sequence[int], batches: Sequence[int],
+            seconds: float | None = None, repeats: int = 1,
+            report: Callable[[str], None] = print) -> dict[tuple[str, Any, int], tuple[float, float]]:
+    """{(engine, m or "TW", B): (bare, closed)} for every case, each printed as it is measured."""
+    rows: dict[tuple[str, Any, int], tuple[float, float]] = {}
+    report(f"{'engine':9s} {'robot':14s} {'B':>3s} {'bare sim-s/s':>13s} {'closed sim-s/s':>15s} "
+           f"{'closed/bare':>12s}")
+    for eng in engines:
+        for m in sizes:
+            for B in batches:
+                sec = seconds or default_seconds(m, B)
+                bare, closed = best_of(repeats, lambda: armband_rates(m, B, sec, eng))  # noqa: B023
+                rows[(eng, m, B)] = (bare, closed)
+                report(f"{eng:9s} {'ARMBAND m=' + str(m):14s} {B:3d} {bare:13.1f} {closed:15.1f} "
+                       f"{closed / bare:12.2f}")
+        B_tw = max(batches)
+        bare, closed = best_of(repeats, lambda: twowheeled_rates(B_tw, seconds or 2.0, eng))  # noqa: B023
+        rows[(eng, "TW", B_tw)] = (bare, closed)
+        report(f"{eng:9s} {'TWOWHEELED':14s} {B_tw:3d} {bare:13.1f} {closed:15.1f} "
+               f"{closed / bare:12.2f}")
+    return rows
+
+
+def wall_per_sim_second(rows: dict[tuple[str, Any, int], tuple[float, float]], engine: str,
+                        m: int, B: int) -> float:
+    """Wall seconds per simulated robot-second of ARMBAND m: linear in m between the measured
+    sizes (the physics step of the larger rings is in the measured point), ∝ m below them."""
+    sizes = sorted(k[1] for k in rows if k[0] == engine and k[2] == B and k[1] != "TW")
+    cost = {s: 1.0 / rows[(engine, s, B)][1] for s in sizes}
+    if m <= sizes[0] or len(sizes) == 1:
+        return cost[sizes[0]] * m / sizes[0]
+    lo = max(s for s in sizes if s <= m) if m < sizes[-1] else sizes[-2]
+    hi = min(s for s in sizes if s > lo)
+    return cost[lo] + (cost[hi] - cost[lo]) * (m - lo) / (hi - lo)
+
+
+def reproduction_hours(rows: dict[tuple[str, Any, int], tuple[float, float]], engine: str,
+                       B: int, cores: int) -> list[tuple[str, float, float]]:
+    """[(figure, simulated hours, wall hours)] of the paper's figures at full size with
+    ``engine`` at batch size B, one process per core."""
+    out = []
+    for name, segs, runs, dur in FIGURES:
+        if segs is None:
+            sim = runs * dur
+            wall = sim / rows[(engine, "TW", B)][1]
+        else:
+            sim = runs * dur * len(segs)
+            wall = sum(runs * dur * wall_per_sim_second(rows, engine, m, B) for m in segs)
+        out.append((name, sim / 3600, wall / cores / 3600))
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__)
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="m = 13 only, B = 1 and 16")
     p.add_argument("--seconds", type=float, default=None, help="simulated seconds per measurement")
+    p.add_argument("--engines", nargs="+", default=list(ENGINES), choices=ENGINES)
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     sizes = [13] if args.quick else [13, 40]
     batches = [1, 16] if args.quick else [1, 16, 64]
-    rows = {}
-    print(f"{'robot':14s} {'B':>3s} {'bare sim-s/s':>13s} {'closed sim-s/s':>15s} {'closed/bare':>12s}")
-    for m in sizes:
-        for B in batches:
-            sec = args.seconds or (4.0 if B == 1 else 1.0 if B <= 16 else 0.4)
-            bare, closed = armband_rates(m, B, sec)
-            rows[(m, B)] = (bare, closed)
-            print(f"{'ARMBAND m=' + str(m):14s} {B:3d} {bare:13.1f} {closed:15.1f} {closed / bare:12.2f}")
-    tw_bare, tw = twowheeled_rates(16, args.seconds or 4.0)
-    print(f"{'TWOWHEELED':14s} {16:3d} {tw_bare:13.1f} {tw:15.1f} {tw / tw_bare:12.2f}")
-
-    cores = os.cpu_count() or 1
-    B_sweep = max(batches)
-    print(f"\nFull-size figures on this machine ({cores} cores, one process per core, "
-          f"closed loop at B = {B_sweep} where it applies):")
-    total = 0.0
-    for name, segs, runs, dur in FIGURES:
-        if segs is None:
-            rate = tw
-            sim = runs * dur
-        else:
-            sim = 0.0
-            wall_core = 0.0
-            for mm in segs:
-                mm_key = min(sizes, key=lambda s: abs(s - mm))
-                rate_m = rows[(mm_key, B_sweep)][1] * (mm_key / mm)  # cost ∝ m at fixed B
-                wall_core += runs * dur / rate_m
-                sim += runs * dur
-            rate = sim / wall_core
-        hours = sim / rate / cores / 3600
-        total += hours
-        print(f"  {name:40s} {sim / 3600:7.1f} sim-h  {hours:6.2f} h wall")
-    print(f"  {'full reproduction':40s} {'':>7s}        {total:6.2f} h wall")
-    r1 = rows[(13, 1)]
-    rb = rows[(13, B_sweep)]
-    print(f"summary: ARMBAND m=13 closed loop {rb[1]:.1f} sim-s/s/core at B={B_sweep} "
-          f"(goal >= 100), closed/bare {rb[1] / rb[0]:.2f} at B={B_sweep} (goal >= 0.8), "
-          f"{r1[1] / r1[0]:.2f} at B=1 (goal >= 0.6); full reproduction {total:.1f} h (goal < 2 h)")
-
+    rows = measure(args.engines, sizes, batches, args.seconds)
+    for eng in args.engines:
+        figs = reproduction_hours(rows, eng, max(batches), 2)
+        print(f"\n{eng}: full-size figures, 2 cores, B = {max(batches)}:")
+        for name, sim_h, wall_h in figs:
+            print(f"  {name:40s} {sim_h:7.1f} sim-h  {wall_h:6.2f} h wall")
+        print(f"  {'full reproduction':40s} {sum(f[1] for f in figs):7.1f} sim-h  "
+              f"{sum(f[2] for f in figs):6.2f} h wall")
 
 
 if __name__ == "__main__":
