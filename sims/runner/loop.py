@@ -1,8 +1,8 @@
 """The closed loop of one (batched) run: robot ↔ agent, series, metrics, logs, checkpoint.
 
 :func:`simulate` runs B robots with one batched agent; B = 1 is the same code path. Each control
-step (:func:`_control_step`) is the agent step, the robot step and a few stores into
-preallocated numpy arrays; every ``log_every`` steps :func:`_decimated` logs to TensorBoard,
+step (:func:`_control_step`) is the agent step, the robot step and a few stores into the
+series columns (numpy views of files streamed to disk, :mod:`sims.runner.series`); every ``log_every`` steps :func:`_decimated` logs to TensorBoard,
 updates the running measures and runs the fault checks, and at its own periods draws the
 figures and writes a checkpoint; :func:`_finish` writes the outputs at the end.
 
@@ -304,7 +304,7 @@ def _steps(seconds: float, dt: float) -> int:
 
 
 def _control_step(r: _Run, t: int) -> None:
-    """One control step: agent, robot, state -> the preallocated series."""
+    """One control step: agent, robot, state -> the series columns."""
     s = r.s
     if t >= s.capacity:
         s.grow(t + 1)
