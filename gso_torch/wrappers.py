@@ -8,6 +8,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from .adaptive import AdaptiveGamma
 from .agent import Agent
 from .teachers import CrossMotorTeacher, Teacher
 
@@ -24,11 +25,15 @@ class GuidedAgent(nn.Module):
     Args:
         controller: a preset (:class:`~gso_torch.Sox`, :class:`~gso_torch.SeMoX`).
         teacher: a :class:`~gso_torch.teachers.Teacher` or None.
+        gamma_schedule: an :class:`~gso_torch.adaptive.AdaptiveGamma` that sets the controller's
+            γ (its state is part of this agent's ``state_dict``), or None (γ fixed). The runner
+            calls its ``update`` every ``log_every`` steps.
     """
 
     t: Tensor
 
-    def __init__(self, controller: Agent, teacher: Teacher | None = None) -> None:
+    def __init__(self, controller: Agent, teacher: Teacher | None = None,
+                 gamma_schedule: AdaptiveGamma | None = None) -> None:
         super().__init__()
         if not isinstance(controller, Agent):
             raise ValueError(f"controller must be a gso_torch agent, got {type(controller).__name__}")
@@ -36,6 +41,11 @@ class GuidedAgent(nn.Module):
             raise ValueError(f"teacher must be a gso_torch Teacher or None, got {type(teacher).__name__}")
         self.controller = controller
         self.teacher = teacher
+        if gamma_schedule is not None and not isinstance(gamma_schedule, AdaptiveGamma):
+            raise ValueError(f"gamma_schedule must be an AdaptiveGamma or None, got {type(gamma_schedule).__name__}")
+        self.gamma_schedule = gamma_schedule
+        if gamma_schedule is not None:
+            gamma_schedule.write_to(controller)
         self.register_buffer("t", torch.zeros((), dtype=torch.int64))
         self._t = 0  # python mirror of the buffer t (no tensor read per step)
 
@@ -100,6 +110,9 @@ class GuidedAgent(nn.Module):
         teacher_sd = {k[len("teacher."):]: sd.pop(k) for k in list(sd) if k.startswith("teacher.")}
         ctrl_sd = {k[len("controller."):]: sd.pop(k) for k in list(sd) if k.startswith("controller.")}
         self.controller.load_state_dict(ctrl_sd, strict=strict)
+        sched_sd = {k[len("gamma_schedule."):]: sd.pop(k) for k in list(sd) if k.startswith("gamma_schedule.")}
+        if self.gamma_schedule is not None:
+            self.gamma_schedule.load_state_dict(sched_sd, strict=strict)
         if self.teacher is not None:
             self.teacher.load_state_dict(teacher_sd)
         if "t" in sd:

@@ -269,6 +269,32 @@ class BatchedRobot:
         raw = self.backend.links()
         return self._state(dataclasses.replace(raw, pos=raw.pos - self._origins[:, None, :]))
 
+    def apply_external(self, torques: np.ndarray | None) -> None:
+        """Hold external torques on the links, e.g. a hand rolling the ring (docs/demonstration.md).
+
+        Args:
+            torques: World-frame torques, N·m, [B, L, 3] in the order of ``state().link_poses``
+                (or [L, 3] when B = 1), applied through every physics step until the next call;
+                None removes them. :meth:`reset` removes them too.
+
+        Raises:
+            ValueError: If ``torques`` has the wrong shape or is not finite.
+        """
+        if torques is None:
+            self.backend.apply_external(None)
+            return
+        tq = np.asarray(torques, dtype=np.float64)
+        n_links = self.backend.link_velocities().shape[1]
+        if tq.ndim == 2 and self.batch_size == 1:
+            tq = tq[None]
+        if tq.shape != (self.batch_size, n_links, 3):
+            raise ValueError(
+                f"torques must have shape [{self.batch_size}, {n_links}, 3], got {list(tq.shape)}"
+            )
+        if not np.isfinite(tq).all():
+            raise ValueError("torques must be finite")
+        self.backend.apply_external(tq)
+
     def sensors(self) -> np.ndarray:
         """Raw scaled sensors [B, n] (before wiring and noise)."""
         return self._sensors(*self.backend.joints())

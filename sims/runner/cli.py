@@ -105,7 +105,20 @@ def build(cfg: DictConfig) -> tuple[RobotLike, AgentLike, TeacherLike | None]:
     except (ValueError, TypeError, InstantiationException) as e:
         robot.close()
         raise _refused("controller or teacher", e) from None
-    return robot, GuidedAgent(ctrl, teacher), teacher
+    return robot, GuidedAgent(ctrl, teacher, gamma_schedule=_gamma_schedule(cfg, B)), teacher
+
+
+def _gamma_schedule(cfg: DictConfig, B: int) -> Any:
+    """``guidance.adapt=true``: the adaptive γ (gso_torch.adaptive, docs/adaptive_gamma.md)."""
+    if not cfg.guidance.get("adapt", False):
+        return None
+    from gso_torch.adaptive import AdaptiveGamma
+
+    g = cfg.guidance
+    sched = AdaptiveGamma(B, gamma0=float(g.gamma), **_container(g.adaptive))
+    if g.gammas is not None:
+        sched.gamma.copy_(sched.gamma.new_tensor([float(x) for x in g.gammas]))
+    return sched
 
 
 def _fill_teacher_defaults(t_cfg: dict[str, Any], n_sensors: int) -> None:
@@ -171,6 +184,10 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         The metrics of robot 0.
     """
     _config.validate(cfg)
+    if cfg.get("demonstration") is not None:  # experiment=demonstration (docs/demonstration.md)
+        from .demonstration import run_demonstration
+
+        return run_demonstration(cfg, run_dir)
     run_dir = Path(run_dir)
     B = int(cfg.batch_size)
     run_dirs = [run_dir] if B == 1 else [run_dir / f"b{b}" for b in range(B)]

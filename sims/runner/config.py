@@ -37,6 +37,8 @@ from .faults import FaultBounds
 __all__ = [
     "ConfigError",
     "GuidanceConfig",
+    "AdaptiveGammaConfig",
+    "DemonstrationConfig",
     "MeasureConfig",
     "FaultConfig",
     "RunConfig",
@@ -63,13 +65,59 @@ class ConfigError(CompactHydraException):
 
 
 @dataclass
+class AdaptiveGammaConfig:
+    """``guidance.adaptive``: the rule of ``gso_torch.adaptive.AdaptiveGamma`` (docs/adaptive_gamma.md)."""
+
+    gamma_min: float = 0.0005
+    gamma_max: float = 0.03
+    rate_up: float = 0.02
+    """ln γ per second while the behaviour does not follow the teaching."""
+    rate_down: float = 0.1
+    """ln γ per second while guidance dominates (motor spread below spread_min)."""
+    spread_min: float = 0.1
+    error_max: float = 1.0
+    speed_min: float = 0.3
+    tau: float = 5.0
+    signal: str = "teaching_error"
+    """"teaching_error" (the robot's own signals) or "task_speed" (speed in the desired direction)."""
+    direction: int = 1
+
+
+@dataclass
 class GuidanceConfig:
     """Strength of the guidance (the paper's γ, γ_S)."""
 
     gamma: float = 0.0
-    """Guidance factor γ >= 0, shared by all robots of the batch."""
+    """Guidance factor γ >= 0, shared by all robots of the batch (with ``adapt``: γ's start)."""
     gammas: list[float] | None = None
     """Optional per-robot γ for a batched run (length batch_size); overrides ``gamma``."""
+    adapt: bool = False
+    """Adapt γ during the run (``adaptive``'s rule, bounded by its gamma_min/gamma_max)."""
+    adaptive: AdaptiveGammaConfig = field(default_factory=AdaptiveGammaConfig)
+
+
+@dataclass
+class DemonstrationConfig:
+    """``experiment=demonstration``: phase 1 of teaching by demonstration (docs/demonstration.md)."""
+
+    direction: int = 1
+    """+1: the ring is rolled forward, −1: backward."""
+    duration: float = 40.0
+    """Simulated seconds of the demonstration (phase 2 lasts ``duration`` of the top level)."""
+    torque: float = 8.0
+    """The push, N·m about the ring axis (all plates together)."""
+    servos: str = "holding"
+    """"holding" (servo targets at rest) or "following" (targets = measured angles, compliant)."""
+    lag: int = 1
+    """Lag of the correlations, control steps."""
+    estimator: str = "circulant"
+    """"circulant" (one shift for all channels) or "argmax" (each channel its own source)."""
+    min_activity: float = 0.05
+    """Least mean sensor std: below it the demonstration showed too little motion."""
+    teach_space: str = "sensor"
+    """"sensor": cross-sensor teaching (the paper's proposal); "motor": the π as cross-motor coupling."""
+    threshold: float = 0.0
+    """θ of the derived teacher."""
 
 
 @dataclass
@@ -105,6 +153,8 @@ class RunConfig:
     teacher: Any = MISSING
     """The teacher (group ``teacher``; ``none`` for plain homeokinesis)."""
     guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
+    demonstration: DemonstrationConfig | None = None
+    """Set by ``experiment=demonstration``: phase 1 (the ring rolled passively) before the run."""
     measures: MeasureConfig = field(default_factory=MeasureConfig)
     faults: FaultConfig = field(default_factory=FaultConfig)
     resume: bool = False
@@ -342,6 +392,10 @@ def validate(cfg: DictConfig) -> None:
             _fail("guidance.gammas", list(g.gammas), f"a list of batch_size={cfg.batch_size} numbers")
         if not all(_number(x) and x >= 0 for x in g.gammas):
             _fail("guidance.gammas", list(g.gammas), "finite numbers >= 0")
+    if g.adapt:
+        _check_adaptive(g)
+    if cfg.get("demonstration") is not None:
+        _check_demonstration(cfg.demonstration, cfg.batch_size)
     m = cfg.measures
     if not _number(m.tts_threshold) or m.tts_threshold < 0:
         _fail("measures.tts_threshold", m.tts_threshold, "a speed in m/s >= 0")
@@ -368,6 +422,52 @@ def validate(cfg: DictConfig) -> None:
     _check_duration(cfg, segments)
     _check_controller(cfg.controller)
     _check_teacher(cfg.teacher, segments)
+
+
+def _check_adaptive(g: DictConfig) -> None:
+    a = g.adaptive
+    for key in ("gamma_min", "gamma_max", "error_max", "tau"):
+        if not _number(a[key]) or a[key] <= 0:
+            _fail(f"guidance.adaptive.{key}", a[key], "a finite number > 0")
+    for key in ("rate_up", "rate_down", "spread_min"):
+        if not _number(a[key]) or a[key] < 0:
+            _fail(f"guidance.adaptive.{key}", a[key], "a finite number >= 0")
+    if not _number(a.speed_min):
+        _fail("guidance.adaptive.speed_min", a.speed_min, "a finite speed in m/s")
+    if a.gamma_max < a.gamma_min:
+        _fail("guidance.adaptive.gamma_max", a.gamma_max, f"a number >= gamma_min={a.gamma_min}")
+    if a.signal not in ("teaching_error", "task_speed"):
+        _fail("guidance.adaptive.signal", a.signal, "teaching_error or task_speed")
+    if a.direction not in (-1, 1):
+        _fail("guidance.adaptive.direction", a.direction, "1 or -1")
+    starts = list(g.gammas) if g.gammas is not None else [g.gamma]
+    for x in starts:
+        if not a.gamma_min <= x <= a.gamma_max:
+            _fail("guidance.gamma", x, f"a start value in [gamma_min, gamma_max] = [{a.gamma_min}, {a.gamma_max}] "
+                  "with guidance.adapt=true")
+
+
+def _check_demonstration(d: DictConfig, batch_size: int) -> None:
+    if d.direction not in (-1, 1):
+        _fail("demonstration.direction", d.direction, "1 (forward) or -1 (backward)")
+    if not _number(d.duration) or d.duration <= 0:
+        _fail("demonstration.duration", d.duration, "simulated seconds > 0")
+    if not _number(d.torque) or d.torque < 0:
+        _fail("demonstration.torque", d.torque, "N·m >= 0")
+    if d.servos not in ("holding", "following"):
+        _fail("demonstration.servos", d.servos, "holding or following")
+    if not _integer(d.lag) or d.lag < 1:
+        _fail("demonstration.lag", d.lag, "an integer >= 1 (control steps)")
+    if d.estimator not in ("circulant", "argmax"):
+        _fail("demonstration.estimator", d.estimator, "circulant or argmax")
+    if not _number(d.min_activity) or d.min_activity < 0:
+        _fail("demonstration.min_activity", d.min_activity, "a finite number >= 0")
+    if d.teach_space not in ("sensor", "motor"):
+        _fail("demonstration.teach_space", d.teach_space, "sensor or motor")
+    if not _number(d.threshold) or d.threshold < 0:
+        _fail("demonstration.threshold", d.threshold, "a finite number >= 0")
+    if batch_size != 1:
+        _fail("batch_size", batch_size, "1 with experiment=demonstration")
 
 
 def _check_finite(node: DictConfig, prefix: str) -> None:

@@ -305,7 +305,7 @@ def _dump(r: _Run, a: int, b: int) -> dict[str, np.ndarray]:
         "motion/v_mean_10s": M.window_mean(s.v, b, int(round(10.0 / dt))),
         "motion/v_mean_1min": M.window_mean(s.v, b, int(round(60.0 / dt))),
         "motion/abs_omega_z": np.abs(s.omega_z[a:b]).mean(0),
-        "guidance/gamma": np.asarray(r.spec.gammas, dtype=np.float64),
+        "guidance/gamma": _gamma_update(r, v, b),
     }
     if s.k is not None:
         per_robot["guidance/k"] = np.full(len(r.recs), float(s.k[b - 1]))
@@ -320,6 +320,16 @@ def _dump(r: _Run, a: int, b: int) -> dict[str, np.ndarray]:
             rec.record(key, vals[i])
         rec.dump(b)
     return diag
+
+
+def _gamma_update(r: _Run, v: np.ndarray, b: int) -> np.ndarray:
+    """γ per robot: the configured one, or, with an adaptive γ (``agent.gamma_schedule``,
+    docs/adaptive_gamma.md), its update from this dump's slice ``v`` of speeds."""
+    sched = getattr(r.agent, "gamma_schedule", None)
+    if sched is None:
+        return np.asarray(r.spec.gammas, dtype=np.float64)
+    D = float(M.direction_signal(r.s.k[b - 1:b])[0]) if r.s.k is not None else float(sched.direction)
+    return np.asarray(sched.update(getattr(r.agent, "controller", r.agent), D * v.mean(0), v.shape[0] * r.s.dt))
 
 
 def _check_faults(r: _Run, diag: dict[str, np.ndarray]) -> bool:
@@ -413,6 +423,9 @@ def _finish(r: _Run, signum: int | None) -> None:
         m["realtime_factor"] = (s.steps * s.dt / r.wall) if r.wall > 0 else None
         m["batch_index"], m["batch_size"] = b, B
         m["gamma"] = float(spec.gammas[b])
+        sched = getattr(r.agent, "gamma_schedule", None)
+        if sched is not None:  # adaptive γ (docs/adaptive_gamma.md)
+            m["gamma_mean"], m["gamma_final"] = float(sched.mean_gamma()[b]), float(sched.gamma[b])
         m["seed"] = spec.seed + b
         m["nonfinite_sensor_values"] = nonfinite[b]
         write_npz(d / "timeseries.npz", _series_arrays(s, b))

@@ -89,6 +89,10 @@ class EngineBackend(Protocol):
         """Apply actuator ``targets`` [B, J] (servo angles, rad, or wheel speeds, rad/s) and
         advance ``n`` physics steps (``None``: keep the last targets, or none in force)."""
 
+    def apply_external(self, torques: np.ndarray | None) -> None:
+        """Hold external world-frame torques [B, L, 3] (N·m) on the links, in the order of
+        :meth:`links`, through every physics step until the next call (``None``: none)."""
+
     def joints(self) -> tuple[np.ndarray, np.ndarray]:
         """Angles (rad) and velocities (rad/s) of the actuated joints, [B, J] each."""
 

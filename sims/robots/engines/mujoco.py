@@ -398,6 +398,12 @@ class Backend:
         self.mujoco.mj_step(self.model, self._data, nstep=n)
         self._fresh = False
 
+    def apply_external(self, torques: np.ndarray | None) -> None:
+        """Hold external world-frame torques [B, L, 3] on the links (None: none) until changed
+        (``xfrc_applied``, which MuJoCo keeps across steps; :meth:`build` clears it)."""
+        xfrc = self.data.xfrc_applied
+        xfrc[self._flat, 3:6] = 0.0 if torques is None else np.asarray(torques).reshape(-1, 3)
+
     def _sync(self) -> None:
         """Poses and velocities of the bodies at the current qpos, qvel (after ``mj_step`` they
         are those of the state before its last integration): kinematics only, no contacts."""

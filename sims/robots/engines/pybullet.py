@@ -72,6 +72,7 @@ class Backend:
         self._joints: list[int] = []
         self._steps = 0  # physics steps (and resets): keys the cache of joint reads
         self._cache: tuple[int, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
+        self._external: list[list[list[float]]] | None = None  # [B][L] world torques, or None
 
     # ------------------------------------------------------------------ world
     @property
@@ -86,6 +87,7 @@ class Backend:
         c = self.client
         ph = self.physics
         c.resetSimulation()
+        self._external = None
         c.setGravity(0.0, 0.0, -ph.gravity)
         c.setPhysicsEngineParameter(
             fixedTimeStep=ph.physics_dt,
@@ -218,6 +220,8 @@ class Backend:
         for _ in range(n):
             if targets is not None:
                 (self._apply_servos if self.is_ring else self._apply_wheels)(targets)
+            if self._external is not None:
+                self._apply_external()
             step_simulation()
             self._steps += 1
 
@@ -251,6 +255,21 @@ class Backend:
                 body, self._joints, pybullet.VELOCITY_CONTROL, targetVelocities=speeds[b],
                 forces=forces, physicsClientId=cid,
             )
+
+    def apply_external(self, torques: np.ndarray | None) -> None:
+        """Hold external world-frame torques [B, L, 3] on the links (None: none) until changed.
+
+        PyBullet clears external forces after every ``stepSimulation``, so they are applied
+        again before each physics step of :meth:`step`.
+        """
+        self._external = None if torques is None else np.asarray(torques, dtype=np.float64).tolist()
+
+    def _apply_external(self) -> None:
+        cid = self.client._client
+        links = [-1, *self._links]
+        for body, rows in zip(self.bodies, self._external or [], strict=True):
+            for link, tv in zip(links, rows, strict=True):
+                pybullet.applyExternalTorque(body, link, tv, pybullet.WORLD_FRAME, physicsClientId=cid)
 
     # ------------------------------------------------------------------ read
     def _joint_reads(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

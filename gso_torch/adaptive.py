@@ -1,0 +1,192 @@
+"""A guidance factor γ that adapts itself (docs/adaptive_gamma.md).
+
+The paper (Discussion) proposes: "Since the learning is very fast and the performance changes
+gradually with changing γ, the guidance factor could be adapted automatically."
+
+:class:`AdaptiveGamma` is such a rule. It is called every few control steps with what the robot
+itself has, and moves γ multiplicatively (in log γ) within ``[gamma_min, gamma_max]``:
+
+- **down** while guidance dominates: the motor values are synchronised and frozen, i.e. their
+  spread across motors ``s = std_i y_i`` (smoothed) is below ``spread_min``;
+- else **up** while the behaviour does not follow the teaching:
+  ``signal="teaching_error"``: the relative teaching error ``r = ‖y^G − y‖² / (m s²)`` (paper
+  Eq. 10, divided by the spread so that a frozen ring does not look like a perfect pupil) is
+  above ``error_max``;
+  ``signal="task_speed"`` (a task measure, not a signal the robot has): the smoothed speed in the
+  desired direction ``D v`` (D = 2k − 1) is below ``speed_min``;
+- else γ stays.
+
+γ is written into the controller's guidance buffer (``gamma_teach`` of SeMoX, ``gamma`` of Sox)
+in place. The state (γ, the smoothed signals, the update count, the running sum of γ) is in
+buffers, so ``state_dict`` / ``load_state_dict`` resume it bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+__all__ = ["AdaptiveGamma", "SIGNALS"]
+
+#: What tells the rule that the behaviour does not follow the teaching.
+SIGNALS = ("teaching_error", "task_speed")
+
+
+def _positive(name: str, value: Any, allow_zero: bool = False) -> float:
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite number, got {value!r}") from None
+    if not math.isfinite(f) or f < 0 or (f == 0 and not allow_zero):
+        raise ValueError(f"{name} must be a finite number {'>=' if allow_zero else '>'} 0, got {value!r}")
+    return f
+
+
+class AdaptiveGamma(nn.Module):
+    """The γ controller: raise γ while the behaviour does not follow the teaching, lower it when
+    guidance dominates (the synchronised, frozen state).
+
+    Args:
+        batch_size: B robots (one γ each).
+        gamma0: The start value of γ (inside the bounds).
+        gamma_min, gamma_max: The bounds, 0 < gamma_min <= gamma_max.
+        rate_up, rate_down: Change of ln γ per second of the rule's clock while raising or
+            lowering (γ doubles in ln 2 / rate_up seconds).
+        spread_min: Below this smoothed spread of the motor values across motors, guidance
+            dominates: γ goes down.
+        error_max: ``signal="teaching_error"``: above this relative teaching error γ goes up.
+        speed_min: ``signal="task_speed"``: below this speed in the desired direction (m/s) γ
+            goes up.
+        tau: Smoothing time constant of the signals, s.
+        signal: One of :data:`SIGNALS`.
+        direction: The desired direction D (+1 or −1) of ``"task_speed"`` where the teacher has
+            no k(t) (with a k(t), the runner passes D = 2k − 1).
+        dtype: Of the buffers.
+    """
+
+    gamma: Tensor
+    spread: Tensor
+    error: Tensor
+    speed: Tensor
+    updates: Tensor
+    gamma_sum: Tensor
+
+    def __init__(
+        self,
+        batch_size: int = 1,
+        *,
+        gamma0: float = 0.003,
+        gamma_min: float = 0.0005,
+        gamma_max: float = 0.03,
+        rate_up: float = 0.02,
+        rate_down: float = 0.1,
+        spread_min: float = 0.1,
+        error_max: float = 1.0,
+        speed_min: float = 0.3,
+        tau: float = 5.0,
+        signal: str = "teaching_error",
+        direction: int = 1,
+        dtype: torch.dtype = torch.float64,
+    ) -> None:
+        super().__init__()
+        if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+            raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}")
+        if signal not in SIGNALS:
+            raise ValueError(f"signal must be one of {SIGNALS}, got {signal!r}")
+        self.gamma_min = _positive("gamma_min", gamma_min)
+        self.gamma_max = _positive("gamma_max", gamma_max)
+        if self.gamma_max < self.gamma_min:
+            raise ValueError(f"gamma_max must be >= gamma_min={gamma_min}, got {gamma_max!r}")
+        g0 = _positive("gamma0", gamma0)
+        if not self.gamma_min <= g0 <= self.gamma_max:
+            raise ValueError(f"gamma0 must be in [gamma_min, gamma_max] = [{gamma_min}, {gamma_max}], got {gamma0!r}")
+        self.rate_up = _positive("rate_up", rate_up, allow_zero=True)
+        self.rate_down = _positive("rate_down", rate_down, allow_zero=True)
+        self.spread_min = _positive("spread_min", spread_min, allow_zero=True)
+        self.error_max = _positive("error_max", error_max)
+        self.speed_min = float(speed_min)
+        if not math.isfinite(self.speed_min):
+            raise ValueError(f"speed_min must be a finite number, got {speed_min!r}")
+        self.tau = _positive("tau", tau)
+        self.signal = signal
+        if direction not in (-1, 1):
+            raise ValueError(f"direction must be 1 or -1, got {direction!r}")
+        self.direction = int(direction)
+        self.batch_size = batch_size
+        self.register_buffer("gamma", torch.full((batch_size,), g0, dtype=dtype))
+        self.register_buffer("spread", torch.full((batch_size,), math.nan, dtype=dtype))
+        self.register_buffer("error", torch.full((batch_size,), math.nan, dtype=dtype))
+        self.register_buffer("speed", torch.full((batch_size,), math.nan, dtype=dtype))
+        self.register_buffer("updates", torch.zeros((), dtype=torch.int64))
+        self.register_buffer("gamma_sum", torch.zeros(batch_size, dtype=dtype))
+
+    # ------------------------------------------------------------------ the rule
+    def step(self, spread: Tensor | np.ndarray, error: Tensor | np.ndarray,
+             speed: Tensor | np.ndarray | None, dt: float) -> Tensor:
+        """One update from raw signals (per robot, ``[B]``) over ``dt`` seconds; returns γ ``[B]``.
+
+        Args:
+            spread: ``std_i y_i``, the spread of the motor values across motors.
+            error: The relative teaching error ``‖y^G − y‖² / (m s²)``.
+            speed: The speed in the desired direction ``D v`` (m/s), or None where unknown.
+            dt: Seconds since the last update (> 0).
+        """
+        dt = _positive("dt", dt)
+        a = 1.0 - math.exp(-dt / self.tau)
+        like = self.gamma
+        for buf, raw in ((self.spread, spread), (self.error, error), (self.speed, speed)):
+            if raw is None:
+                continue
+            val = torch.as_tensor(np.asarray(raw, dtype=np.float64), dtype=like.dtype).reshape(-1)
+            val = val.expand(self.batch_size)
+            fresh = torch.isnan(buf)
+            buf.copy_(torch.where(fresh, val, buf + a * (val - buf)))
+        frozen = self.spread < self.spread_min
+        if self.signal == "teaching_error":
+            behind = self.error > self.error_max
+        else:
+            behind = ~(self.speed >= self.speed_min)  # unknown speed counts as behind
+        log_change = torch.where(
+            frozen, torch.full_like(like, -self.rate_down * dt),
+            torch.where(behind, torch.full_like(like, self.rate_up * dt), torch.zeros_like(like)),
+        )
+        self.gamma.copy_((self.gamma * torch.exp(log_change)).clamp(self.gamma_min, self.gamma_max))
+        self.gamma_sum.add_(self.gamma)
+        self.updates.add_(1)
+        return self.gamma
+
+    def update(self, controller: Any, speed: Tensor | np.ndarray | None, dt: float) -> np.ndarray:
+        """Read the signals from ``controller`` (a gso_torch agent: its last motor values and
+        teaching target), update γ and write it into the controller; returns γ as numpy ``[B]``.
+
+        Args:
+            controller: The preset (:class:`~gso_torch.SeMoX` or :class:`~gso_torch.Sox`).
+            speed: The speed in the desired direction ``D v`` per robot (``"task_speed"``).
+            dt: Seconds since the last update.
+        """
+        y = controller.y_prev
+        target = controller.teach_target
+        spread = y.std(dim=-1, unbiased=False)
+        m = y.shape[-1]
+        err = ((target - y) ** 2).sum(-1) / (m * spread.clamp_min(1e-6) ** 2)
+        gamma = self.step(spread, err, speed, dt)
+        self.write_to(controller)
+        return gamma.detach().numpy().copy()
+
+    def write_to(self, controller: Any) -> None:
+        """Write γ into the controller's guidance buffer (in place: kernels keep their views)."""
+        buf = getattr(controller, "gamma_teach", None)
+        if buf is None:
+            buf = getattr(controller, "gamma", None)
+        if not isinstance(buf, Tensor):
+            raise ValueError(f"the controller {type(controller).__name__} has no gamma_teach or gamma buffer")
+        buf.copy_(self.gamma.to(buf.dtype).expand_as(buf))
+
+    def mean_gamma(self) -> np.ndarray:
+        """The mean of γ over the updates so far, per robot (γ0 before the first)."""
+        n = int(self.updates)
+        return (self.gamma_sum / n).numpy().copy() if n else self.gamma.numpy().copy()
