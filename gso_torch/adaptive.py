@@ -7,11 +7,13 @@ gradually with changing γ, the guidance factor could be adapted automatically."
 itself has, and moves γ multiplicatively (in log γ) within ``[gamma_min, gamma_max]``:
 
 - **down** while guidance dominates: the motor values are synchronised and frozen, i.e. their
-  spread across motors ``s = std_i y_i`` (smoothed) is below ``spread_min``;
+  spread across motors ``s = std_i y_i`` (smoothed) is below ``spread_min`` while their size
+  ``a = rms_i y_i`` (smoothed) is at least ``amp_min`` (all motors at one value away from rest);
 - else **up** while the behaviour does not follow the teaching:
-  ``signal="teaching_error"``: the relative teaching error ``r = ‖y^G − y‖² / (m s²)`` (paper
-  Eq. 10, divided by the spread so that a frozen ring does not look like a perfect pupil) is
-  above ``error_max``;
+  ``signal="teaching_error"``: the motors are quiet (``a < amp_min``: the coupling, which
+  passes only values with ``|y| ≥ θ``, is not engaged) or the relative teaching error
+  ``r = ‖y^G − y‖² / (m s²)`` (paper Eq. 10, divided by the spread so that a frozen ring does
+  not look like a perfect pupil) is above ``error_max``;
   ``signal="task_speed"`` (a task measure, not a signal the robot has): the smoothed speed in the
   desired direction ``D v`` (D = 2k − 1) is below ``speed_min``;
 - else γ stays.
@@ -58,6 +60,7 @@ class AdaptiveGamma(nn.Module):
             lowering (γ doubles in ln 2 / rate_up seconds).
         spread_min: Below this smoothed spread of the motor values across motors, guidance
             dominates: γ goes down.
+        amp_min: The rms of the motor values below which they count as quiet (not frozen).
         error_max: ``signal="teaching_error"``: above this relative teaching error γ goes up.
         speed_min: ``signal="task_speed"``: below this speed in the desired direction (m/s) γ
             goes up.
@@ -70,6 +73,7 @@ class AdaptiveGamma(nn.Module):
 
     gamma: Tensor
     spread: Tensor
+    amp: Tensor
     error: Tensor
     speed: Tensor
     updates: Tensor
@@ -85,6 +89,7 @@ class AdaptiveGamma(nn.Module):
         rate_up: float = 0.02,
         rate_down: float = 0.1,
         spread_min: float = 0.1,
+        amp_min: float = 0.3,
         error_max: float = 1.0,
         speed_min: float = 0.3,
         tau: float = 5.0,
@@ -107,6 +112,7 @@ class AdaptiveGamma(nn.Module):
         self.rate_up = _positive("rate_up", rate_up, allow_zero=True)
         self.rate_down = _positive("rate_down", rate_down, allow_zero=True)
         self.spread_min = _positive("spread_min", spread_min, allow_zero=True)
+        self.amp_min = _positive("amp_min", amp_min, allow_zero=True)
         self.error_max = _positive("error_max", error_max)
         self.speed_min = float(speed_min)
         if not math.isfinite(self.speed_min):
@@ -119,18 +125,20 @@ class AdaptiveGamma(nn.Module):
         self.batch_size = batch_size
         self.register_buffer("gamma", torch.full((batch_size,), g0, dtype=dtype))
         self.register_buffer("spread", torch.full((batch_size,), math.nan, dtype=dtype))
+        self.register_buffer("amp", torch.full((batch_size,), math.nan, dtype=dtype))
         self.register_buffer("error", torch.full((batch_size,), math.nan, dtype=dtype))
         self.register_buffer("speed", torch.full((batch_size,), math.nan, dtype=dtype))
         self.register_buffer("updates", torch.zeros((), dtype=torch.int64))
         self.register_buffer("gamma_sum", torch.zeros(batch_size, dtype=dtype))
 
     # ------------------------------------------------------------------ the rule
-    def step(self, spread: Tensor | np.ndarray, error: Tensor | np.ndarray,
+    def step(self, spread: Tensor | np.ndarray, amp: Tensor | np.ndarray, error: Tensor | np.ndarray,
              speed: Tensor | np.ndarray | None, dt: float) -> Tensor:
         """One update from raw signals (per robot, ``[B]``) over ``dt`` seconds; returns γ ``[B]``.
 
         Args:
             spread: ``std_i y_i``, the spread of the motor values across motors.
+            amp: ``rms_i y_i``, their size.
             error: The relative teaching error ``‖y^G − y‖² / (m s²)``.
             speed: The speed in the desired direction ``D v`` (m/s), or None where unknown.
             dt: Seconds since the last update (> 0).
@@ -138,16 +146,18 @@ class AdaptiveGamma(nn.Module):
         dt = _positive("dt", dt)
         a = 1.0 - math.exp(-dt / self.tau)
         like = self.gamma
-        for buf, raw in ((self.spread, spread), (self.error, error), (self.speed, speed)):
+        for buf, raw in ((self.spread, spread), (self.amp, amp), (self.error, error),
+                         (self.speed, speed)):
             if raw is None:
                 continue
             val = torch.as_tensor(np.asarray(raw, dtype=np.float64), dtype=like.dtype).reshape(-1)
             val = val.expand(self.batch_size)
             fresh = torch.isnan(buf)
             buf.copy_(torch.where(fresh, val, buf + a * (val - buf)))
-        frozen = self.spread < self.spread_min
+        quiet = self.amp < self.amp_min
+        frozen = (self.spread < self.spread_min) & ~quiet
         if self.signal == "teaching_error":
-            behind = self.error > self.error_max
+            behind = quiet | (self.error > self.error_max)
         else:
             behind = ~(self.speed >= self.speed_min)  # unknown speed counts as behind
         log_change = torch.where(
@@ -171,9 +181,10 @@ class AdaptiveGamma(nn.Module):
         y = controller.y_prev
         target = controller.teach_target
         spread = y.std(dim=-1, unbiased=False)
+        amp = y.pow(2).mean(-1).sqrt()
         m = y.shape[-1]
         err = ((target - y) ** 2).sum(-1) / (m * spread.clamp_min(1e-6) ** 2)
-        gamma = self.step(spread, err, speed, dt)
+        gamma = self.step(spread, amp, err, speed, dt)
         self.write_to(controller)
         return gamma.detach().numpy().copy()
 
@@ -184,6 +195,8 @@ class AdaptiveGamma(nn.Module):
             buf = getattr(controller, "gamma", None)
         if not isinstance(buf, Tensor):
             raise ValueError(f"the controller {type(controller).__name__} has no gamma_teach or gamma buffer")
+        if self.gamma.shape != buf.shape and self.batch_size != 1:
+            raise ValueError(f"the schedule has {self.batch_size} robots, the controller {buf.shape[0]}")
         buf.copy_(self.gamma.to(buf.dtype).expand_as(buf))
 
     def mean_gamma(self) -> np.ndarray:

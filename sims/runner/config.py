@@ -75,6 +75,8 @@ class AdaptiveGammaConfig:
     rate_down: float = 0.1
     """ln γ per second while guidance dominates (motor spread below spread_min)."""
     spread_min: float = 0.1
+    amp_min: float = 0.3
+    """rms of the motor values below which they are quiet (raise γ), not frozen."""
     error_max: float = 1.0
     speed_min: float = 0.3
     tau: float = 5.0
@@ -429,7 +431,7 @@ def _check_adaptive(g: DictConfig) -> None:
     for key in ("gamma_min", "gamma_max", "error_max", "tau"):
         if not _number(a[key]) or a[key] <= 0:
             _fail(f"guidance.adaptive.{key}", a[key], "a finite number > 0")
-    for key in ("rate_up", "rate_down", "spread_min"):
+    for key in ("rate_up", "rate_down", "spread_min", "amp_min"):
         if not _number(a[key]) or a[key] < 0:
             _fail(f"guidance.adaptive.{key}", a[key], "a finite number >= 0")
     if not _number(a.speed_min):
