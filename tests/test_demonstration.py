@@ -1,0 +1,90 @@
+"""Teaching by demonstration (gso_torch.demonstration, sims.runner.demonstration)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+from test_reliability import cfg
+
+import sims.runner.cli as R
+from gso_torch.demonstration import DemonstrationError, derive_coupling, lagged_correlations
+from gso_torch.teachers import cross_motor_permutation
+from sims.runner.config import ConfigError, validate
+from sims.runner.demonstration import DemonstrationFailed
+
+SMALL = ("experiment=demonstration", "robot.segments=6", "demonstration.duration=3", "duration=1",
+         "figure_every=0", "progress=false", "seed=2")
+
+
+def wave(n: int, shift: int, T: int = 2000, seed: int = 0) -> np.ndarray:
+    """x_i(t) = sin(2π (shift·t + i)/n) + noise: channel i repeats channel i + shift one step later."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(T)[:, None]
+    i = np.arange(n)[None, :]
+    return np.sin(2 * np.pi * (shift * t + i) / n) + 0.05 * rng.standard_normal((T, n))
+
+
+@pytest.mark.parametrize("shift", [1, 3, 4])
+def test_circulant_estimator_finds_the_travelling_wave(shift) -> None:
+    c = derive_coupling(wave(7, shift), lag=1)
+    assert c.shift == shift and c.perm == [(i + shift) % 7 for i in range(7)]
+    assert c.corr.shape == (7, 7) and int(np.argmax(c.shift_scores[1:])) + 1 == shift
+    a = derive_coupling(wave(7, shift), lag=1, estimator="argmax")
+    assert a.perm == c.perm
+
+
+def test_lagged_correlations_are_pearson() -> None:
+    x = np.random.default_rng(1).standard_normal((500, 3))
+    corr = lagged_correlations(x, 2)
+    assert corr[1, 0] == pytest.approx(np.corrcoef(x[2:, 1], x[:-2, 0])[0, 1])
+
+
+def test_no_motion_is_a_clear_error() -> None:
+    still = 0.3 + 0.001 * np.random.default_rng(0).standard_normal((400, 5))
+    with pytest.raises(DemonstrationError, match="too little motion"):
+        derive_coupling(still, 1, min_activity=0.05)
+    with pytest.raises(DemonstrationError, match="samples"):
+        derive_coupling(wave(5, 1, T=5), 1)
+
+
+def test_demonstration_run_derives_a_coupling_and_runs_the_guided_phase(tmp_path) -> None:
+    m = R.run(cfg(*SMALL), tmp_path)
+    d = m["demonstration"]
+    assert d["mean_v"] > 0.1  # the push rolled the ring the demonstrated way
+    z = np.load(tmp_path / "demonstration.npz")
+    assert z["x"].shape == (300, 1, 6) and z["corr"].shape == (6, 6)
+    assert np.ptp(z["x"]) > 0.1  # real recorded sensors, not zeros
+    perm = derive_coupling(z["x"][:, 0], 1).perm
+    assert d["perm"] == perm == list(z["perm"])
+    assert d["k_equivalent"] in (None, -1, 0, 1)
+    if d["k_equivalent"] is not None:
+        assert cross_motor_permutation(6, d["k_equivalent"]) == perm
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert saved["mean_v_guided"] == saved["mean_v"] and saved["steps"] == 100  # phase 2 ran
+    acc = EventAccumulator(str(tmp_path / "tb"), size_guidance={"scalars": 0, "images": 0})
+    acc.Reload()
+    tags = acc.Tags()
+    assert {"demonstration/velocity", "motion/velocity"} <= set(tags["scalars"])  # both phases
+    assert {"demonstration/lagged_correlation", "demonstration/chosen_pi"} <= set(tags["images"])
+
+
+def test_too_little_motion_stops_with_one_line_and_keeps_the_data(tmp_path) -> None:
+    with pytest.raises(DemonstrationFailed, match="too little motion") as e:
+        R.run(cfg(*SMALL, "demonstration.torque=0"), tmp_path)
+    assert "\n" not in str(e.value) and "demonstration.npz" in str(e.value)
+    z = np.load(tmp_path / "demonstration.npz")
+    assert z["x"].shape == (300, 1, 6) and not (tmp_path / "metrics.json").exists()
+
+
+@pytest.mark.parametrize("override, key", [
+    ("demonstration.direction=0", "demonstration.direction"),
+    ("demonstration.servos=limp", "demonstration.servos"),
+    ("demonstration.lag=0", "demonstration.lag"),
+    ("batch_size=2", "batch_size"),
+])
+def test_bad_demonstration_values_are_config_errors(override, key) -> None:
+    with pytest.raises(ConfigError, match=key):
+        validate(cfg(*SMALL, override))
