@@ -29,7 +29,12 @@ from hydra.errors import CompactHydraException
 from omegaconf import DictConfig
 
 from gso_torch.demonstration import DemonstrationError, DerivedCoupling, derive_coupling
-from gso_torch.teachers import CrossMotorTeacher, CrossSensorTeacher, Teacher, cross_motor_permutation
+from gso_torch.teachers import (
+    CrossMotorTeacher,
+    CrossSensorTeacher,
+    Teacher,
+    cross_motor_permutation,
+)
 from sims.robots.base import BatchedRobot, quat_to_mats
 
 from .recorder import Recorder, write_json, write_npz
