@@ -84,6 +84,7 @@ def test_too_little_motion_stops_with_one_line_and_keeps_the_data(tmp_path) -> N
     ("demonstration.servos=limp", "demonstration.servos"),
     ("demonstration.lag=0", "demonstration.lag"),
     ("batch_size=2", "batch_size"),
+    ("resume=true", "resume"),
 ])
 def test_bad_demonstration_values_are_config_errors(override, key) -> None:
     with pytest.raises(ConfigError, match=key):

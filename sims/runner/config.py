@@ -398,6 +398,8 @@ def validate(cfg: DictConfig) -> None:
         _check_adaptive(g)
     if cfg.get("demonstration") is not None:
         _check_demonstration(cfg.demonstration, cfg.batch_size)
+        if cfg.resume:
+            _fail("resume", cfg.resume, "false with experiment=demonstration (run it again: it is short)")
     m = cfg.measures
     if not _number(m.tts_threshold) or m.tts_threshold < 0:
         _fail("measures.tts_threshold", m.tts_threshold, "a speed in m/s >= 0")
