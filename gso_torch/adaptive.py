@@ -11,7 +11,9 @@ itself has, and moves γ multiplicatively (in log γ) within ``[gamma_min, gamma
   ``a = rms_i y_i`` (smoothed) is at least ``amp_min`` (all motors at one value away from rest);
 - else **up** while the behaviour does not follow the teaching:
   ``signal="teaching_error"``: the motors are quiet (``a < amp_min``: the coupling, which
-  passes only values with ``|y| ≥ θ``, is not engaged) or the relative teaching error
+  passes only values with ``|y| ≥ θ``, is not engaged), or static (their change since the last
+  update ``c = rms_i (y_i − y_i^{last})``, smoothed, below ``change_min``: a static pattern that
+  is not synchronised cannot satisfy ``y_i(t) = y_{π(i)}(t − 1)`` for a cyclic π), or the relative teaching error
   ``r = ‖y^G − y‖² / (m s²)`` (paper Eq. 10, divided by the spread so that a frozen ring does
   not look like a perfect pupil) is above ``error_max``;
   ``signal="task_speed"`` (a task measure, not a signal the robot has): the smoothed speed in the
@@ -61,11 +63,14 @@ class AdaptiveGamma(nn.Module):
         spread_min: Below this smoothed spread of the motor values across motors, guidance
             dominates: γ goes down.
         amp_min: The rms of the motor values below which they count as quiet (not frozen).
+        change_min: The smoothed rms change of the motor values between updates below which
+            they count as static (``"teaching_error"``).
         error_max: ``signal="teaching_error"``: above this relative teaching error γ goes up.
         speed_min: ``signal="task_speed"``: below this speed in the desired direction (m/s) γ
             goes up.
         tau: Smoothing time constant of the signals, s.
         signal: One of :data:`SIGNALS`.
+        n_motors: m (0: taken from the first :meth:`update`).
         direction: The desired direction D (+1 or −1) of ``"task_speed"`` where the teacher has
             no k(t) (with a k(t), the runner passes D = 2k − 1).
         dtype: Of the buffers.
@@ -74,6 +79,8 @@ class AdaptiveGamma(nn.Module):
     gamma: Tensor
     spread: Tensor
     amp: Tensor
+    change: Tensor
+    y_last: Tensor
     error: Tensor
     speed: Tensor
     updates: Tensor
@@ -90,11 +97,13 @@ class AdaptiveGamma(nn.Module):
         rate_down: float = 0.1,
         spread_min: float = 0.1,
         amp_min: float = 0.3,
+        change_min: float = 0.05,
         error_max: float = 1.0,
         speed_min: float = 0.3,
         tau: float = 5.0,
         signal: str = "teaching_error",
         direction: int = 1,
+        n_motors: int = 0,
         dtype: torch.dtype = torch.float64,
     ) -> None:
         super().__init__()
@@ -113,6 +122,7 @@ class AdaptiveGamma(nn.Module):
         self.rate_down = _positive("rate_down", rate_down, allow_zero=True)
         self.spread_min = _positive("spread_min", spread_min, allow_zero=True)
         self.amp_min = _positive("amp_min", amp_min, allow_zero=True)
+        self.change_min = _positive("change_min", change_min, allow_zero=True)
         self.error_max = _positive("error_max", error_max)
         self.speed_min = float(speed_min)
         if not math.isfinite(self.speed_min):
@@ -126,6 +136,8 @@ class AdaptiveGamma(nn.Module):
         self.register_buffer("gamma", torch.full((batch_size,), g0, dtype=dtype))
         self.register_buffer("spread", torch.full((batch_size,), math.nan, dtype=dtype))
         self.register_buffer("amp", torch.full((batch_size,), math.nan, dtype=dtype))
+        self.register_buffer("change", torch.full((batch_size,), math.nan, dtype=dtype))
+        self.register_buffer("y_last", torch.full((batch_size, int(n_motors)), math.nan, dtype=dtype))
         self.register_buffer("error", torch.full((batch_size,), math.nan, dtype=dtype))
         self.register_buffer("speed", torch.full((batch_size,), math.nan, dtype=dtype))
         self.register_buffer("updates", torch.zeros((), dtype=torch.int64))
@@ -133,12 +145,15 @@ class AdaptiveGamma(nn.Module):
 
     # ------------------------------------------------------------------ the rule
     def step(self, spread: Tensor | np.ndarray, amp: Tensor | np.ndarray, error: Tensor | np.ndarray,
-             speed: Tensor | np.ndarray | None, dt: float) -> Tensor:
+             speed: Tensor | np.ndarray | None, dt: float,
+             change: Tensor | np.ndarray | None = None) -> Tensor:
         """One update from raw signals (per robot, ``[B]``) over ``dt`` seconds; returns γ ``[B]``.
 
         Args:
             spread: ``std_i y_i``, the spread of the motor values across motors.
             amp: ``rms_i y_i``, their size.
+            change: ``rms_i (y_i − y_i^{last})``, their change since the last update (None:
+                unknown, not static).
             error: The relative teaching error ``‖y^G − y‖² / (m s²)``.
             speed: The speed in the desired direction ``D v`` (m/s), or None where unknown.
             dt: Seconds since the last update (> 0).
@@ -147,7 +162,7 @@ class AdaptiveGamma(nn.Module):
         a = 1.0 - math.exp(-dt / self.tau)
         like = self.gamma
         for buf, raw in ((self.spread, spread), (self.amp, amp), (self.error, error),
-                         (self.speed, speed)):
+                         (self.speed, speed), (self.change, change)):
             if raw is None:
                 continue
             val = torch.as_tensor(np.asarray(raw, dtype=np.float64), dtype=like.dtype).reshape(-1)
@@ -157,7 +172,8 @@ class AdaptiveGamma(nn.Module):
         quiet = self.amp < self.amp_min
         frozen = (self.spread < self.spread_min) & ~quiet
         if self.signal == "teaching_error":
-            behind = quiet | (self.error > self.error_max)
+            static = self.change < self.change_min  # NaN (unknown) is not static
+            behind = quiet | static | (self.error > self.error_max)
         else:
             behind = ~(self.speed >= self.speed_min)  # unknown speed counts as behind
         log_change = torch.where(
@@ -184,7 +200,12 @@ class AdaptiveGamma(nn.Module):
         amp = y.pow(2).mean(-1).sqrt()
         m = y.shape[-1]
         err = ((target - y) ** 2).sum(-1) / (m * spread.clamp_min(1e-6) ** 2)
-        gamma = self.step(spread, amp, err, speed, dt)
+        if self.y_last.shape != y.shape:
+            self.y_last = torch.full_like(y, math.nan)
+        change = (y - self.y_last).pow(2).mean(-1).sqrt()
+        change = None if bool(torch.isnan(change).all()) else change
+        self.y_last.copy_(y)
+        gamma = self.step(spread, amp, err, speed, dt, change)
         self.write_to(controller)
         return gamma.detach().numpy().copy()
 
@@ -198,6 +219,12 @@ class AdaptiveGamma(nn.Module):
         if self.gamma.shape != buf.shape and self.batch_size != 1:
             raise ValueError(f"the schedule has {self.batch_size} robots, the controller {buf.shape[0]}")
         buf.copy_(self.gamma.to(buf.dtype).expand_as(buf))
+
+    def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):
+        y_last = state_dict.get("y_last")
+        if y_last is not None and y_last.shape != self.y_last.shape:
+            self.y_last = torch.empty_like(y_last)
+        return super().load_state_dict(state_dict, strict=strict, assign=assign)
 
     def mean_gamma(self) -> np.ndarray:
         """The mean of γ over the updates so far, per robot (γ0 before the first)."""

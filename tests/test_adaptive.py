@@ -37,6 +37,27 @@ def test_reacts_in_the_documented_direction(signals, direction) -> None:
         assert math.log(g[-1] / 0.003) == pytest.approx(direction * rate * 10.0, rel=0.05)
 
 
+def test_a_static_pattern_is_not_following() -> None:
+    s = AdaptiveGamma(gamma0=0.003, rate_up=0.05)
+    for _ in range(50):
+        s.step(FOLLOWING["spread"], FOLLOWING["amp"], FOLLOWING["error"], None, 0.1, change=0.3)
+    assert float(s.gamma[0]) == 0.003  # moving and matching the teaching: γ stays
+    for _ in range(100):
+        s.step(FOLLOWING["spread"], FOLLOWING["amp"], FOLLOWING["error"], None, 0.1, change=0.0)
+    assert float(s.gamma[0]) > 0.003
+
+
+def test_update_reads_the_change_of_the_motor_values() -> None:
+    ctrl = SeMoX(4, 4, batch_size=1, gamma_teach=0.003)
+    s = AdaptiveGamma(gamma0=0.003, n_motors=4, rate_up=0.05, spread_min=0.0, amp_min=0.0)
+    ctrl.y_prev.copy_(torch.tensor([[0.5, -0.5, 0.5, -0.5]], dtype=torch.float64))
+    ctrl.teach_target.copy_(ctrl.y_prev)
+    s.update(ctrl, None, 0.1)  # first update: change unknown, not static, error 0: γ stays
+    assert float(s.gamma[0]) == 0.003 and torch.isnan(s.change).all()
+    s.update(ctrl, None, 0.1)  # nothing moved: static -> up
+    assert float(s.change[0]) < 1e-3 and float(s.gamma[0]) > 0.003
+
+
 def test_task_speed_variant_raises_only_while_too_slow() -> None:
     s = AdaptiveGamma(gamma0=0.003, signal="task_speed", speed_min=0.3, rate_up=0.05)
     assert run(s, FOLLOWING, 5.0, speed=0.0)[-1] > 0.003

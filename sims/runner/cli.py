@@ -105,17 +105,18 @@ def build(cfg: DictConfig) -> tuple[RobotLike, AgentLike, TeacherLike | None]:
     except (ValueError, TypeError, InstantiationException) as e:
         robot.close()
         raise _refused("controller or teacher", e) from None
-    return robot, GuidedAgent(ctrl, teacher, gamma_schedule=_gamma_schedule(cfg, B)), teacher
+    sched = _gamma_schedule(cfg, B, robot.n_motors)
+    return robot, GuidedAgent(ctrl, teacher, gamma_schedule=sched), teacher
 
 
-def _gamma_schedule(cfg: DictConfig, B: int) -> Any:
+def _gamma_schedule(cfg: DictConfig, B: int, n_motors: int) -> Any:
     """``guidance.adapt=true``: the adaptive γ (gso_torch.adaptive, docs/adaptive_gamma.md)."""
     if not cfg.guidance.get("adapt", False):
         return None
     from gso_torch.adaptive import AdaptiveGamma
 
     g = cfg.guidance
-    sched = AdaptiveGamma(B, gamma0=float(g.gamma), **_container(g.adaptive))
+    sched = AdaptiveGamma(B, gamma0=float(g.gamma), n_motors=n_motors, **_container(g.adaptive))
     if g.gammas is not None:
         sched.gamma.copy_(sched.gamma.new_tensor([float(x) for x in g.gammas]))
     return sched

@@ -77,6 +77,8 @@ class AdaptiveGammaConfig:
     spread_min: float = 0.1
     amp_min: float = 0.3
     """rms of the motor values below which they are quiet (raise γ), not frozen."""
+    change_min: float = 0.05
+    """Smoothed rms change of the motor values per update (0.1 s) below which they are static (raise γ)."""
     error_max: float = 1.0
     speed_min: float = 0.3
     tau: float = 5.0
@@ -433,7 +435,7 @@ def _check_adaptive(g: DictConfig) -> None:
     for key in ("gamma_min", "gamma_max", "error_max", "tau"):
         if not _number(a[key]) or a[key] <= 0:
             _fail(f"guidance.adaptive.{key}", a[key], "a finite number > 0")
-    for key in ("rate_up", "rate_down", "spread_min", "amp_min"):
+    for key in ("rate_up", "rate_down", "spread_min", "amp_min", "change_min"):
         if not _number(a[key]) or a[key] < 0:
             _fail(f"guidance.adaptive.{key}", a[key], "a finite number >= 0")
     if not _number(a.speed_min):
