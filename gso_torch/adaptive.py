@@ -84,6 +84,7 @@ class AdaptiveGamma(nn.Module):
     error: Tensor
     speed: Tensor
     updates: Tensor
+    known: Tensor
     gamma_sum: Tensor
 
     def __init__(
@@ -134,12 +135,15 @@ class AdaptiveGamma(nn.Module):
         self.direction = int(direction)
         self.batch_size = batch_size
         self.register_buffer("gamma", torch.full((batch_size,), g0, dtype=dtype))
-        self.register_buffer("spread", torch.full((batch_size,), math.nan, dtype=dtype))
-        self.register_buffer("amp", torch.full((batch_size,), math.nan, dtype=dtype))
-        self.register_buffer("change", torch.full((batch_size,), math.nan, dtype=dtype))
-        self.register_buffer("y_last", torch.full((batch_size, int(n_motors)), math.nan, dtype=dtype))
-        self.register_buffer("error", torch.full((batch_size,), math.nan, dtype=dtype))
-        self.register_buffer("speed", torch.full((batch_size,), math.nan, dtype=dtype))
+        self.register_buffer("spread", torch.zeros(batch_size, dtype=dtype))
+        self.register_buffer("amp", torch.zeros(batch_size, dtype=dtype))
+        self.register_buffer("change", torch.zeros(batch_size, dtype=dtype))
+        self.register_buffer("y_last", torch.zeros(batch_size, int(n_motors), dtype=dtype))
+        # which of spread, amp, error, speed, change, y_last hold a value yet (all finite: the
+        # runner's fault checks read every buffer)
+        self.register_buffer("known", torch.zeros(6, dtype=torch.bool))
+        self.register_buffer("error", torch.zeros(batch_size, dtype=dtype))
+        self.register_buffer("speed", torch.zeros(batch_size, dtype=dtype))
         self.register_buffer("updates", torch.zeros((), dtype=torch.int64))
         self.register_buffer("gamma_sum", torch.zeros(batch_size, dtype=dtype))
 
@@ -161,21 +165,22 @@ class AdaptiveGamma(nn.Module):
         dt = _positive("dt", dt)
         a = 1.0 - math.exp(-dt / self.tau)
         like = self.gamma
-        for buf, raw in ((self.spread, spread), (self.amp, amp), (self.error, error),
-                         (self.speed, speed), (self.change, change)):
+        signals = (self.spread, spread), (self.amp, amp), (self.error, error), (self.speed, speed), \
+            (self.change, change)
+        for i, (buf, raw) in enumerate(signals):
             if raw is None:
                 continue
             val = torch.as_tensor(np.asarray(raw, dtype=np.float64), dtype=like.dtype).reshape(-1)
             val = val.expand(self.batch_size)
-            fresh = torch.isnan(buf)
-            buf.copy_(torch.where(fresh, val, buf + a * (val - buf)))
+            buf.copy_(buf + a * (val - buf) if bool(self.known[i]) else val)
+            self.known[i] = True
         quiet = self.amp < self.amp_min
         frozen = (self.spread < self.spread_min) & ~quiet
         if self.signal == "teaching_error":
-            static = self.change < self.change_min  # NaN (unknown) is not static
+            static = (self.change < self.change_min) & self.known[4]  # unknown: not static
             behind = quiet | static | (self.error > self.error_max)
         else:
-            behind = ~(self.speed >= self.speed_min)  # unknown speed counts as behind
+            behind = (self.speed < self.speed_min) | ~self.known[3]  # unknown speed: behind
         log_change = torch.where(
             frozen, torch.full_like(like, -self.rate_down * dt),
             torch.where(behind, torch.full_like(like, self.rate_up * dt), torch.zeros_like(like)),
@@ -201,10 +206,11 @@ class AdaptiveGamma(nn.Module):
         m = y.shape[-1]
         err = ((target - y) ** 2).sum(-1) / (m * spread.clamp_min(1e-6) ** 2)
         if self.y_last.shape != y.shape:
-            self.y_last = torch.full_like(y, math.nan)
-        change = (y - self.y_last).pow(2).mean(-1).sqrt()
-        change = None if bool(torch.isnan(change).all()) else change
+            self.y_last = torch.zeros_like(y)
+            self.known[5] = False
+        change = (y - self.y_last).pow(2).mean(-1).sqrt() if bool(self.known[5]) else None
         self.y_last.copy_(y)
+        self.known[5] = True
         gamma = self.step(spread, amp, err, speed, dt, change)
         self.write_to(controller)
         return gamma.detach().numpy().copy()

@@ -53,7 +53,8 @@ def test_update_reads_the_change_of_the_motor_values() -> None:
     ctrl.y_prev.copy_(torch.tensor([[0.5, -0.5, 0.5, -0.5]], dtype=torch.float64))
     ctrl.teach_target.copy_(ctrl.y_prev)
     s.update(ctrl, None, 0.1)  # first update: change unknown, not static, error 0: γ stays
-    assert float(s.gamma[0]) == 0.003 and torch.isnan(s.change).all()
+    assert float(s.gamma[0]) == 0.003 and not bool(s.known[4])
+    assert all(bool(torch.isfinite(v).all()) for v in s.state_dict().values() if v.is_floating_point())
     s.update(ctrl, None, 0.1)  # nothing moved: static -> up
     assert float(s.change[0]) < 1e-3 and float(s.gamma[0]) > 0.003
 
@@ -109,6 +110,7 @@ def test_interrupted_and_resumed_is_bitwise(tmp_path, monkeypatch) -> None:
     ref, run_dir = tmp_path / "ref", tmp_path / "run"
     R.run(cfg(*BASE, *ADAPT), ref)
     m = json.loads((ref / "metrics.json").read_text())
+    assert m["status"] == "completed"  # every buffer finite: the fault checks pass
     assert m["gamma_final"] != 0.003 and 0.0005 <= m["gamma_mean"] <= 0.03  # γ moved, in bounds
     kill_at(monkeypatch, 137)
     R.run(cfg(*BASE, *ADAPT), run_dir)

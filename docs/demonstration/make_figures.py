@@ -46,7 +46,9 @@ def demonstration(runs: Path) -> None:
         mfile = run / "metrics.json"
         if not mfile.exists():
             z = run / "demonstration.npz"
-            err = (runs / f"{run.name}.log").read_text().strip().splitlines()[-1:] if z.exists() else []
+            log = runs / f"{run.name}.log"
+            lines = log.read_text().splitlines() if log.exists() else []
+            err = [ln for ln in lines if ln.startswith("gso-run: demonstration:")][:1] if z.exists() else []
             print(f"| {run.name} | — | — | — | no guided phase: {' '.join(err)[:160]} | — |")
             continue
         m = json.loads(mfile.read_text())
@@ -86,9 +88,10 @@ def demonstration(runs: Path) -> None:
 
 def adaptive(runs: Path) -> None:
     fig, ax = plt.subplots(1, 2, figsize=(11, 3.8))
-    print("\n| run | mean_v m/s | 2nd half m/s | γ mean | γ final | frozen minutes |")
-    print("|---|---|---|---|---|---|")
-    for run in [p for p in sorted(runs.glob("adapt_*")) if p.is_dir()]:
+    print("\n| run | s | mean_v m/s | 2nd half m/s | ρ(v, k) | γ mean | γ final | slow minutes |")
+    print("|---|---|---|---|---|---|---|---|")
+    names = ("adapt*", "fixed_*", "switch_*")
+    for run in [p for pat in names for p in sorted(runs.glob(pat)) if p.is_dir()]:
         if not (run / "metrics.json").exists():
             continue
         m = json.loads((run / "metrics.json").read_text())
@@ -96,8 +99,16 @@ def adaptive(runs: Path) -> None:
         v = ts["v"]
         minutes = v[: len(v) // 6000 * 6000].reshape(-1, 6000).mean(1)
         frozen = int((minutes[1:] < 0.3).sum())
-        print(f"| {run.name} | {m['mean_v']:+.3f} | {float(v[len(v) // 2:].mean()):+.3f} | "
-              f"{m['gamma_mean']:.4f} | {m['gamma_final']:.4f} | {frozen} of {len(minutes) - 1} |")
+        if "k" in ts.files:  # speed in the guided direction D = 2k - 1
+            vd = v * (2.0 * ts["k"] - 1.0)
+            minutes = vd[: len(vd) // 6000 * 6000].reshape(-1, 6000).mean(1)
+            frozen = int((minutes[1:] < 0.3).sum())
+        rho = "—" if m.get("rho_vk") is None else f"{m['rho_vk']:.3f}"
+        gm = f"{m['gamma_mean']:.4f} | {m['gamma_final']:.4f}" if "gamma_mean" in m else f"{m['gamma']} (fixed) | —"
+        print(f"| {run.name} | {m['sim_seconds']:.0f} | {m['mean_v']:+.3f} | {float(v[len(v) // 2:].mean()):+.3f} | "
+              f"{rho} | {gm} | {frozen} of {len(minutes) - 1} |")
+        if run.name.startswith("switch"):
+            continue
         t, g = gamma_trace(run)
         ax[0].semilogy(t, g, lw=0.8, label=run.name)
         ax[1].plot(ts["t"], sliding(v, 1000), lw=0.8, label=run.name)
