@@ -89,3 +89,25 @@ def test_too_little_motion_stops_with_one_line_and_keeps_the_data(tmp_path) -> N
 def test_bad_demonstration_values_are_config_errors(override, key) -> None:
     with pytest.raises(ConfigError, match=key):
         validate(cfg(*SMALL, override))
+
+
+@pytest.mark.parametrize("engine", ["pybullet", "mujoco"])
+def test_rolling_torque_rolls_the_ring_the_asked_way(engine) -> None:
+    if engine == "mujoco":
+        pytest.importorskip("mujoco")
+    from sims.robots import Armband
+    from sims.runner.demonstration import rolling_torques
+
+    robot = Armband(segments=6, engine=engine)
+    try:
+        for sign in (1.0, -1.0):
+            robot.reset(seed=0)
+            for _ in range(150):
+                robot.apply_external(rolling_torques(robot, np.array([8.0 * sign])))
+                robot.step(np.zeros((1, 6)))
+            assert sign * float(robot.state().v[0]) > 0.1
+        robot.apply_external(None)
+        with pytest.raises(ValueError, match="torques must have shape"):
+            robot.apply_external(np.zeros((2, 3)))
+    finally:
+        robot.close()
