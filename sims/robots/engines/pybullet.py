@@ -1,10 +1,14 @@
 """PyBullet backend: builds the robots of :mod:`sims.robots.description` as multibodies.
 
-ARMBAND: plate 0 is the multibody's base, plates 1 … m−1 a chain of revolute links whose link
-frames sit on the hinges. The closing hinge (joint m − 1, between plate m − 1 and plate 0) is two
-point-to-point constraints at the two band edges; its servo torque is applied as equal and opposite
-external torques on the two plates. The servo law (:meth:`ServoSpec.torque`) runs every physics
-step with TORQUE_CONTROL (the default velocity motors are disabled with force 0).
+ARMBAND: plate 0 is split across the ring into two halves, as in the MuJoCo backend. Its +x half
+is the multibody's base (frame at plate 0's centre), plates 1 … m−1 follow as a chain of revolute
+links whose link frames sit on the hinges, and plate 0's −x half hangs on the last hinge (joint
+m − 1). A fixed constraint at plate 0's centre joins the two halves, which closes the ring; every
+one of the m joints is a real revolute joint with its native limits and its own servo, so the ring
+is mirror-symmetric up to the weld in the middle of plate 0. Each half carries half the plate's
+mass and half its inertia about the plate's centre, so the welded plate 0 is a whole plate. The
+servo law (:meth:`ServoSpec.torque`) runs every physics step with TORQUE_CONTROL (the default
+velocity motors are disabled with force 0).
 
 TWOWHEELED: a capsule base at axle height with two velocity-controlled wheel links; the arena's
 walls and boxes are static bodies.
@@ -71,7 +75,7 @@ class Backend:
         self._links: list[int] = []  # link indices read by getLinkStates (base -1 read apart)
         self._joints: list[int] = []
         self._steps = 0  # physics steps (and resets): keys the cache of joint reads
-        self._cache: tuple[int, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
+        self._cache: tuple[int, tuple[np.ndarray, np.ndarray]] | None = None
 
     # ------------------------------------------------------------------ world
     @property
@@ -119,22 +123,40 @@ class Backend:
         assert isinstance(d, ArmbandDescription)
         m, p = d.segments, d.plate
         half = [p.length / 2, p.width / 2, p.thickness / 2]
-        col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
-        vis = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=[0.85, 0.45, 0.15, 1])
-        vis0 = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=[0.2, 0.4, 0.85, 1])
-        step = c.getQuaternionFromEuler([0.0, -2.0 * math.pi / m, 0.0])
+        quarter = [p.length / 4, p.width / 2, p.thickness / 2]
         half_seg = d.segment_length / 2
-        n = m - 1
+        # shapes sit relative to the link frame (on the hinge): a plate's centre is half a segment
+        # further along the link's x; the base frame is plate 0's centre
+        centre, edge = [half_seg, 0.0, 0.0], [half_seg - p.length / 4, 0.0, 0.0]
+        orange, blue = [0.85, 0.45, 0.15, 1], [0.2, 0.4, 0.85, 1]
+        col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half, collisionFramePosition=centre)
+        vis = c.createVisualShape(
+            pybullet.GEOM_BOX, halfExtents=half, rgbaColor=orange, visualFramePosition=centre
+        )
+        # plate 0's halves: the +x half on the base, the -x half on the last hinge
+        col_a = c.createCollisionShape(
+            pybullet.GEOM_BOX, halfExtents=quarter, collisionFramePosition=[p.length / 4, 0.0, 0.0]
+        )
+        col_b = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=quarter, collisionFramePosition=edge)
+        vis_a = c.createVisualShape(
+            pybullet.GEOM_BOX, halfExtents=quarter, rgbaColor=blue,
+            visualFramePosition=[p.length / 4, 0.0, 0.0],
+        )
+        vis_b = c.createVisualShape(
+            pybullet.GEOM_BOX, halfExtents=quarter, rgbaColor=blue, visualFramePosition=edge
+        )
+        step = c.getQuaternionFromEuler([0.0, -2.0 * math.pi / m, 0.0])
+        n = m  # links: plates 1 … m − 1, then plate 0's −x half
         x0, y0, _ = self.origins[b]
         body = c.createMultiBody(
-            baseMass=p.mass,
-            baseCollisionShapeIndex=col,
-            baseVisualShapeIndex=vis0,
+            baseMass=p.mass / 2,
+            baseCollisionShapeIndex=col_a,
+            baseVisualShapeIndex=vis_a,
             basePosition=[x0, y0, p.thickness / 2 + 1e-3],
             baseOrientation=c.getQuaternionFromEuler([0.0, 0.0, d.start_yaw]),
-            linkMasses=[p.mass] * n,
-            linkCollisionShapeIndices=[col] * n,
-            linkVisualShapeIndices=[vis] * n,
+            linkMasses=[p.mass] * (n - 1) + [p.mass / 2],
+            linkCollisionShapeIndices=[col] * (n - 1) + [col_b],
+            linkVisualShapeIndices=[vis] * (n - 1) + [vis_b],
             linkPositions=[[half_seg, 0.0, 0.0]] + [[d.segment_length, 0.0, 0.0]] * (n - 1),
             linkOrientations=[step] * n,
             linkInertialFramePositions=[[half_seg, 0.0, 0.0]] * n,
@@ -143,7 +165,13 @@ class Backend:
             linkJointTypes=[pybullet.JOINT_REVOLUTE] * n,
             linkJointAxis=[[0.0, -1.0, 0.0]] * n,
         )
-        self._joints = self._links = list(range(n))
+        self._joints = list(range(n))
+        self._links = list(range(n - 1))  # plates 1 … m − 1 (plate 0 is read at the base)
+        a, w, t = p.length, p.width, p.thickness
+        plate_inertia = [p.mass / 12 * (w * w + t * t), p.mass / 12 * (a * a + t * t), p.mass / 12 * (a * a + w * w)]
+        half_inertia = [x / 2 for x in plate_inertia]
+        c.changeDynamics(body, -1, localInertiaDiagonal=half_inertia)
+        c.changeDynamics(body, n - 1, localInertiaDiagonal=half_inertia)
         sv = d.servo_spec
         for link in range(-1, n):
             c.changeDynamics(body, link, lateralFriction=d.physics.ground_friction)
@@ -151,12 +179,10 @@ class Backend:
         for j in self._joints:
             c.changeDynamics(body, j, jointLowerLimit=sv.stop_low, jointUpperLimit=sv.stop_high)
         c.setJointMotorControlArray(body, self._joints, pybullet.VELOCITY_CONTROL, forces=[0.0] * n)
-        for side in (-1.0, 1.0):  # the closing hinge: plate m-1's far edge on plate 0's near edge
-            cid = c.createConstraint(
-                body, n - 1, body, -1, pybullet.JOINT_POINT2POINT, [0.0, 0.0, 0.0],
-                [half_seg, side * p.width / 2, 0.0], [-half_seg, side * p.width / 2, 0.0],
-            )
-            c.changeConstraint(cid, maxForce=1e6)
+        cid = c.createConstraint(  # the weld: plate 0's two halves, both frames at its centre
+            body, n - 1, body, -1, pybullet.JOINT_FIXED, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+        )
+        c.changeConstraint(cid, maxForce=1e6)
         return body
 
     def _twowheeled(self, b: int) -> int:
@@ -225,19 +251,12 @@ class Backend:
         d = self.description
         assert isinstance(d, ArmbandDescription)
         cid = self.client._client
-        q, qd, axes = self._joint_reads()
-        tau = d.servo_spec.torque(q, qd, targets)
-        chain, closing = tau[:, :-1].tolist(), tau[:, -1].tolist()
-        last, joints = len(self._joints) - 1, self._joints
+        q, qd = self._joint_reads()
+        tau = d.servo_spec.torque(q, qd, targets).tolist()
+        joints = self._joints
         for b, body in enumerate(self.bodies):
             pybullet.setJointMotorControlArray(
-                body, joints, pybullet.TORQUE_CONTROL, forces=chain[b], physicsClientId=cid
-            )
-            t, ax = closing[b], axes[b]
-            tv = [t * ax[0], t * ax[1], t * ax[2]]
-            pybullet.applyExternalTorque(body, -1, tv, pybullet.WORLD_FRAME, physicsClientId=cid)
-            pybullet.applyExternalTorque(
-                body, last, [-tv[0], -tv[1], -tv[2]], pybullet.WORLD_FRAME, physicsClientId=cid
+                body, joints, pybullet.TORQUE_CONTROL, forces=tau[b], physicsClientId=cid
             )
 
     def _apply_wheels(self, targets: np.ndarray) -> None:
@@ -253,39 +272,25 @@ class Backend:
             )
 
     # ------------------------------------------------------------------ read
-    def _joint_reads(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Angles, velocities [B, J] and (ring) the closing hinges' world axes [B, 3], cached
-        until the next physics step (this runs every physics step).
-
-        The ring's chain joints all turn about the plates' common y axis, so the closing joint's
-        angle is exactly ``−Σ θ_j`` (wrapped to (−π, π]), its velocity ``−Σ θ̇_j``, its axis
-        plate 0's −y.
-        """
+    def _joint_reads(self) -> tuple[np.ndarray, np.ndarray]:
+        """Angles and velocities [B, J], cached until the next physics step (this runs every
+        physics step)."""
         if self._cache is not None and self._cache[0] == self._steps:
             return self._cache[1]
         cid = self.client._client
         bsz, nj = len(self.bodies), len(self._joints)
-        extra = 1 if self.is_ring else 0
-        q = np.empty((bsz, nj + extra))
-        qd = np.empty((bsz, nj + extra))
-        axes = np.zeros((bsz, 3))
+        q = np.empty((bsz, nj))
+        qd = np.empty((bsz, nj))
         for b, body in enumerate(self.bodies):
             js = pybullet.getJointStates(body, self._joints, physicsClientId=cid)
-            q[b, :nj] = [s[0] for s in js]
-            qd[b, :nj] = [s[1] for s in js]
-            if extra:
-                x, y, z, w = pybullet.getBasePositionAndOrientation(body, physicsClientId=cid)[1]
-                axes[b] = (-2.0 * (x * y - z * w), -(1.0 - 2.0 * (x * x + z * z)), -2.0 * (y * z + x * w))
-        if extra:
-            q[:, -1] = (-q[:, :-1].sum(axis=1) + math.pi) % (2.0 * math.pi) - math.pi
-            qd[:, -1] = -qd[:, :-1].sum(axis=1)
-        self._cache = (self._steps, (q, qd, axes))
-        return q, qd, axes
+            q[b] = [s[0] for s in js]
+            qd[b] = [s[1] for s in js]
+        self._cache = (self._steps, (q, qd))
+        return q, qd
 
     def joints(self) -> tuple[np.ndarray, np.ndarray]:
         """Angles and velocities [B, J] of the actuated joints (the ring's closing one last)."""
-        q, qd, _ = self._joint_reads()
-        return q, qd
+        return self._joint_reads()
 
     def links(self) -> Links:
         """One getLinkStates call per robot: base and links, COM positions and velocities."""
