@@ -8,6 +8,11 @@ Conventions shared by all builders (ARMBAND):
 
 - Plate ``n`` (n = 0 … m−1) of the ring sits at angle ``2πn/m`` around the ring axis; joint ``n``
   hinges plate ``n`` to plate ``(n + 1) mod m``. Joint ``m − 1`` closes the loop.
+- A plate's box and its mass are both centred at the plate's centre, half a segment from each of
+  its hinges; an engine that places shapes relative to a hinge frame offsets them by that much (a
+  box left on the hinge gives the ring a handedness: docs/fidelity.md). Every one of the m joints
+  is a hinge with its own servo and stops, the closing one included, so the ring is
+  mirror-symmetric: joint ``j`` mirrors joint ``m − 1 − j``.
 - A joint angle ``θ = 0`` is the regular polygon; ``θ = −2π/m`` makes the two plates collinear
   (flat); ``θ > 0`` curls the ring further. Hence the sum of all joint angles of a closed ring is 0.
 - In the ring's own frame its axis is +y, its plane the x–z plane, plate 0 at the bottom, and
