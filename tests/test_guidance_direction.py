@@ -5,6 +5,12 @@ with a medium γ_S it starts rolling within a few simulated minutes, forward for
 for k = 0, for every seed; with γ = 0 it does not start in that time (the reference simulation
 needed 10–17 min), so no direction is selected. The unmarked test is CI's small variant (2 seeds,
 3.5 min); the slow one runs 4 seeds for 5 min.
+
+The fast guided mode (docs/fidelity.md): with γ_S = 0.01 the ring rolls fast and keeps its 13 motor
+values spread (a travelling wave), never falling into the synchronised still state (all motors at
+one value, spread ≈ 0.03); and after a switch of k it rolls the new way within a bound. Their
+unmarked tests are short; the slow ones run the paper's protocols (5-min runs, k switched every
+5 min at γ_S = 0.003).
 """
 
 from __future__ import annotations
@@ -16,21 +22,32 @@ import torch
 from sims.runner.cli import build
 
 
-def _run(compose_cfg, k: int, gamma: float, seconds: float, seeds: int) -> np.ndarray:
+def _trace(
+    compose_cfg, k: int, gamma: float, seconds: float, seeds: int, seed: int = 1, *extra: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """Speeds v [T, B] and the spread of the motor values (std across motors) [T, B]."""
     cfg = compose_cfg("robot=armband", "robot.segments=13", "controller=semox",
                       "teacher=cross_motor", f"teacher.k={k}", f"guidance.gamma={gamma}",
-                      f"batch_size={seeds}", "seed=1", hydra=False)
+                      f"batch_size={seeds}", f"seed={seed}", *extra, hydra=False)
     robot, agent, _ = build(cfg)
     torch.set_num_threads(1)
-    x = robot.reset(seed=1)
+    x = robot.reset(seed=seed)
     steps = int(seconds / robot.control_dt)
     v = np.zeros((steps, seeds))
+    spread = np.zeros((steps, seeds))
     for t in range(steps):
-        x = robot.step(agent.step(x))
-        v[t] = robot.state().v
-        assert robot.state().closure_gap.max() < 0.1, "ring broke"
+        y = agent.step(x)
+        x = robot.step(y)
+        st = robot.state()
+        v[t] = st.v
+        spread[t] = y.detach().numpy().reshape(seeds, -1).std(axis=1)
+        assert st.closure_gap.max() < 0.1, "ring broke"
     robot.close()
-    return v
+    return v, spread
+
+
+def _run(compose_cfg, k: int, gamma: float, seconds: float, seeds: int) -> np.ndarray:
+    return _trace(compose_cfg, k, gamma, seconds, seeds)[0]
 
 
 def _check(compose_cfg, seconds: float, seeds: int) -> None:
@@ -51,3 +68,69 @@ def test_guidance_selects_the_rolling_direction(compose_cfg):
 @pytest.mark.slow
 def test_guidance_selects_the_rolling_direction_more_seeds(compose_cfg):
     _check(compose_cfg, seconds=300.0, seeds=4)
+
+
+def _windows(a: np.ndarray, seconds: float) -> np.ndarray:
+    """Means over consecutive windows of ``seconds`` along axis 0 (incomplete tail dropped)."""
+    n = int(round(seconds / 0.01))
+    w = a.shape[0] // n
+    return a[: w * n].reshape(w, n, *a.shape[1:]).mean(axis=1)
+
+
+def _fast_mode(compose_cfg, k: int, seconds: float, seeds: int, seed: int) -> None:
+    v, spread = _trace(compose_cfg, k, 0.01, seconds, seeds, seed)
+    sign = 1.0 if k == 1 else -1.0
+    half = v.shape[0] // 2
+    fast = sign * v[half:].mean(0)
+    tens = _windows(spread[int(30 / 0.01):], 10.0)  # 10-s means after the first 30 s
+    minutes = sign * _windows(v[int(60 / 0.01):], 60.0)
+    print(f"k={k}: 2nd-half v {sign * fast}, lowest 10-s spread {tens.min(0)}, minutes {minutes.T}")
+    assert (fast > 1.45).all(), fast  # the reference: 2.7–3.1 m/s
+    assert (tens > 0.2).all(), tens.min(0)  # never synchronised (frozen: ≈ 0.03)
+    assert (minutes > 0.3).all(), minutes  # no frozen minute after the first
+
+
+def test_strong_guidance_rolls_fast_with_spread_motors(compose_cfg):
+    _fast_mode(compose_cfg, k=1, seconds=90.0, seeds=2, seed=41)
+
+
+@pytest.mark.slow
+def test_strong_guidance_rolls_fast_both_ways_for_minutes(compose_cfg):
+    for k in (1, 0):
+        _fast_mode(compose_cfg, k=k, seconds=300.0, seeds=3, seed=51)
+
+
+def _reversals(compose_cfg, gamma: float, every_s: float, seconds: float, seeds: int, seed: int) -> np.ndarray:
+    """Seconds from each switch of k (0 → 1 → 0 …) to the first 10-s mean of v·D above 0.3 m/s
+    (inf: not reached before the next switch), [switches, B]."""
+    every = int(round(every_s / 0.01))
+    v, _ = _trace(compose_cfg, 0, gamma, seconds, seeds, seed,
+                  f"teacher.switch_every={every}", "teacher.k_sequence=[0,1]")
+    out = []
+    for s in range(every, v.shape[0], every):
+        d = 1.0 if (s // every) % 2 == 1 else -1.0
+        seg = v[s:s + every] * d
+        w = int(round(10.0 / 0.01))
+        csum = np.cumsum(np.vstack([np.zeros((1, seeds)), seg]), axis=0)
+        means = (csum[w:] - csum[:-w]) / w
+        hit = means > 0.3
+        out.append(np.where(hit.any(0), hit.argmax(0) * 0.01, np.inf))
+    return np.array(out)
+
+
+#: Bound of the quick switch test, s: γ_S 0.01, k 0 → 1 after 60 s; measured 9.6 and 16.4 s
+#: (seeds 61, 62; the reference needs 21–37 s at γ_S 0.003).
+REVERSAL_QUICK_S = 45.0
+
+
+def test_a_switch_of_k_reverses_quickly(compose_cfg):
+    rev = _reversals(compose_cfg, gamma=0.01, every_s=60.0, seconds=120.0, seeds=2, seed=61)
+    print(f"reversal after the switch, s: {rev}")
+    assert (rev <= REVERSAL_QUICK_S).all(), rev
+
+
+@pytest.mark.slow
+def test_switching_every_5_min_reverses_within_120_s(compose_cfg):
+    rev = _reversals(compose_cfg, gamma=0.003, every_s=300.0, seconds=660.0, seeds=2, seed=71)
+    print(f"reversal after the switch, s: {rev}")
+    assert (rev <= 120.0).all() and np.median(rev) <= 75.0, rev

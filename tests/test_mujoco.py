@@ -77,19 +77,9 @@ def test_model_matches_description(m: int) -> None:
 
 
 # ---------------------------------------------------------------- cross-engine agreement
-#: PyBullet's ring rolls 5–13 % faster with D = +1 than with D = −1; MuJoCo's is symmetric (it rolls
-#: without slip) and matches the slower direction: measured in docs/mujoco.md.
-_PB_FAST = pytest.mark.xfail(
-    reason="PyBullet's D=+1 at 0.5 Hz is 13 % faster than its own D=-1 and than MuJoCo "
-    "(docs/mujoco.md); agreement 14–15 %",
-    strict=False,
-)
-
-
-@pytest.mark.parametrize(
-    ("f", "d"),
-    [(0.25, 1), (0.25, -1), pytest.param(0.5, 1, marks=_PB_FAST), (0.5, -1)],
-)
+#: Both rings are mirror-symmetric (docs/fidelity.md §3d): at 0.5 Hz PyBullet 1.33 / 1.34 m/s
+#: (D = −1 / +1), MuJoCo 1.32.
+@pytest.mark.parametrize(("f", "d"), [(0.25, 1), (0.25, -1), (0.5, 1), (0.5, -1)])
 def test_wave_speed_agrees_with_pybullet(f: float, d: int) -> None:
     mj = mean_speed(MujocoArmband(segments=13), 13, f, d)
     pb = mean_speed(Armband(segments=13), 13, f, d)

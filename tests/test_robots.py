@@ -170,6 +170,43 @@ def test_armband_rest_sags(engine: str) -> None:
     robot.close()
 
 
+@pytest.mark.parametrize("engine", ENGINES)
+def test_armband_has_no_handedness(engine: str) -> None:
+    """The ring is mirror-symmetric: at rest (y = 0, 8 s) joint j mirrors joint m − 1 − j, and the
+    small waves (amplitude 0.4, 0.5 Hz, where rolling starts) roll both ways alike
+    (docs/fidelity.md: a chiral ring favoured one direction of guidance)."""
+    robot = Armband(segments=13, wiring=False, engine=engine)
+    robot.reset(seed=0)
+    for _ in range(800):
+        robot.step(np.zeros((1, 13)))
+    q = robot.joint_angles()[0]
+    np.testing.assert_allclose(q, q[::-1], atol=0.03)
+    speeds = []
+    for d in (1, -1):
+        robot.reset(seed=0)
+        vs = []
+        for t in range(2000):
+            robot.step(0.4 * wave(13, t, 0.5, d)[None])
+            if t >= 1000:
+                vs.append(robot.state().v[0])
+        speeds.append(abs(float(np.mean(vs))))
+    robot.close()
+    assert min(speeds) > 1.0 and abs(speeds[0] - speeds[1]) < 0.1 * max(speeds), speeds
+
+
+def test_pybullet_plate_boxes_at_the_plate_centres() -> None:
+    """PyBullet places a link's shapes relative to its link frame (on the hinge): each plate's
+    collision box must sit at the plate's centre of mass."""
+    robot = Armband(segments=13, wiring=False)
+    robot.reset(seed=0)
+    robot.bare_step()
+    c, body = robot.backend.client, robot.backend.bodies[0]
+    for link in range(12):
+        lo, hi = (np.array(a) for a in c.getAABB(body, link))
+        np.testing.assert_allclose((lo + hi) / 2, c.getLinkState(body, link)[0], atol=1e-3)
+    robot.close()
+
+
 # ---------------------------------------------------------------- maps, sensors, wiring
 @settings(max_examples=50, deadline=None)
 @given(st.integers(3, 64), st.floats(-1.0, 1.0))
