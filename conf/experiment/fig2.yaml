@@ -1,8 +1,9 @@
 # @package _global_
 # Fig. 2a/b: TWOWHEELED in the obstacle arena, pairwise symmetry teacher, γ swept (5 × 20 min).
 # gso-run -m experiment=fig2 ; gso-report multirun/fig2/<date>
-# eps_c = eps_a = 0.1, not the paper's 0.01: 0.01 learns too slowly (docs/robots.md) to show
-# the coverage gain within 5 min; with 20-min runs 0.01 is the paper's value (controller.eps_c=0.01).
+# eps_c = eps_a = 0.1, not the paper's 0.01 (controller.eps_c=0.01): at 0.01 every 20-min run
+# measured stranded within 5-10 min with its wheels turning free, at gamma 0 and 0.01 alike, so no
+# coverage gain shows however long the run (docs/fidelity.md, TWOWHEELED).
 defaults:
   - override /robot: twowheeled
   - override /controller: sox
