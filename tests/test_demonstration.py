@@ -15,7 +15,10 @@ from gso_torch.teachers import cross_motor_permutation
 from sims.runner.config import ConfigError, validate
 from sims.runner.demonstration import DemonstrationFailed
 
-SMALL = ("experiment=demonstration", "robot.segments=6", "demonstration.duration=3", "duration=1",
+# The corrected (mirror-symmetric) ring rolls almost rigidly under the push: a 6-plate ring's joint
+# sensors vary by ~0.04 in 3 s, below the default min_activity, so this pipeline test lowers it.
+SMALL = ("experiment=demonstration", "robot.segments=6", "demonstration.duration=3",
+         "demonstration.min_activity=0.02", "duration=1",
          "figure_every=0", "progress=false", "seed=2")
 
 
