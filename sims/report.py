@@ -18,6 +18,7 @@ import json
 import math
 import sys
 from collections import defaultdict
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -91,8 +92,11 @@ def _overrides(run_dir: Path, root: Path) -> list[str]:
     return []
 
 
-def load_runs(sweep_dir: str | Path) -> list[Run]:
-    """All runs below ``sweep_dir`` (sorted by path)."""
+def load_runs(sweep_dir: str | Path | Sequence[str | Path]) -> list[Run]:
+    """All runs below ``sweep_dir`` (sorted by path), or below each of several sweep directories
+    (the parts of one sweep run in pieces, e.g. split by sweep points): their runs are merged."""
+    if not isinstance(sweep_dir, (str, Path)):
+        return [r for d in sweep_dir for r in load_runs(d)]
     root = Path(sweep_dir)
     runs = []
     for mf in sorted(root.rglob("metrics.json")):
@@ -367,8 +371,14 @@ def plot_run(run_dir: str | Path, path: str | Path | None = None) -> Path:
     return out
 
 
-def report(sweep_dir: str | Path, out: str | Path | None = None) -> dict[str, Any]:
+def report(
+    sweep_dir: str | Path | Sequence[str | Path], out: str | Path | None = None
+) -> dict[str, Any]:
     """Write the figures and tables of the sweep in ``sweep_dir``.
+
+    ``sweep_dir`` may be several directories that together hold one sweep (a figure run in
+    pieces): the table and figures are those of one sweep over all their runs, written to ``out``
+    (default: ``report/`` in the first directory).
 
     Returns:
         ``{"experiment": ..., "param": ..., "rows": [...], "files": [...], "notes": [...]}``;
@@ -377,16 +387,19 @@ def report(sweep_dir: str | Path, out: str | Path | None = None) -> dict[str, An
     Raises:
         ValueError: If there are no runs, or runs of several experiments.
     """
-    runs = load_runs(sweep_dir)
+    dirs = [sweep_dir] if isinstance(sweep_dir, (str, Path)) else list(sweep_dir)
+    if not dirs:
+        raise ValueError("no sweep directory given")
+    runs = load_runs(dirs)
     if not runs:
-        raise ValueError(f"no runs (metrics.json + config.yaml) found under {sweep_dir}")
+        raise ValueError(f"no runs (metrics.json + config.yaml) found under {', '.join(map(str, dirs))}")
     names = {r.get("experiment_name") for r in runs}
     if len(names) != 1:
-        raise ValueError(f"runs of several experiments under {sweep_dir}: {sorted(map(str, names))}")
+        raise ValueError(f"runs of several experiments under {', '.join(map(str, dirs))}: {sorted(map(str, names))}")
     exp = str(names.pop())
     key, xlabel = _swept_key(exp, runs)
     rows = summarize(runs, key)
-    out = Path(out) if out is not None else Path(sweep_dir) / "report"
+    out = Path(out) if out is not None else Path(dirs[0]) / "report"
     out.mkdir(parents=True, exist_ok=True)
     notes: list[str] = []
     log_x = key == "guidance.gamma"
@@ -421,11 +434,13 @@ def report(sweep_dir: str | Path, out: str | Path | None = None) -> dict[str, An
 def main(argv: list[str] | None = None) -> None:
     """Console entry point ``gso-report``."""
     p = argparse.ArgumentParser(prog="gso-report", description=__doc__.split("\n\n")[0])
-    p.add_argument("sweep_dir", help="a multirun directory of gso-run (e.g. multirun/fig4/<date>)")
-    p.add_argument("--out", default=None, help="output directory (default: SWEEP_DIR/report)")
+    p.add_argument("sweep_dir", nargs="+",
+                   help="a multirun directory of gso-run (e.g. multirun/fig4/<date>), or several "
+                        "that together hold one sweep (their runs are merged)")
+    p.add_argument("--out", default=None, help="output directory (default: the first SWEEP_DIR/report)")
     args = p.parse_args(argv)
     try:
-        res = report(args.sweep_dir, args.out)
+        res = report(args.sweep_dir if len(args.sweep_dir) > 1 else args.sweep_dir[0], args.out)
     except (ValueError, OSError) as e:
         print(f"gso-report: {e}", file=sys.stderr)
         raise SystemExit(2) from None

@@ -140,3 +140,18 @@ def test_sweep_axis_ticks_at_the_swept_values() -> None:
     _errorbar(ax, rows, "mean_v", "⟨v⟩ (m/s)", log_x=True)
     assert list(ax.get_xticks()) == [0.0, 0.0003, 0.001, 0.003]
     assert [t.get_text() for t in ax.get_xticklabels()] == ["0", "0.0003", "0.001", "0.003"]
+
+
+def test_report_merges_sweep_directories(tmp_path: Path, capsys) -> None:
+    """A sweep run in two pieces (split by sweep points) gives the table of one sweep over both."""
+    one, part_a, part_b = tmp_path / "one", tmp_path / "a", tmp_path / "b"
+    for i, gamma in enumerate((0.0, 0.01, 0.1)):
+        for seed in (1, 2):
+            fake_run(one / f"{i}{seed}", "fig4", gamma, seed)
+            fake_run((part_a if gamma < 0.05 else part_b) / f"{i}{seed}", "fig4", gamma, seed)
+    whole = report(one, tmp_path / "whole")
+    main([str(part_a), str(part_b), "--out", str(tmp_path / "merged")])
+    assert "fig4: 3 values of guidance.gamma" in capsys.readouterr().out
+    read = lambda d: (tmp_path / d / "summary.csv").read_text()  # noqa: E731
+    assert read("merged") == read("whole") and len(whole["rows"]) == 3
+    assert len(load_runs([part_a, part_b])) == 6
