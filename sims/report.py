@@ -304,6 +304,22 @@ def _time_figure(runs: list[Run], window_s: float, title: str, path: Path, with_
     return empty
 
 
+def _draw_arena(ax: Any, run: Run) -> None:
+    """The run's walls and obstacles (grey), as its robot config built them, in the robot's frame."""
+    from matplotlib.patches import Rectangle
+    from matplotlib.transforms import Affine2D
+
+    from sims.robots.arena import arena_boxes, arena_spec
+
+    if run.get("robot.arena") is None:
+        return
+    spec = arena_spec(str(run.get("robot.arena")), float(run.get("robot.arena_size") or 10.0),
+                      int(run.get("robot.n_obstacles") or 0), int(run.get("robot.obstacle_seed") or 0))
+    for (cx, cy), (hx, hy), yaw, _ in arena_boxes(spec, (0.0, 0.0)):
+        rot = Affine2D().rotate_around(cx, cy, yaw) + ax.transData
+        ax.add_patch(Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy, color="0.6", lw=0, transform=rot))
+
+
 def _trajectories(runs: list[Run], path: Path) -> None:
     from matplotlib.figure import Figure
 
@@ -319,6 +335,7 @@ def _trajectories(runs: list[Run], path: Path) -> None:
         ax = fig.add_subplot(1, len(chosen), i + 1)
         xy = r.series()["com_xy"]
         stride = max(1, xy.shape[0] // 20000)
+        _draw_arena(ax, r)
         ax.plot(xy[::stride, 0], xy[::stride, 1], lw=0.5)
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_title(f"γ = {r.get('guidance.gamma')}, seed {r.get('seed')}")
