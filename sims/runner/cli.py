@@ -53,7 +53,7 @@ _HYDRA_FILES = {"config.yaml", "hydra.yaml", "overrides.yaml"}
 #: The user-facing config groups of ``conf/`` and their line in ``gso-run --help``.
 GROUPS = {
     "robot": "the simulated robot (docs/robots.md)",
-    "controller": "the self-organising controller: semox (ARMBAND), sox, sox_mlp",
+    "controller": "the self-organising controller: semox (ARMBAND), sox, sox_mlp, deep (an MLP)",
     "teacher": "the guidance: which teaching signal, e.g. cross_motor (k), pairwise, none",
     "experiment": "a paper figure's setup and sweep (fig2 ... fig6b, *_quick: 20 s) or the demo",
 }

@@ -25,7 +25,7 @@ template: |-
     hydra.run.dir=DIR       the run dir (default outputs/<experiment_name>/<date>)
 
   == Examples ==
-    gso-run experiment=demo                                   # ARMBAND rolls forward, 3 min
+    gso-run experiment=demo                                   # ARMBAND rolls forward, 4 min
     gso-run robot=twowheeled teacher=pairwise guidance.gamma=0.01 duration=120
     gso-run robot=armband robot.segments=13 teacher.k=1 guidance.gamma=0.003 seed=7
     gso-run --cfg job experiment=fig5                         # print the resolved config only
