@@ -103,14 +103,21 @@ def check_flat(res: dict, max_growth_mb: float) -> None:
 
 
 def test_soak_short(tmp_path, monkeypatch) -> None:
+    import sims.runner.loop as L
+    import sims.runner.series as S
+
+    # the series' chunks and releases at the scale of this short run, as in a long one
+    monkeypatch.setattr(S, "CHUNK_ROWS", 200)
+    monkeypatch.setattr(L, "RELEASE_EVERY", 200)
+    monkeypatch.setattr(L, "RELEASE_KEEP", 100)
     args = ("robot=fake_ring", "batch_size=8", "duration=30", "checkpoint_every=3",
             "figure_every=3", "progress=false")
     res = soak(tmp_path, monkeypatch, args, every=25, interrupt_at=567)
     # figures and checkpoints every 3 s make RSS swing by a few MB (seen: 4.4 MB in a clean-clone
-    # run, 14 MB with the machine's two cores loaded by other runs); 16 MB over the ~1800 steps of
-    # the second half still catches a leak of ~1.1 kB per robot-step (8 robots), e.g. one [m]
-    # float64 vector and its tensor header kept per robot and step
-    check_flat(res, max_growth_mb=16.0)
+    # run; with the series' default chunks, which this short run never releases, 14-17 MB); 12 MB
+    # over the ~1800 steps of the second half still catches a leak of ~800 bytes per robot-step
+    # (8 robots), e.g. one [m] float64 vector kept per robot and step
+    check_flat(res, max_growth_mb=12.0)
 
 
 @pytest.mark.slow
