@@ -16,7 +16,8 @@ across the m motors, then averaged over the minute: a travelling wave has it lar
 synchronised still state near 0), the per-minute mean centre-of-mass height, the 2nd-half mean v,
 the number of frozen minutes after the start (minute mean of v·D < 0.3 m/s after the first
 minute above it), the onset (first t with a 10-s mean of v·D > 0.2 m/s) and, with switching,
-the time from each switch to the first 10-s mean of v·D > 0.3 m/s in the new direction
+the time from each switch to the first 10-s mean of v·D > 0.3 m/s in the new direction,
+and the travelling wave of the 2nd half (:func:`wave`: frequency, wave number, distance per cycle)
 (definitions of docs/reproduction/README.md and docs/fidelity.md). Run:
 ``python -m benchmarks.fidelity RUN [RUN ...] [--k 1] [--change-min 5]``.
 """
@@ -29,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Trace", "load", "summarise", "main"]
+__all__ = ["Trace", "load", "summarise", "wave", "main"]
 
 DT = 0.01
 
@@ -47,6 +48,7 @@ class Trace:
         com_z: Centre-of-mass height at ``dt_z`` s (empty if unknown).
         dt_z: Sample interval of ``com_z``, s.
         k: k at ``dt_v`` s (None: fixed k, given on the command line).
+        y: The motor values at ``dt_y`` s, [Ty, m] (for the wave's frequency).
     """
 
     name: str
@@ -57,6 +59,7 @@ class Trace:
     com_z: np.ndarray
     dt_z: float
     k: np.ndarray | None
+    y: np.ndarray | None = None
 
 
 def _reference(folder: Path, robot_col0: int = 1) -> Trace:
@@ -72,7 +75,7 @@ def _reference(folder: Path, robot_col0: int = 1) -> Trace:
     m = (data.shape[1] - robot_col0) // 2
     y = data[:, robot_col0 + m:robot_col0 + 2 * m]
     dt_y = float(np.median(np.diff(data[:, 0])))
-    return Trace(folder.name, v, dt_tr, y.std(axis=1), dt_y, z_tr, dt_tr, None)
+    return Trace(folder.name, v, dt_tr, y.std(axis=1), dt_y, z_tr, dt_tr, None, y)
 
 
 def load(path: str | Path, batch_index: int = 0) -> Trace:
@@ -97,7 +100,7 @@ def load(path: str | Path, batch_index: int = 0) -> Trace:
     if k is not None and (k.size != v.size or np.all(k == k.flat[0])):
         k = None
     name = f"{p.stem}[{batch_index}]"
-    return Trace(name, v, DT, y.std(axis=1), DT * every, com_z, DT * every, k)
+    return Trace(name, v, DT, y.std(axis=1), DT * every, com_z, DT * every, k, y)
 
 
 def _per_minute(a: np.ndarray, dt: float) -> np.ndarray:
@@ -110,6 +113,38 @@ def _window_mean(a: np.ndarray, dt: float, window: float) -> np.ndarray:
     n = max(1, int(round(window / dt)))
     c = np.concatenate([[0.0], np.cumsum(a)])
     return (c[n:] - c[:-n]) / n  # mean over [i, i + n)
+
+
+def wave(tr: Trace, start_s: float | None = None, end_s: float | None = None,
+         min_hz: float = 0.3) -> dict[str, float] | None:
+    """The travelling wave of the motor values over ``[start_s, end_s)`` (default: the 2nd half).
+
+    ``wave_hz``: the largest peak above ``min_hz`` of the motor values' power spectrum summed over
+    the motors; ``wave_number``: the median phase step between neighbouring motors at that
+    frequency × m / 2π (2: two waves around the ring; positive where motor i + 1 leads motor i);
+    ``m_per_cycle``: the mean v over the window / ``wave_hz`` (the distance rolled per wave cycle).
+    None without motor values or with fewer than 10 s of them.
+    """
+    if tr.y is None or tr.y.ndim != 2:
+        return None
+    t_end = len(tr.y) * tr.dt_y
+    a = t_end / 2 if start_s is None else start_s
+    b = t_end if end_s is None else min(end_s, t_end)
+    y = tr.y[int(round(a / tr.dt_y)):int(round(b / tr.dt_y))]
+    if len(y) * tr.dt_y < 10.0:
+        return None
+    y = y - y.mean(axis=0)
+    freq = np.fft.rfftfreq(len(y), tr.dt_y)
+    spec = np.fft.rfft(y, axis=0)
+    power = (np.abs(spec) ** 2).sum(axis=1)
+    power[freq < min_hz] = 0.0
+    i = int(np.argmax(power))
+    step = np.angle(spec[i, 1:] * np.conj(spec[i, :-1]))
+    v = tr.v[int(round(a / tr.dt_v)):int(round(b / tr.dt_v))]
+    hz = float(freq[i])
+    return {"wave_hz": round(hz, 3),
+            "wave_number": round(float(np.median(step)) * y.shape[1] / (2 * np.pi), 2),
+            "m_per_cycle": round(float(v.mean()) / hz, 2) if hz > 0 else float("nan")}
 
 
 def summarise(tr: Trace, k: int = 1, change_min: float = 0.0) -> dict[str, object]:
@@ -141,6 +176,7 @@ def summarise(tr: Trace, k: int = 1, change_min: float = 0.0) -> dict[str, objec
         "frozen_minutes": frozen,
         "onset_s": onset,
     }
+    out.update(wave(tr) or {})
     switches = np.flatnonzero(np.diff(kk) != 0) + 1
     if switches.size:
         rev = []
@@ -161,11 +197,17 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--k", type=int, default=1, help="fixed k (or the first k with --change-min)")
     ap.add_argument("--change-min", type=float, default=0.0, help="reference -change minutes")
     ap.add_argument("--batch", type=int, nargs="*", default=[0], help="batch indices of .npz runs")
+    ap.add_argument("--wave-window", type=float, nargs=2, metavar=("START_S", "END_S"),
+                    help="also measure the wave over this window of the run (s)")
     a = ap.parse_args(argv)
     for r in a.runs:
         idx = a.batch if Path(r).suffix == ".npz" and Path(r).name != "timeseries.npz" else [0]
         for b in idx:
-            s = summarise(load(r, b), a.k, a.change_min)
+            tr = load(r, b)
+            s = summarise(tr, a.k, a.change_min)
+            if a.wave_window:
+                w = wave(tr, *a.wave_window) or {}
+                s.update({f"{key}[{a.wave_window[0]:g},{a.wave_window[1]:g})": val for key, val in w.items()})
             print(" ".join(f"{key}={val}" for key, val in s.items()))
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmarks.fidelity import load, summarise
+from benchmarks.fidelity import load, summarise, wave
 
 
 def _npz(path: Path, v: np.ndarray, y: np.ndarray, k: np.ndarray | None = None) -> Path:
@@ -45,3 +45,19 @@ def test_reversal_after_a_switch_of_k(tmp_path: Path) -> None:
     assert isinstance(rev, list) and len(rev) == 1
     # the window [t, t + 10 s) has mean 2f − 1 with f its share after 30 s: 0.3 at f = 0.65
     assert rev[0] == pytest.approx(26.5, abs=0.05)
+
+
+@pytest.mark.parametrize(("hz", "number"), [(1.5, 2), (0.8, -1), (2.2, 3)])
+def test_wave_frequency_number_and_distance_per_cycle(tmp_path: Path, hz: float, number: int) -> None:
+    m, T = 13, 6000 * 2  # 2 minutes at 100 Hz, y every 10 steps
+    t = np.arange(T // 10) * 0.1
+    i = np.arange(m)
+    # y_i = 0.5 sin(2π f t + 2π n i / m) (motor i + 1 leads) + a slow drift the measure must ignore (below 0.3 Hz)
+    y = 0.5 * np.sin(2 * np.pi * hz * t[:, None] + 2 * np.pi * number * i / m) + 0.3 * np.sin(0.05 * t)[:, None]
+    v = np.full(T, 3.0)
+    w = wave(load(_npz(tmp_path / "w.npz", v, y)))
+    assert w is not None
+    assert w["wave_hz"] == pytest.approx(hz, abs=1 / 60)  # the 2nd half's resolution
+    assert w["wave_number"] == pytest.approx(number, abs=0.05)
+    assert w["m_per_cycle"] == pytest.approx(3.0 / w["wave_hz"], abs=0.01)
+    assert wave(load(_npz(tmp_path / "s.npz", v[:1000], y[:100]))) is None  # under 10 s
