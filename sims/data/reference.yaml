@@ -1,0 +1,126 @@
+# The numbers that gso-report draws beside ours (sims/report.py, load_reference). None of them is
+# measured by this project. Each entry names the figure it is drawn in, the summary columns it
+# stands beside (for the sweep figures), the protocol and the measure it was taken with, its
+# source, its legend text after the source's label (optional), and how it is drawn (kind):
+#   points        per x (the swept value) one value per run, one marker each;
+#   ranges        per x a [low, high] range, drawn as a bar;
+#   vline         a vertical guide at x;
+#   guides        horizontal guides over [from_s, to_s] of a time figure (to_s null: to its end);
+#   after_switch  a shaded window [from_s, to_s] after each switch of k in a time figure, then
+#                 a guide at then_v the new way up to the next switch.
+# An entry of a time figure applies to the runs with guidance.gamma == gamma only.
+# Velocities are in this project's convention: v > 0 is forward, the way k = 1 guides
+# (docs/algorithm.md). The reference's own frame has k = 0 rolling towards +x, so
+# v = -v_x(reference). Guided values are drawn as v·D, D = 2k - 1 (the speed the guided way).
+
+sources:
+  lpzrobots:
+    label: reference (LPZRobots, ODE)
+    text: >-
+      the authors' simulation LPZRobots guidingCMC/Armband_new
+      (github.com/georgmartius/lpzrobots, commit 7e1ef15e), run headless unchanged;
+      see docs/fidelity.md
+  paper:
+    label: paper (Martius & Herrmann 2011)
+    text: the paper's text on its Fig. 6a (Martius & Herrmann, ECAL 2011)
+
+entries:
+  - id: fig4a_speed
+    figure: fig4a
+    columns: [mean_v_2nd_half]
+    source: lpzrobots
+    kind: points
+    legend: 2nd-half v·D, 3 seeds × k = 0, 1 (v at γ_S = 0)
+    protocol:
+      robot: ARMBAND (the reference's SliderWheelie), ODE, 100 Hz
+      m: 13
+      controller: SeMoX + cross-motor coupling (threshold 0.4), c_init 0.5
+      teacher: cross-motor, k fixed at 0 or at 1
+      duration_s: 1200
+      seeds: [1, 2, 3]
+    measure: >-
+      mean centre-of-mass velocity over the second half of the run (m/s), one value per seed;
+      drawn as v·D for k = 0 and k = 1, as v at gamma 0
+    note: >-
+      At gamma 0 k has no effect (the runs of k = 0 and k = 1 are the same) and the sign is the
+      run's own; in the reference's frame these runs read -0.23, -0.03, +0.33 m/s along +x.
+    data:
+      - {x: 0.0, k: null, values: [0.23, 0.03, -0.33]}
+      - {x: 0.001, k: 1, values: [0.59, 0.72, 0.79]}
+      - {x: 0.001, k: 0, values: [-0.80, -0.67, -0.50]}
+      - {x: 0.003, k: 1, values: [0.73, 0.86, 0.69]}
+      - {x: 0.003, k: 0, values: [-0.84, -0.72, -0.75]}
+      - {x: 0.01, k: 1, values: [2.90, 2.91, 2.88]}
+      - {x: 0.01, k: 0, values: [-2.99, -2.81, -2.99]}
+
+  - id: fig4a_start
+    figure: fig4a
+    columns: [tts]
+    source: lpzrobots
+    kind: ranges
+    legend: start, 10-s speed > 0.5 m/s for 30 s (range)
+    protocol:
+      robot: ARMBAND (the reference's SliderWheelie), ODE, 100 Hz
+      m: 13
+      controller: SeMoX + cross-motor coupling (threshold 0.4), c_init 0.5
+      teacher: cross-motor, k fixed at 0 or at 1
+      duration_s: 1200
+      seeds: [1, 2, 3]
+    measure: >-
+      start (s): the first t at which the 10-s-window speed exceeds 0.5 m/s for 30 s, the
+      range over the runs; a stricter start than our tts (10-s mean of v·D above 0.2 m/s)
+    data:
+      - {x: 0.0, range: [580, 1034]}
+      - {x: 0.001, range: [200, 330]}
+      - {x: 0.003, range: [57, 125]}
+      - {x: 0.01, range: [40, 96]}
+
+  - id: fig4b_course
+    figure: fig4b
+    gamma: 0.003
+    source: lpzrobots
+    kind: guides
+    protocol:
+      robot: ARMBAND (the reference's SliderWheelie), ODE, 100 Hz
+      m: 13
+      controller: SeMoX + cross-motor coupling (threshold 0.4), c_init 0.5
+      teacher: cross-motor, k fixed
+      duration_s: 1200
+      seeds: [1, 2, 3]
+    measure: v's mean over a minute (m/s, the guided way), read off the reference's runs
+    data:
+      - {from_s: 180, to_s: 360, v: 1.9, label: overshoot to about 1.9 m/s in minutes 3-6}
+      - {from_s: 360, to_s: null, v: 0.8, label: then near 0.8 m/s}
+
+  - id: fig5b_reversal
+    figure: fig5b
+    gamma: 0.003
+    source: lpzrobots
+    kind: after_switch
+    protocol:
+      robot: ARMBAND (the reference's SliderWheelie), ODE, 100 Hz
+      m: 13
+      controller: SeMoX + cross-motor coupling (threshold 0.4), c_init 0.5
+      teacher: cross-motor, k switched 0 <-> 1 every 5 min
+      duration_s: 1200
+      seeds: [1, 2, 3]
+    measure: >-
+      time from a switch of k until the ring rolls the new way (s), the range over 9 of 9
+      switches; then about then_v m/s the new way
+    data: {from_s: 27, to_s: 47, then_v: 2.0}
+
+  - id: fig6a_full_performance
+    figure: fig6a
+    columns: [dist, tts]
+    source: paper
+    kind: vline
+    legend: full performance from l ≈ 8
+    protocol:
+      robot: ARMBAND
+      m: 13
+      controller: SeMoX + cross-motor coupling, l of m connections
+      teacher: cross-motor, k = 1, gamma 0.003
+      duration_s: 600
+      seeds: 20 per l
+    measure: the paper's claim "full performance from about l = 8"
+    data: {x: 8}
