@@ -8,6 +8,10 @@ from ``experiment_name``, groups the runs by the swept parameter and writes into
 - ``<fig>.png``: mean ± std over the runs, the paper's axes (fig2a, fig2b, fig4a, fig4b, fig5a,
   fig5b, fig6a, fig6b);
 - ``summary.csv`` and ``summary.md``: one row per value of the swept parameter.
+
+Where the authors' simulation (or the paper) gives a number for a panel, the figure draws it
+beside ours (markers, ranges, guides), from the one data file ``sims/data/reference.yaml``
+(:func:`load_reference`), which states each number's protocol, measure and source.
 """
 
 from __future__ import annotations
@@ -18,8 +22,9 @@ import json
 import math
 import sys
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +33,7 @@ import yaml
 
 from . import metrics as M
 
-__all__ = ["Run", "load_runs", "summarize", "report", "main"]
+__all__ = ["Run", "load_runs", "load_reference", "summarize", "report", "main"]
 
 #: The swept parameter of each experiment (key in the resolved config) and its axis label.
 SWEPT = {
@@ -58,6 +63,14 @@ COLUMN_NOTES = {
     "coverage_rel_pct": "area coverage in % of the mean coverage at the smallest swept value",
     "mean_abs_omega_z": "⟨|ω_z|⟩: mean absolute yaw rate (rad/s)",
 }
+
+
+#: How each kind of reference entry is drawn (sims/data/reference.yaml explains the kinds).
+REFERENCE_KINDS = ("points", "ranges", "vline", "guides", "after_switch")
+_ENTRY_FIELDS = ("id", "figure", "source", "kind", "protocol", "measure", "data")
+_PROTOCOL_FIELDS = ("robot", "m", "controller", "duration_s", "seeds")
+#: kinds drawn in a time figure (matched by ``gamma``); the others in a sweep figure (``columns``)
+_TIME_KINDS = ("guides", "after_switch")
 
 
 @dataclass
@@ -107,6 +120,65 @@ def load_runs(sweep_dir: str | Path | Sequence[str | Path]) -> list[Run]:
         runs.append(Run(d, yaml.safe_load(cf.read_text()), json.loads(mf.read_text()),
                         _overrides(d, root)))
     return runs
+
+
+def load_reference(path: str | Path | None = None) -> dict[str, Any]:
+    """The numbers of the authors' simulation (and the paper) that the figures draw beside ours.
+
+    Args:
+        path: A YAML file of the layout of ``sims/data/reference.yaml``; ``None`` reads that file
+            (shipped with the package).
+
+    Returns:
+        ``{"sources": {name: {"label", "text"}}, "entries": [...]}``; each entry as in the file
+        (``id``, ``figure``, ``source``, ``kind``, ``protocol``, ``measure``, ``data``, and
+        ``columns`` or ``gamma``), with ``label`` added: its source's label, then its ``legend``.
+
+    Raises:
+        ValueError: If a field is missing, or an entry names an unknown source or kind.
+    """
+    if path is None:
+        text = resources.files(__package__).joinpath("data", "reference.yaml").read_text()
+        name = "sims/data/reference.yaml"
+    else:
+        text, name = Path(path).read_text(), str(path)
+    doc = yaml.safe_load(text) or {}
+    sources = doc.get("sources")
+    entries = doc.get("entries")
+    if not isinstance(sources, dict) or not isinstance(entries, list):
+        raise ValueError(f"{name}: needs 'sources' (a mapping) and 'entries' (a list)")
+    for key, src in sources.items():
+        if not isinstance(src, dict) or "label" not in src or "text" not in src:
+            raise ValueError(f"{name}: source {key!r} needs 'label' and 'text'")
+    out = []
+    for i, e in enumerate(entries):
+        missing = [f for f in _ENTRY_FIELDS if f not in e]
+        missing += [f"protocol.{f}" for f in _PROTOCOL_FIELDS
+                    if isinstance(e.get("protocol"), dict) and f not in e["protocol"]]
+        if missing:
+            raise ValueError(f"{name}: entry {e.get('id', i)!r} lacks {', '.join(missing)}")
+        if e["source"] not in sources:
+            raise ValueError(f"{name}: entry {e['id']!r}: source must be one of "
+                             f"{sorted(sources)}, got {e['source']!r}")
+        if e["kind"] not in REFERENCE_KINDS:
+            raise ValueError(f"{name}: entry {e['id']!r}: kind must be one of "
+                             f"{list(REFERENCE_KINDS)}, got {e['kind']!r}")
+        where = "gamma" if e["kind"] in _TIME_KINDS else "columns"
+        if where not in e:
+            raise ValueError(f"{name}: entry {e['id']!r} of kind {e['kind']!r} lacks {where}")
+        label = sources[e["source"]]["label"]
+        out.append({**e, "label": f"{label}: {e['legend']}" if e.get("legend") else label})
+    return {"sources": sources, "entries": out}
+
+
+def _direction(k: Any) -> float:
+    """D = 2k − 1 of a fixed k = 0 (−1); +1 for every other k and for none."""
+    return -1.0 if k == 0 else 1.0
+
+
+def _run_direction(run: Run) -> float:
+    """The guided direction D of a run with a fixed k; +1 where k switches or is not taught."""
+    return 1.0 if run.get("teacher.switch_every") else _direction(run.get("teacher.k"))
 
 
 def _param_value(run: Run, key: str) -> float:
@@ -230,16 +302,56 @@ def _errorbar(ax, rows, col: str, label: str, log_x: bool) -> None:
     ax.grid(alpha=0.3)
 
 
-def _sweep_figure(rows, panels, xlabel: str, title: str, path: Path, log_x: bool) -> None:
+def _draw_sweep_refs(ax: Any, entries: Sequence[Mapping[str, Any]], x_range: tuple[float, float],
+                     sign: float = 1.0) -> int:
+    """Draw the reference entries of a sweep panel whose x lies in ``x_range`` (the swept values'
+    span; nothing is drawn outside it). ``points`` are drawn as v·D (D = 2k − 1 of the entry's k,
+    v where k is null), times ``sign`` (the D of our runs). Each artist's gid is the entry's id.
+    Returns the number of artists drawn."""
+    lo, hi = x_range
+    inside = lambda x: lo <= float(x) <= hi  # noqa: E731
+    drawn = 0
+    for e in entries:
+        data = e["data"]
+        if e["kind"] == "points":
+            pts = [(float(d["x"]), sign * _direction(d.get("k")) * float(v))
+                   for d in data if inside(d["x"]) for v in d["values"]]
+            if pts:
+                xs, ys = zip(*pts, strict=True)
+                ax.plot(xs, ys, ls="none", marker="D", ms=5, mfc="none", color="k", alpha=0.8,
+                        label=e["label"], gid=e["id"])
+                drawn += 1
+        elif e["kind"] == "ranges":
+            bars = [(float(d["x"]), *map(float, d["range"])) for d in data if inside(d["x"])]
+            if bars:
+                xs, lows, highs = zip(*bars, strict=True)
+                ax.vlines(xs, lows, highs, colors="k", lw=6, alpha=0.25, label=e["label"],
+                          gid=e["id"])
+                drawn += 1
+        elif e["kind"] == "vline" and inside(data["x"]):
+            ax.axvline(float(data["x"]), color="k", ls=":", lw=1.2, label=e["label"], gid=e["id"])
+            drawn += 1
+    return drawn
+
+
+def _sweep_figure(rows, panels, xlabel: str, title: str, path: Path, log_x: bool,
+                  refs: Sequence[Mapping[str, Any]] = (), sign: float = 1.0) -> Any:
+    """The sweep's panels (mean ± std per swept value), each with the reference entries whose
+    ``columns`` it shows. Returns the figure (already written to ``path``)."""
     from matplotlib.figure import Figure
 
+    xs = [float(r["value"]) for r in rows if math.isfinite(float(r["value"]))]
+    x_range = (min(xs), max(xs)) if xs else (math.inf, -math.inf)
     fig = Figure(figsize=(5 * len(panels), 3.6), layout="constrained")
     for i, group in enumerate(panels):
         ax = fig.add_subplot(1, len(panels), i + 1)
         for col, label in group:
             _errorbar(ax, rows, col, label, log_x)
-        if len(group) > 1:
-            ax.legend()
+        cols = {col for col, _ in group}
+        drawn = _draw_sweep_refs(ax, [e for e in refs if cols & set(e.get("columns", ()))],
+                                 x_range, sign)
+        if len(group) > 1 or drawn:
+            ax.legend(fontsize=7 if drawn else None)
             names = [label.rsplit(" (", 1) for _, label in group]
             units = {n[1] for n in names if len(n) == 2}
             if len(units) == 1 and all(len(n) == 2 for n in names):
@@ -249,6 +361,7 @@ def _sweep_figure(rows, panels, xlabel: str, title: str, path: Path, log_x: bool
         ax.set_xlabel(xlabel)
     fig.suptitle(title)
     fig.savefig(path, dpi=120)
+    return fig
 
 
 def _pick(runs: list[Run], key: str, want: float) -> list[Run]:
@@ -258,9 +371,58 @@ def _pick(runs: list[Run], key: str, want: float) -> list[Run]:
     return [r for r in runs if _param_value(r, key) == best][:3]
 
 
-def _time_figure(runs: list[Run], window_s: float, title: str, path: Path, with_d: bool) -> str | None:
+def _draw_time_refs(ax: Any, entries: Sequence[Mapping[str, Any]], ts: Mapping[str, np.ndarray],
+                    t_end: float, sign: float) -> int:
+    """Draw the reference entries of a time figure within [0, ``t_end``]: ``guides`` at v·``sign``,
+    ``after_switch`` after each switch of k in ``ts`` (one of the runs). Each artist's gid is the
+    entry's id. Returns the number of artists drawn."""
+    drawn = 0
+    for e in entries:
+        data = e["data"]
+        if e["kind"] == "guides":
+            segs = [(sign * float(g["v"]), float(g["from_s"]),
+                     min(t_end, float(g["to_s"]) if g.get("to_s") is not None else t_end),
+                     str(g.get("label", ""))) for g in data]
+            segs = [sg for sg in segs if sg[1] < sg[2]]
+            if segs:
+                ys, a, b, _ = zip(*segs, strict=True)
+                ax.hlines(ys, a, b, colors="k", linestyles="--", lw=1.2,
+                          label=f"{e['label']}, read off its runs", gid=e["id"])
+                for y, x0, _, text in segs:
+                    ax.annotate(text, (x0, y), xytext=(2, 2), textcoords="offset points",
+                                fontsize=7, va="bottom")
+                drawn += 1
+        elif e["kind"] == "after_switch" and "k" in ts and ts["k"].size > 1:
+            k = np.asarray(ts["k"])
+            dt = float(ts["dt"])
+            idx = np.flatnonzero(np.diff(k) != 0) + 1
+            t_sw = [float(i) * dt for i in idx]
+            d_new = M.direction_signal(k[idx])
+            lo, hi, then_v = float(data["from_s"]), float(data["to_s"]), data.get("then_v")
+            spans = guides = 0
+            for j, t0 in enumerate(t_sw):
+                nxt = min(t_sw[j + 1] if j + 1 < len(t_sw) else t_end, t_end)
+                if t0 + lo >= nxt:
+                    continue
+                ax.axvspan(t0 + lo, min(t0 + hi, nxt), color="0.5", alpha=0.25, lw=0,
+                           label=(f"{e['label']}: reversal {lo:g}–{hi:g} s after a switch"
+                                  if spans == 0 else "_nolegend_"), gid=e["id"])
+                spans += 1
+                if then_v is not None and t0 + hi < nxt:
+                    ax.hlines(float(then_v) * float(d_new[j]), t0 + hi, nxt, colors="0.3",
+                              linestyles="-.", lw=1.2,
+                              label=(f"{e['label']}: then about {float(then_v):g} m/s the new way"
+                                     if guides == 0 else "_nolegend_"), gid=e["id"])
+                    guides += 1
+            drawn += spans + guides
+    return drawn
+
+
+def _time_figure(runs: list[Run], window_s: float, title: str, path: Path, with_d: bool,
+                 refs: Sequence[Mapping[str, Any]] = ()) -> str | None:
     """v's trailing mean over ``window_s`` (:func:`sims.metrics.trailing_mean`, drawn from the
-    first full window on) for each run, and D = 2k − 1.
+    first full window on) for each run, and D = 2k − 1; the reference entries of ``refs`` whose
+    ``gamma`` is the runs' γ_S, within the runs' duration.
 
     Returns:
         ``None``, or why the panel is empty (no run is as long as the window).
@@ -294,11 +456,17 @@ def _time_figure(runs: list[Run], window_s: float, title: str, path: Path, with_
         ax.text(0.5, 0.5, "no curve:\n" + empty.split(": ", 1)[1], transform=ax.transAxes,
                 ha="center", va="center", wrap=True)
     g = runs[0].get("guidance.gamma") if runs else None
+    drawn = 0
+    if runs and g is not None:
+        mine = [e for e in refs if math.isclose(float(e["gamma"]), float(g), rel_tol=1e-9)]
+        if mine:
+            drawn = _draw_time_refs(ax, mine, runs[0].series(), longest,
+                                    _run_direction(runs[0]))
     ax.set_title(f"{title} (γ_S = {g})")
     ax.set_xlabel("t (s)")
     ax.set_ylabel(f"v, {M.trailing_label(window_s)} (m/s)")
     ax.axhline(0, color="gray", lw=0.5)
-    if curves or with_d:
+    if curves or with_d or drawn:
         ax.legend(fontsize=7)
     fig.savefig(path, dpi=120)
     return empty
@@ -420,24 +588,31 @@ def report(
     out.mkdir(parents=True, exist_ok=True)
     notes: list[str] = []
     log_x = key == "guidance.gamma"
+    entries = load_reference()["entries"]
+    refs = lambda fig: [e for e in entries if e["figure"] == fig]  # noqa: E731
+    signs = {_run_direction(r) for r in runs}
+    sign = signs.pop() if len(signs) == 1 else 1.0
     if exp == "fig2":
         _sweep_figure(rows, [[("coverage_rel_pct", "area coverage (% of γ = 0)")],
                              [("mean_abs_omega_z", "⟨|ω_z|⟩ (rad/s)")]],
                       xlabel, "Fig. 2a: TWOWHEELED, pairwise teacher", out / "fig2a.png", log_x)
         _trajectories(runs, out / "fig2b.png")
     elif exp == "fig4":
-        _sweep_figure(rows, [[("mean_v", "⟨v⟩ (m/s)"), ("mean_abs_v", "⟨|v|⟩ (m/s)")]], xlabel,
-                      "Fig. 4a: ARMBAND, k = 1", out / "fig4a.png", log_x)
+        _sweep_figure(rows, [[("mean_v", "⟨v⟩ (m/s)"), ("mean_abs_v", "⟨|v|⟩ (m/s)"),
+                              ("mean_v_2nd_half", "⟨v⟩, 2nd half (m/s)")], [("tts", "tts (s)")]],
+                      xlabel, "Fig. 4a: ARMBAND, k = 1", out / "fig4a.png", log_x,
+                      refs("fig4a"), sign)
         notes.append(_time_figure(_pick(runs, key, 0.003), 60.0, "Fig. 4b", out / "fig4b.png",
-                                  with_d=False) or "")
+                                  with_d=False, refs=refs("fig4b")) or "")
     elif exp == "fig5":
         _sweep_figure(rows, [[("mean_abs_v", "⟨|v|⟩ (m/s)")], [("rho_vk", "ρ(v, k)")]], xlabel,
-                      "Fig. 5a: ARMBAND, k switched", out / "fig5a.png", log_x)
+                      "Fig. 5a: ARMBAND, k switched", out / "fig5a.png", log_x, refs("fig5a"))
         notes.append(_time_figure(_pick(runs, key, 0.003), 10.0, "Fig. 5b", out / "fig5b.png",
-                                  with_d=True) or "")
+                                  with_d=True, refs=refs("fig5b")) or "")
     elif exp in ("fig6a", "fig6b"):
         _sweep_figure(rows, [[("dist", "dist (segment lengths)")], [("tts", "tts (s)")]], xlabel,
-                      f"Fig. {exp[3:]}: ARMBAND, k = 1, γ = 0.003", out / f"{exp}.png", False)
+                      f"Fig. {exp[3:]}: ARMBAND, k = 1, γ = 0.003", out / f"{exp}.png", False,
+                      refs(exp), sign)
     else:
         cols = [c for c in ("mean_v", "mean_abs_v") if any(r[f"{c}_n"] for r in rows)]
         _sweep_figure(rows, [[(c, f"{c} (m/s)") for c in cols]], xlabel, exp, out / f"{exp}.png",

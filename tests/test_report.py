@@ -12,17 +12,18 @@ import numpy as np
 import pytest
 import yaml
 
-from sims.report import load_runs, main, report
+from sims.report import load_reference, load_runs, main, report
 
 REPO = Path(__file__).resolve().parent.parent
 DT = 0.01
 
 
 def fake_run(d: Path, exp: str, gamma: float, seed: int, *, segments: int = 13,
-             connections: int | None = None, steps: int = 3000) -> None:
-    """A run directory as gso-run writes it, with a known metrics.json."""
+             connections: int | None = None, steps: int = 3000, switch_steps: int = 500) -> None:
+    """A run directory as gso-run writes it, with a known metrics.json (k switches 0 -> 1 -> 0
+    ... every ``switch_steps``)."""
     rng = np.random.default_rng(seed)
-    k = (np.arange(steps) // 500 % 2).astype(np.int8)
+    k = (np.arange(steps) // switch_steps % 2).astype(np.int8)
     v = 10 * gamma * (2.0 * k - 1) + 0.05 * rng.normal(size=steps)
     cov = 3.0 + 100 * gamma + seed * 0.1
     d.mkdir(parents=True)
@@ -155,3 +156,162 @@ def test_report_merges_sweep_directories(tmp_path: Path, capsys) -> None:
     read = lambda d: (tmp_path / d / "summary.csv").read_text()  # noqa: E731
     assert read("merged") == read("whole") and len(whole["rows"]) == 3
     assert len(load_runs([part_a, part_b])) == 6
+
+
+# ------------------------------------------------------------------ the reference beside ours
+
+REF = "reference (LPZRobots, ODE)"
+
+
+@pytest.fixture
+def figures(monkeypatch: pytest.MonkeyPatch) -> dict:
+    """The figures gso-report writes, by file name (kept as they are saved)."""
+    from matplotlib.figure import Figure
+
+    saved: dict = {}
+    savefig = Figure.savefig
+
+    def keep(self, fname, *args, **kwargs):
+        saved[Path(fname).name] = self
+        return savefig(self, fname, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", keep)
+    return saved
+
+
+def legend_texts(ax) -> list[str]:
+    legend = ax.get_legend()
+    return [t.get_text() for t in legend.get_texts()] if legend is not None else []
+
+
+def ref_artists(ax, entry: str | None = None) -> list:
+    """The artists drawn for reference entries (gid = the entry's id), or for one entry."""
+    ids = {e["id"] for e in load_reference()["entries"]} if entry is None else {entry}
+    return [a for a in (*ax.lines, *ax.collections, *ax.patches) if a.get_gid() in ids]
+
+
+def sweep(root: Path, exp: str, gammas, seeds=(1, 2), **kw) -> Path:
+    for i, gamma in enumerate(gammas):
+        for seed in seeds:
+            fake_run(root / f"{i}_{seed}", exp, gamma, seed, **kw)
+    return root
+
+
+def test_reference_file_loads_with_its_fields() -> None:
+    import tomllib
+
+    ref = load_reference()
+    assert ref["sources"]["lpzrobots"]["label"] == REF
+    assert "guidingCMC/Armband_new" in ref["sources"]["lpzrobots"]["text"]
+    assert "docs/fidelity.md" in ref["sources"]["lpzrobots"]["text"]
+    by_id = {e["id"]: e for e in ref["entries"]}
+    assert set(by_id) == {"fig4a_speed", "fig4a_start", "fig4b_course", "fig5b_reversal",
+                          "fig6a_full_performance"}
+    for e in ref["entries"]:
+        assert {"robot", "m", "controller", "duration_s", "seeds"} <= set(e["protocol"]), e["id"]
+        assert e["measure"] and e["label"].startswith(ref["sources"][e["source"]]["label"])
+    speed = by_id["fig4a_speed"]
+    assert speed["protocol"]["duration_s"] == 1200 and speed["protocol"]["seeds"] == [1, 2, 3]
+    assert {d["x"] for d in speed["data"]} == {0.0, 0.001, 0.003, 0.01}
+    assert all(len(d["values"]) == 3 for d in speed["data"])
+    # our sign: k = 1 rolls forward (v > 0), k = 0 backward
+    assert all(v > 0 for d in speed["data"] if d["k"] == 1 for v in d["values"])
+    assert all(v < 0 for d in speed["data"] if d["k"] == 0 for v in d["values"])
+    assert by_id["fig5b_reversal"]["data"] == {"from_s": 27, "to_s": 47, "then_v": 2.0}
+    assert by_id["fig6a_full_performance"]["source"] == "paper"
+    # shipped with the package
+    pyproject = tomllib.loads((REPO / "pyproject.toml").read_text())
+    assert "data/*.yaml" in pyproject["tool"]["setuptools"]["package-data"]["sims"]
+    assert (REPO / "sims" / "data" / "reference.yaml").exists()
+
+
+def test_reference_file_errors(tmp_path: Path) -> None:
+    def check(change, match: str) -> None:
+        doc = yaml.safe_load((REPO / "sims" / "data" / "reference.yaml").read_text())
+        change(doc["entries"][0])  # fig4a_speed
+        bad = tmp_path / "ref.yaml"
+        bad.write_text(yaml.safe_dump(doc))
+        with pytest.raises(ValueError, match=match):
+            load_reference(bad)
+
+    check(lambda e: e.pop("measure"), "'fig4a_speed' lacks measure")
+    check(lambda e: e["protocol"].pop("seeds"), "'fig4a_speed' lacks protocol.seeds")
+    check(lambda e: e.update(kind="stars"), "kind must be one of .*'points'.*got 'stars'")
+    check(lambda e: e.update(source="blog"), "source must be one of .*'lpzrobots'.*got 'blog'")
+    check(lambda e: e.pop("columns"), "'fig4a_speed' of kind 'points' lacks columns")
+
+
+def test_fig4a_draws_the_reference_beside_ours(tmp_path: Path, figures: dict) -> None:
+    report(sweep(tmp_path, "fig4", (0.0, 0.003, 0.01)))
+    speed, start = figures["fig4a.png"].axes
+    assert any(t.startswith(REF) for t in legend_texts(speed))
+    assert "⟨v⟩, 2nd half (m/s)" in legend_texts(speed)  # ours, the reference's measure
+    (points,) = ref_artists(speed, "fig4a_speed")
+    assert points.get_label() in legend_texts(speed)
+    xy = sorted(zip(points.get_xdata(), points.get_ydata(), strict=True))
+    assert len(xy) == 21  # 0, 0.001, 0.003, 0.01 inside [0, 0.01]: 3 seeds, both k where guided
+    assert [y for x, y in xy if x == 0.0] == [-0.33, 0.03, 0.23]
+    assert [y for x, y in xy if x == 0.01] == [2.81, 2.88, 2.90, 2.91, 2.99, 2.99]  # v·D
+    (bars,) = ref_artists(start, "fig4a_start")
+    assert bars.get_label().startswith(REF) and bars.get_label() in legend_texts(start)
+    ends = sorted((float(s[0][0]), float(s[0][1]), float(s[1][1])) for s in bars.get_segments())
+    assert ends == [(0.0, 580.0, 1034.0), (0.001, 200.0, 330.0), (0.003, 57.0, 125.0),
+                    (0.01, 40.0, 96.0)]
+
+
+def test_reference_only_inside_the_swept_range(tmp_path: Path, figures: dict) -> None:
+    report(sweep(tmp_path / "a", "fig4", (0.0005, 0.002)))
+    speed, start = figures["fig4a.png"].axes
+    (points,) = ref_artists(speed)
+    assert set(points.get_xdata()) == {0.001} and len(points.get_xdata()) == 6
+    assert len(ref_artists(start)[0].get_segments()) == 1
+    # no reference γ_S in the sweep's range: nothing drawn, nothing crashes
+    report(sweep(tmp_path / "b", "fig4", (0.02, 0.05)), tmp_path / "b_out")
+    for ax in figures["fig4a.png"].axes:
+        assert ref_artists(ax) == [] and not any(REF in t for t in legend_texts(ax))
+    assert ref_artists(figures["fig4b.png"].axes[0]) == []  # γ_S 0.02, not the reference's 0.003
+
+
+@pytest.mark.parametrize("exp", ["fig2", "fig5", "fig6b"])
+def test_no_reference_where_it_has_no_number(tmp_path: Path, figures: dict, exp: str) -> None:
+    report(sweep(tmp_path, exp, (0.0, 0.003)))
+    assert figures
+    for name in ("fig2a.png", "fig2b.png", "fig5a.png", "fig6b.png"):
+        for ax in figures[name].axes if name in figures else ():
+            assert ref_artists(ax) == [], name
+            assert not any(t.startswith((REF, "paper")) for t in legend_texts(ax)), name
+
+
+def test_fig4b_guides_within_the_runs(tmp_path: Path, figures: dict) -> None:
+    report(sweep(tmp_path, "fig4", (0.0, 0.003), steps=40000))  # 400 s
+    ax = figures["fig4b.png"].axes[0]
+    (guides,) = ref_artists(ax)
+    assert guides.get_label() == f"{REF}, read off its runs" and guides.get_label() in legend_texts(ax)
+    segs = [[tuple(map(float, p)) for p in s] for s in guides.get_segments()]
+    assert segs == [[(180.0, 1.9), (360.0, 1.9)], [(360.0, 0.8), (400.0, 0.8)]]
+
+
+def test_fig5b_shades_the_reversal_after_each_switch(tmp_path: Path, figures: dict) -> None:
+    report(sweep(tmp_path, "fig5", (0.0, 0.003), steps=18000, switch_steps=6000))  # switches at 60, 120 s
+    ax = figures["fig5b.png"].axes[0]
+    drawn = ref_artists(ax, "fig5b_reversal")
+    spans = [a for a in drawn if a in ax.patches]
+    assert sorted((round(p.get_x(), 6), round(p.get_x() + p.get_width(), 6)) for p in spans) \
+        == [(87.0, 107.0), (147.0, 167.0)]
+    guides = [a for a in drawn if a in ax.collections]
+    segs = sorted(tuple(map(float, s.ravel())) for c in guides for s in c.get_segments())
+    assert segs == [(107.0, 2.0, 120.0, 2.0), (167.0, -2.0, 180.0, -2.0)]  # the new way: D·2 m/s
+    assert sum(t.startswith(REF) for t in legend_texts(ax)) == 2  # one legend entry each
+
+
+def test_fig6a_marks_the_papers_l(tmp_path: Path, figures: dict) -> None:
+    for i, l in enumerate((0, 4, 13)):
+        fake_run(tmp_path / "a" / str(i), "fig6a", 0.003, 1, connections=l)
+        fake_run(tmp_path / "b" / str(i), "fig6a", 0.003, 1, connections=min(l, 5))
+    report(tmp_path / "a")
+    for ax in figures["fig6a.png"].axes:
+        (guide,) = ref_artists(ax, "fig6a_full_performance")
+        assert list(guide.get_xdata()) == [8.0, 8.0]
+        assert "paper (Martius & Herrmann 2011): full performance from l ≈ 8" in legend_texts(ax)
+    report(tmp_path / "b")  # l up to 5: the guide is outside the sweep
+    assert all(ref_artists(ax) == [] for ax in figures["fig6a.png"].axes)
