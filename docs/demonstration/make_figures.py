@@ -4,7 +4,7 @@
 
 RUNS_DIR holds run directories named demo_d<±1>_s<seed>, poor_*, adapt_* (the commands are in
 the docs). Writes docs/demonstration/demonstration.png, docs/demonstration/adaptive_gamma.png
-and prints the tables.
+(only where RUNS_DIR holds adaptive runs) and prints the tables.
 """
 
 from __future__ import annotations
@@ -66,8 +66,9 @@ def demonstration(runs: Path) -> None:
             from gso_torch.demonstration import derive_coupling
 
             c = derive_coupling(dz["x"][:, 0], int(d["lag_steps"]))
-            ax[1].plot(np.arange(1, len(c.shift_scores)), c.shift_scores[1:], "o-", color=col,
-                       ms=3, lw=0.6)
+            if c.shift_scores is not None:  # the circulant estimator scores every shift
+                ax[1].plot(np.arange(1, len(c.shift_scores)), c.shift_scores[1:], "o-", color=col,
+                           ms=3, lw=0.6)
             if run.name == "demo_d1_s1":
                 im = ax[2].imshow(c.corr, cmap="RdBu_r", vmin=-1, vmax=1)
                 ax[2].plot(c.perm, range(len(c.perm)), "kx", ms=6)
@@ -76,9 +77,9 @@ def demonstration(runs: Path) -> None:
     ax[0].set(xlabel="t in the guided phase (s)", ylabel="v, 10 s mean (m/s)",
               title="guided phase (blue: demonstrated forward, red: backward)")
     m = 13
-    for s, name in ((m // 2 + 1, "k = 1"), (m // 2, "k = 0")):
+    for s, name, ha in ((m // 2 + 1, "k = 1", "left"), (m // 2, "k = 0", "right")):
         ax[1].axvline(s, color="0.6", ls="--", lw=0.8)
-        ax[1].text(s, ax[1].get_ylim()[1] * 0.95, name, ha="center", fontsize=8)
+        ax[1].text(s, ax[1].get_ylim()[1] * 0.95, f" {name} ", ha=ha, fontsize=8)
     ax[1].set(xlabel="shift s of π(i) = (i + s) mod 13", ylabel="mean_i corr(x_i(t), x_{i+s}(t-1))",
               title="demonstrations: the circulant estimator's scores")
     ax[2].set(xlabel="j (source, t - 1)", ylabel="i (t)", title="corr, forward demo seed 1; x: chosen π")
@@ -87,11 +88,14 @@ def demonstration(runs: Path) -> None:
 
 
 def adaptive(runs: Path) -> None:
+    names = ("adapt*", "fixed_*", "switch_*")
+    found = [p for pat in names for p in sorted(runs.glob(pat)) if p.is_dir()]
+    if not found:  # RUNS_DIR holds only the demonstration runs: leave adaptive_gamma.png as it is
+        return
     fig, ax = plt.subplots(1, 2, figsize=(11, 3.8))
     print("\n| run | s | mean_v m/s | 2nd half m/s | ρ(v, k) | γ mean | γ final | slow minutes |")
     print("|---|---|---|---|---|---|---|---|")
-    names = ("adapt*", "fixed_*", "switch_*")
-    for run in [p for pat in names for p in sorted(runs.glob(pat)) if p.is_dir()]:
+    for run in found:
         if not (run / "metrics.json").exists():
             continue
         m = json.loads((run / "metrics.json").read_text())
