@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
@@ -123,6 +124,18 @@ def test_batched_run_matches_metrics_per_robot(compose_cfg, tmp_path: Path) -> N
         tags = scalars(d / "tb")
         assert tags["behaviour/rho_vk"][-1] == pytest.approx(m["rho_vk"], abs=1e-6)
         assert "seed: " + str(4 + b) in (d / "config.yaml").read_text()
+
+
+def test_each_robots_config_keeps_the_adaptive_guidance(compose_cfg, tmp_path: Path) -> None:
+    """config.yaml is the whole run: with guidance.adapt the rule and its parameters stay in it."""
+    cfg = compose_cfg("robot=fake_ring", "controller=semox", "teacher=cross_motor",
+                      "batch_size=2", "guidance.gamma=0.002", "guidance.adapt=true",
+                      "guidance.adaptive.rate_up=0.05", "duration=1", "progress=false", hydra=False)
+    run(cfg, tmp_path)
+    for b in range(2):
+        saved = yaml.safe_load((tmp_path / f"b{b}" / "config.yaml").read_text())["guidance"]
+        assert saved["adapt"] is True and saved["gamma"] == 0.002 and saved["gammas"] is None
+        assert saved["adaptive"]["rate_up"] == 0.05
 
 
 @pytest.mark.parametrize(

@@ -173,7 +173,7 @@ def _run_configs(cfg: DictConfig, B: int) -> list[dict[str, Any]]:
         c = _container(cfg)
         c["seed"] = base["seed"] + b
         c["batch_size"] = 1
-        c["guidance"] = {"gamma": float(gammas[b]), "gammas": None}
+        c["guidance"] = {**c["guidance"], "gamma": float(gammas[b]), "gammas": None}
         for key in ("gamma", "gamma_teach"):
             if key in c["controller"]:
                 c["controller"][key] = float(gammas[b])
