@@ -2,8 +2,8 @@
 
     python docs/demonstration/make_figures.py RUNS_DIR
 
-RUNS_DIR holds run directories named demo_d<±1>_s<seed>, poor_*, adapt_* (the commands are in
-the docs). Writes docs/demonstration/demonstration.png, docs/demonstration/adaptive_gamma.png
+RUNS_DIR holds run directories named demo_d<±1>_s<seed> and poor_*, and the adaptive-γ runs
+(fk_*, sw_*, any with guidance.adapt; the commands are in the docs). Writes docs/demonstration/demonstration.png, docs/demonstration/adaptive_gamma.png
 (only where RUNS_DIR holds adaptive runs) and prints the tables.
 """
 
@@ -87,44 +87,87 @@ def demonstration(runs: Path) -> None:
     fig.savefig(HERE / "demonstration.png", dpi=110)
 
 
+def _robot_runs(runs: Path) -> list[Path]:
+    """Every robot's run directory below ``runs`` (one per metrics.json: batched runs have b0, b1, …)."""
+    return sorted(p.parent for p in runs.glob("**/metrics.json"))
+
+
+def _protocol(run: Path) -> tuple[str, str]:
+    """("fixed k" or "switching", "adaptive" or "γ = <value>") from the run's config.yaml."""
+    import yaml
+
+    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    g = cfg["guidance"]
+    switching = cfg["teacher"].get("switch_every") is not None
+    adapted = g.get("adapt") or json.loads((run / "metrics.json").read_text()).get("gamma_mean") is not None
+    return ("switching" if switching else "fixed k", "adaptive" if adapted else f"γ = {g['gamma']:g}")
+
+
 def adaptive(runs: Path) -> None:
-    names = ("adapt*", "fixed_*", "switch_*")
-    found = [p for pat in names for p in sorted(runs.glob(pat)) if p.is_dir()]
+    """The tables and docs/demonstration/adaptive_gamma.png of docs/adaptive_gamma.md.
+
+    RUNS_DIR holds the runs of its "Reproduce" section (any names): fixed-k and switching runs,
+    adaptive and fixed γ, told apart by their config.yaml. The best fixed γ is the one with the
+    highest mean v over its seeds (fixed k) or the highest mean ρ(v, k) (switching).
+    """
+    found = [r for r in _robot_runs(runs) if (r / "config.yaml").exists()
+             and "demonstration" not in json.loads((r / "metrics.json").read_text())]
     if not found:  # RUNS_DIR holds only the demonstration runs: leave adaptive_gamma.png as it is
         return
-    fig, ax = plt.subplots(1, 2, figsize=(11, 3.8))
-    print("\n| run | s | mean_v m/s | 2nd half m/s | ρ(v, k) | γ mean | γ final | slow minutes |")
-    print("|---|---|---|---|---|---|---|---|")
-    for run in found:
-        if not (run / "metrics.json").exists():
-            continue
-        m = json.loads((run / "metrics.json").read_text())
-        ts = np.load(run / "timeseries.npz")
-        v = ts["v"]
-        minutes = v[: len(v) // 6000 * 6000].reshape(-1, 6000).mean(1)
-        frozen = int((minutes[1:] < 0.3).sum())
-        if "k" in ts.files:  # speed in the guided direction D = 2k - 1
-            vd = v * (2.0 * ts["k"] - 1.0)
+    groups: dict[tuple[str, str], list[Path]] = {}
+    for r in found:
+        groups.setdefault(_protocol(r), []).append(r)
+    print("\n| protocol | γ | seed | s | mean v (m/s) | 2nd half (m/s) | ρ(v, k) | γ mean | γ final | slow minutes |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    means: dict[tuple[str, str], tuple[float, float]] = {}
+    for key in sorted(groups):
+        vs, rhos = [], []
+        for r in groups[key]:
+            m = json.loads((r / "metrics.json").read_text())
+            ts = np.load(r / "timeseries.npz")
+            v = ts["v"]
+            vd = v * (2.0 * ts["k"] - 1.0) if "k" in ts.files else v
             minutes = vd[: len(vd) // 6000 * 6000].reshape(-1, 6000).mean(1)
-            frozen = int((minutes[1:] < 0.3).sum())
-        rho = "—" if m.get("rho_vk") is None else f"{m['rho_vk']:.3f}"
-        gm = f"{m['gamma_mean']:.4f} | {m['gamma_final']:.4f}" if "gamma_mean" in m else f"{m['gamma']} (fixed) | —"
-        print(f"| {run.name} | {m['sim_seconds']:.0f} | {m['mean_v']:+.3f} | {float(v[len(v) // 2:].mean()):+.3f} | "
-              f"{rho} | {gm} | {frozen} of {len(minutes) - 1} |")
-        if run.name.startswith("switch"):
-            continue
-        t, g = gamma_trace(run)
-        ax[0].semilogy(t, g, lw=0.8, label=run.name)
-        ax[1].plot(ts["t"], sliding(v, 1000), lw=0.8, label=run.name)
-    ax[0].axhline(0.005, color="0.5", ls="--", lw=0.8)
-    ax[0].set(xlabel="t (s)", ylabel="γ", title="adaptive γ(t) (dashed: best fixed γ of Fig. 4a)")
-    ax[1].axhline(1.146, color="0.5", ls="--", lw=0.8)
-    ax[1].axhline(0.8 * 1.146, color="0.5", ls=":", lw=0.8)
-    ax[1].set(xlabel="t (s)", ylabel="v, 10 s mean (m/s)",
-              title="speed (dashed: best fixed γ 10-min mean; dotted: 0.8 x)")
+            slow = int((minutes[1:] < 0.3).sum())
+            rho = m.get("rho_vk")
+            vs.append(m["mean_v"])
+            if rho is not None:
+                rhos.append(rho)
+            gm = (f"{m['gamma_mean']:.4f} | {m['gamma_final']:.4f}" if m.get("gamma_mean") is not None
+                  else "— | —")
+            print(f"| {key[0]} | {key[1]} | {m['seed']} | {m['sim_seconds']:.0f} | {m['mean_v']:+.3f} | "
+                  f"{float(v[len(v) // 2:].mean()):+.3f} | {'—' if rho is None else f'{rho:.3f}'} | {gm} | "
+                  f"{slow} of {len(minutes) - 1} |")
+        means[key] = (float(np.mean(vs)), float(np.mean(rhos)) if rhos else float("nan"))
+    for proto, col in (("fixed k", 0), ("switching", 1)):
+        fixed = {k: v[col] for k, v in means.items() if k[0] == proto and k[1] != "adaptive"}
+        ad = means.get((proto, "adaptive"))
+        if fixed and ad:
+            best = max(fixed, key=lambda k: fixed[k])
+            what = "mean v" if col == 0 else "ρ(v, k)"
+            print(f"\n{proto}: adaptive {what} {ad[col]:.3f}; best fixed {best[1]} {fixed[best]:.3f}; "
+                  f"ratio {ad[col] / fixed[best]:.2f}")
+    fig, ax = plt.subplots(1, 2, figsize=(11, 3.8))
+    fixed_k = {k: v[0] for k, v in means.items() if k[0] == "fixed k" and k[1] != "adaptive"}
+    for r in groups.get(("fixed k", "adaptive"), []) + groups.get(("switching", "adaptive"), []):
+        proto = _protocol(r)[0]
+        seed = json.loads((r / "metrics.json").read_text())["seed"]
+        t, g = gamma_trace(r)
+        ls = "-" if proto == "fixed k" else "--"
+        ax[0].semilogy(t, g, ls=ls, lw=0.8, label=f"{proto}, seed {seed}")
+        ts = np.load(r / "timeseries.npz")
+        vd = ts["v"] * (2.0 * ts["k"] - 1.0) if "k" in ts.files else ts["v"]
+        ax[1].plot(ts["t"], sliding(vd, 1000), ls=ls, lw=0.8, label=f"{proto}, seed {seed}")
+    if fixed_k:
+        best = max(fixed_k, key=lambda k: fixed_k[k])
+        ax[1].axhline(fixed_k[best], color="0.4", ls="--", lw=0.8, label=f"best fixed ({best[1]}) mean")
+        ax[1].axhline(0.8 * fixed_k[best], color="0.4", ls=":", lw=0.8, label="0.8 × that")
+    ax[0].set(xlabel="t (s)", ylabel="γ", title="adaptive γ(t) (solid: fixed k; dashed: k switched)")
+    ax[0].legend(fontsize=7)
+    ax[1].set(xlabel="t (s)", ylabel="v·D, 10 s mean (m/s)", title="speed in the guided direction")
     ax[1].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(HERE / "adaptive_gamma.png", dpi=110)
+    fig.savefig(HERE / "adaptive_gamma.png", dpi=100)
 
 
 if __name__ == "__main__":
