@@ -367,8 +367,12 @@ def drive(robot: TwoWheeled, y: list[float], steps: int) -> tuple[np.ndarray, Ro
 @pytest.mark.parametrize("engine", ENGINES)
 def test_twowheeled_straight_and_turn(engine: str) -> None:
     robot = TwoWheeled(engine=engine, arena="plane", wiring=False)
-    x, s = drive(robot, [0.5, 0.5], 200)
-    assert s.v[0] == pytest.approx(0.5 * 12 * 0.25, rel=0.05)
+    drive(robot, [0.5, 0.5], 150)
+    v = []  # the body's pendulum swings v by ±0.1 m/s in MuJoCo: its mean over the last 0.5 s
+    for _ in range(50):
+        x, s = drive_on(robot, [0.5, 0.5], 1)
+        v.append(s.v[0])
+    assert np.mean(v) == pytest.approx(0.5 * 12 * 0.25, rel=0.05)
     assert abs(s.heading[0]) < 0.05 and abs(s.com[0, 1]) < 0.1 and s.com[0, 0] > 2.0
     np.testing.assert_allclose(x, [[0.5, 0.5]], atol=0.02)  # sensors = wheel speed / 12
     x, s = drive(robot, [-0.5, -0.5], 200)
@@ -389,6 +393,48 @@ def test_twowheeled_stops_at_wall(engine: str) -> None:
     assert s.com[0, 0] > inner - 1.0
     assert abs(s.v[0]) < 0.2
     robot.close()
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_twowheeled_drives_after_a_flip(engine: str) -> None:
+    """Rolled over onto its back, the robot keeps its wheels on the ground and drives on.
+
+    The capsule is centred on the axle and thinner than the wheels, so the robot upside down is
+    the same robot. A capsule lifted off the axle instead rests on the ground after the flip with
+    both wheels in the air (measured 0.0 m/s in PyBullet, 0.6 in MuJoCo): the stranding of the
+    fig2 runs at ε = 0.01 (docs/fidelity.md, 3f).
+    """
+    robot = TwoWheeled(engine=engine, arena="plane", wiring=False)
+    robot.reset(seed=0)
+
+    def tilt() -> float:  # angle of the body's z axis from the vertical, degrees
+        return math.degrees(math.acos(quat_to_mats(robot.state().link_poses[:, 0, 3:])[0, 2, 2]))
+
+    roll = np.zeros((3, 3))
+    roll[0, 0] = 25.0  # N·m about the driving axis on the body: more than weight × half-track
+    robot.apply_external(roll)
+    steps = 0
+    while tilt() < 100.0 and steps < 300:
+        robot.step(np.zeros((1, 2)))
+        steps += 1
+    robot.apply_external(None)
+    assert tilt() >= 100.0, "the torque did not roll the robot over"
+    for _ in range(200):  # let it land
+        robot.step(np.zeros((1, 2)))
+    start = robot.state().com[0, :2].copy()
+    _, s = drive_on(robot, [0.5, 0.5], 200)
+    assert abs(s.v[0]) == pytest.approx(0.5 * 12 * 0.25, rel=0.1)
+    assert np.hypot(*(s.com[0, :2] - start)) > 2.0
+    robot.close()
+
+
+def drive_on(robot: TwoWheeled, y: list[float], steps: int) -> tuple[np.ndarray, RobotState]:
+    """Like :func:`drive`, without the reset."""
+    x = None
+    for _ in range(steps):
+        x = robot.step(np.array([y]))
+    assert x is not None
+    return x.numpy(), robot.state()
 
 
 def test_obstacle_layout_seeded() -> None:

@@ -305,17 +305,24 @@ class WheelSpec:
 class TwoWheeledDescription:
     """TWOWHEELED (the reference's Nimm2): a capsule body dragging between two driven wheels.
 
-    The capsule lies along the driving direction (body +x) at axle height (``body_lift`` above it). Motor i sets wheel i's
+    The capsule lies along the driving direction (body +x), centred on the axle, its radius
+    0.02 m smaller than the wheels': the wheels carry the weight and the capsule touches
+    the ground only when the body pitches (≈ 5°). Centred, the robot is the same robot upside down
+    (the reference's Nimm2 is, too), so a flip, which the 10 N·m wheel reaction can cause, leaves its
+    wheels on the ground; a capsule lifted off the axle by ``body_lift`` would rest on the ground
+    after a flip with both wheels in the air (docs/fidelity.md, 3f). Motor i sets wheel i's
     target speed ``ω* = max_speed · clip(y_i, −1, 1)`` (wheel 0 left, +y side; wheel 1 right);
     positive speed drives the body forward (+x). Sensor i is wheel i's speed / max_speed.
 
     Attributes:
-        body_radius: Capsule radius, m (0.25).
+        body_radius: Capsule radius, m (0.23: the wheel radius less 0.02 m of ground clearance;
+            the reference's 0.25 equals its wheel radius, which leaves the whole weight on the
+            capsule and the wheels spinning in an engine with rigid contacts).
         body_length: Capsule length between the cap centres, m (0.5).
         body_mass: kg (4).
         body_friction: Coulomb friction of the capsule on the ground.
-        body_lift: Height of the capsule's axis above the wheel axle, m: the capsule clears the
-            ground by this much and touches it only when the body pitches (≈ 5°).
+        body_lift: Height of the capsule's axis above the wheel axle, m (0: centred, the same
+            clearance above and below; any other value strands the robot once it flips).
         body_com_drop: Depth of the body's centre of mass below the axle, m: a pendulum that keeps
             the body level, so the wheels, not the dragging body, carry the weight.
         wheel: The two wheels.
@@ -323,11 +330,11 @@ class TwoWheeledDescription:
         physics: Engine numbers (0.01 s steps suffice here).
     """
 
-    body_radius: float = 0.25
+    body_radius: float = 0.23
     body_length: float = 0.5
     body_mass: float = 4.0
     body_friction: float = 0.3
-    body_lift: float = 0.02
+    body_lift: float = 0.0
     body_com_drop: float = 0.1
     wheel: WheelSpec = field(default_factory=WheelSpec)
     wiring: WiringSpec = field(

@@ -1,4 +1,4 @@
-"""TWOWHEELED (the reference's Nimm2): a capsule body at axle height between two driven wheels.
+"""TWOWHEELED (the reference's Nimm2): a capsule body centred on the axle between two driven wheels.
 
 Everything that is the robot lives here: argument checks, description, arena, the wheel-speed
 target map and sensor map, the arena copies of a batch and the state from the raw link poses an
