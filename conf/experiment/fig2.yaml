@@ -1,9 +1,9 @@
 # @package _global_
 # Fig. 2a/b: TWOWHEELED in the obstacle arena, pairwise symmetry teacher, γ swept (5 × 20 min).
 # gso-run -m experiment=fig2 ; gso-report multirun/fig2/<date>
-# eps_c = eps_a = 0.1, not the paper's 0.01 (controller.eps_c=0.01): at 0.01 every 20-min run
-# measured stranded within 5-10 min with its wheels turning free, at gamma 0 and 0.01 alike, so no
-# coverage gain shows however long the run (docs/fidelity.md, TWOWHEELED).
+# eps_c = eps_a = 0.1, not the paper's 0.01 (controller.eps_c=0.01 controller.eps_a=0.01): the
+# paper's also shows the coverage gain in 20 min (gamma 0 / 0.003 / 0.03: 12 / 19 / 23 %,
+# docs/fidelity.md 3f).
 defaults:
   - override /robot: twowheeled
   - override /controller: sox
