@@ -364,6 +364,15 @@ def drive(robot: TwoWheeled, y: list[float], steps: int) -> tuple[np.ndarray, Ro
     return x.numpy(), robot.state()
 
 
+def drive_on(robot: TwoWheeled, y: list[float], steps: int) -> tuple[np.ndarray, RobotState]:
+    """Like :func:`drive`, without the reset."""
+    x = None
+    for _ in range(steps):
+        x = robot.step(np.array([y]))
+    assert x is not None
+    return x.numpy(), robot.state()
+
+
 @pytest.mark.parametrize("engine", ENGINES)
 def test_twowheeled_straight_and_turn(engine: str) -> None:
     robot = TwoWheeled(engine=engine, arena="plane", wiring=False)
@@ -397,10 +406,10 @@ def test_twowheeled_stops_at_wall(engine: str) -> None:
 
 @pytest.mark.parametrize("engine", ENGINES)
 def test_twowheeled_drives_after_a_flip(engine: str) -> None:
-    """Rolled over onto its back, the robot keeps its wheels on the ground and drives on.
+    """Rolled over past 100°, the robot keeps its wheels on the ground and drives on.
 
-    The capsule is centred on the axle and thinner than the wheels, so the robot upside down is
-    the same robot. A capsule lifted off the axle instead rests on the ground after the flip with
+    (PyBullet: it lands on its back; MuJoCo: it rolls on onto its wheels.) The capsule is centred
+    on the axle and thinner than the wheels, so the robot upside down is the same robot. A capsule lifted off the axle instead rests on the ground after the flip with
     both wheels in the air (measured 0.0 m/s in PyBullet, 0.6 in MuJoCo): the stranding of the
     fig2 runs at ε = 0.01 (docs/fidelity.md, 3f).
     """
@@ -426,15 +435,6 @@ def test_twowheeled_drives_after_a_flip(engine: str) -> None:
     assert abs(s.v[0]) == pytest.approx(0.5 * 12 * 0.25, rel=0.1)
     assert np.hypot(*(s.com[0, :2] - start)) > 2.0
     robot.close()
-
-
-def drive_on(robot: TwoWheeled, y: list[float], steps: int) -> tuple[np.ndarray, RobotState]:
-    """Like :func:`drive`, without the reset."""
-    x = None
-    for _ in range(steps):
-        x = robot.step(np.array([y]))
-    assert x is not None
-    return x.numpy(), robot.state()
 
 
 def test_obstacle_layout_seeded() -> None:
