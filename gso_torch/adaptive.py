@@ -94,7 +94,7 @@ class AdaptiveGamma(nn.Module):
         gamma0: float = 0.003,
         gamma_min: float = 0.0005,
         gamma_max: float = 0.03,
-        rate_up: float = 0.02,
+        rate_up: float = 0.05,
         rate_down: float = 0.1,
         spread_min: float = 0.1,
         amp_min: float = 0.3,

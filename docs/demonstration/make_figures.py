@@ -39,10 +39,13 @@ def gamma_trace(run: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def demonstration(runs: Path) -> None:
+    found = [p for p in sorted(runs.glob("demo_d*_s*")) + sorted(runs.glob("poor_*")) if p.is_dir()]
+    if not found:  # RUNS_DIR holds only adaptive-γ runs: leave demonstration.png as it is
+        return
     fig, ax = plt.subplots(1, 3, figsize=(14, 4))
     print("| run | demo <v> m/s | shift s | k of π | guided mean_v m/s | 2nd half m/s |")
     print("|---|---|---|---|---|---|")
-    for run in [p for p in sorted(runs.glob("demo_d*_s*")) + sorted(runs.glob("poor_*")) if p.is_dir()]:
+    for run in found:
         mfile = run / "metrics.json"
         if not mfile.exists():
             z = run / "demonstration.npz"

@@ -74,7 +74,7 @@ class AdaptiveGammaConfig:
 
     gamma_min: float = 0.0005
     gamma_max: float = 0.03
-    rate_up: float = 0.02
+    rate_up: float = 0.05
     """ln γ per second while the behaviour does not follow the teaching."""
     rate_down: float = 0.1
     """ln γ per second while guidance dominates (motor spread below spread_min)."""
