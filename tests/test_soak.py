@@ -7,6 +7,8 @@ unmarked variant runs the same code on the fake ring for 30 simulated seconds.
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import json
 import os
 import signal
@@ -20,9 +22,16 @@ from hydra import compose, initialize_config_dir
 import sims.runner.cli as R
 
 PAGE = os.sysconf("SC_PAGE_SIZE")
+_LIBC = ctypes.CDLL(ctypes.util.find_library("c") or None)
+_MALLOC_TRIM = getattr(_LIBC, "malloc_trim", None)  # glibc only
 
 
 def rss_mb() -> float:
+    """Resident memory after handing free heap pages back to the OS: what the allocator keeps
+    cached after a figure or a checkpoint (a 15-18 MB step, kept or returned at random) is not
+    live memory, and a leak is."""
+    if _MALLOC_TRIM is not None:
+        _MALLOC_TRIM(0)
     with open("/proc/self/statm") as f:
         return int(f.read().split()[1]) * PAGE / 1e6
 
@@ -93,13 +102,16 @@ def check_flat(res: dict, max_growth_mb: float) -> None:
     fds = s[:, 2]
     assert np.median(fds[-q:]) <= np.median(fds[:q]), f"open files grew: {fds.tolist()}"
     assert fds.max() - fds.min() <= 4, f"open files changed by more than transients: {fds.tolist()}"
-    # memory: no growth per step. Checkpoints and figures make transient peaks of a few MB
-    # (and matplotlib fills its caches at the first figures), so compare the medians of the
-    # second and the last quarter of the run.
+    # memory: no growth per step. Even after malloc_trim, live memory alternates by ~10 MB with
+    # the checkpoints and figures (a step that lasts one checkpoint period, then goes), and
+    # matplotlib fills its caches at the first figures. A leak lifts the floor; the alternation
+    # does not, so compare the lowest sample of the second and the last quarter of the run (each
+    # spans several checkpoint periods).
     q = len(s) // 4
-    growth = np.median(s[-q:, 1]) - np.median(s[q : 2 * q, 1])
+    growth = s[-q:, 1].min() - s[q : 2 * q, 1].min()
     steps = s[-1, 0] - s[q, 0]
-    assert growth < max_growth_mb, f"RSS grew {growth:.1f} MB over {steps:.0f} steps"
+    assert growth < max_growth_mb, (
+        f"RSS floor grew {growth:.1f} MB over {steps:.0f} steps: {np.round(s[:, 1], 1).tolist()}")
 
 
 def test_soak_short(tmp_path, monkeypatch) -> None:
@@ -113,11 +125,25 @@ def test_soak_short(tmp_path, monkeypatch) -> None:
     args = ("robot=fake_ring", "batch_size=8", "duration=30", "checkpoint_every=3",
             "figure_every=3", "progress=false")
     res = soak(tmp_path, monkeypatch, args, every=25, interrupt_at=567)
-    # figures and checkpoints every 3 s make RSS swing by a few MB (seen: 4.4 MB in a clean-clone
-    # run; with the series' default chunks, which this short run never releases, 14-17 MB); 12 MB
-    # over the ~1800 steps of the second half still catches a leak of ~800 bytes per robot-step
-    # (8 robots), e.g. one [m] float64 vector kept per robot and step
+    # without a leak the floor moved by -8 to +3 MB between quarters (6 runs); a leak of 2 kB per
+    # robot-step (8 robots), e.g. a few [m] float64 vectors kept per robot and step, lifted it by
+    # 17-24 MB (2 of 2 runs caught; 1.5 kB: 3 of 4)
     check_flat(res, max_growth_mb=12.0)
+
+
+def _samples(leak_mb_per_step: float) -> dict:
+    """Synthetic samples shaped as the fake ring's: every 25 steps over 2500 steps, live memory
+    alternating by 10 MB each checkpoint period (300 steps), 11 open files."""
+    steps = np.arange(25, 2525, 25)
+    rss = 400.0 + 10.0 * ((steps // 300) % 2) + leak_mb_per_step * steps
+    return {"samples": [(int(n), float(r), 11) for n, r in zip(steps, rss, strict=True)],
+            "fds": (11, 11, 11)}
+
+
+def test_check_flat_ignores_the_alternation_and_catches_a_leak() -> None:
+    check_flat(_samples(0.0), max_growth_mb=12.0)
+    with pytest.raises(AssertionError, match="RSS floor grew"):
+        check_flat(_samples(8 * 2e-3), max_growth_mb=12.0)  # 2 kB per robot-step, 8 robots
 
 
 @pytest.mark.slow
