@@ -9,6 +9,13 @@ from ``experiment_name``, groups the runs by the swept parameter and writes into
   fig5b, fig6a, fig6b);
 - ``summary.csv`` and ``summary.md``: one row per value of the swept parameter.
 
+A sweep run in pieces is merged: several SWEEP_DIRs give the report of one sweep over all their
+runs. A SWEEP_DIR may also be an earlier report (a directory holding ``summary.csv`` and
+``summary.md``, e.g. a committed ``docs/reproduction/figN``): its rows join the rows of the runs,
+so a figure whose first pieces' run directories are gone is completed from their summary. The
+panels over time (Fig. 2b, 4b, 5b) need runs: one whose runs are all in summaries is not drawn
+(a file of that name in the output directory is left as it is).
+
 Where the authors' simulation (or the paper) gives a number for a panel, the figure draws it
 beside ours (markers, ranges, guides), from the one data file ``sims/data/reference.yaml``
 (:func:`load_reference`), which states each number's protocol, measure and source.
@@ -33,7 +40,7 @@ import yaml
 
 from . import metrics as M
 
-__all__ = ["Run", "load_runs", "load_reference", "summarize", "report", "main"]
+__all__ = ["Run", "load_runs", "load_summary", "load_reference", "summarize", "report", "main"]
 
 #: The swept parameter of each experiment (key in the resolved config) and its axis label.
 SWEPT = {
@@ -120,6 +127,74 @@ def load_runs(sweep_dir: str | Path | Sequence[str | Path]) -> list[Run]:
         runs.append(Run(d, yaml.safe_load(cf.read_text()), json.loads(mf.read_text()),
                         _overrides(d, root)))
     return runs
+
+
+def _is_report(d: str | Path) -> bool:
+    return (Path(d) / "summary.csv").is_file()
+
+
+def load_summary(report_dir: str | Path) -> tuple[str, list[dict[str, Any]]]:
+    """The experiment and the rows of an earlier report (``summary.csv`` as :func:`report` wrote
+    it; the experiment from the title of its ``summary.md``), typed as :func:`summarize` gives them.
+
+    Raises:
+        ValueError: If ``summary.md`` is missing or its title is not gso-report's.
+    """
+    d = Path(report_dir)
+    md = d / "summary.md"
+    title = md.read_text().split("\n", 1)[0] if md.is_file() else ""
+    if not (title.startswith("# ") and ": " in title):
+        raise ValueError(f"{md}: missing or not written by gso-report (its title '# <experiment>: "
+                         f"<parameter>' names the experiment of {d / 'summary.csv'})")
+    exp = title[2:].split(": ", 1)[0]
+    rows = []
+    with open(d / "summary.csv", newline="") as f:
+        for raw in csv.DictReader(f):
+            row: dict[str, Any] = {}
+            for col, text in raw.items():
+                if col == "param":
+                    row[col] = text
+                elif col in ("n", "completed") or col.endswith("_n"):
+                    row[col] = int(text)
+                else:
+                    row[col] = float(text)
+            rows.append(row)
+    return exp, rows
+
+
+def _merge_rows(parts: Sequence[tuple[str, list[dict[str, Any]]]]) -> list[dict[str, Any]]:
+    """The rows of several sources (each ``(source, rows)``) as one table sorted by value, with the
+    relative coverage taken against the smallest value's mean coverage over all of them.
+
+    Raises:
+        ValueError: If two sources hold the same value, or their rows sweep different parameters.
+    """
+    seen: dict[float, str] = {}
+    params = {r["param"] for _, rows in parts for r in rows}
+    if len(params) > 1:
+        raise ValueError(f"the sources sweep different parameters: {sorted(params)}")
+    merged = []
+    for source, rows in parts:
+        for r in rows:
+            if r["value"] in seen:
+                raise ValueError(f"{r['param']}={r['value']:g} is in both {seen[r['value']]} and "
+                                 f"{source}: give each swept value once")
+            seen[r["value"]] = source
+            merged.append(dict(r))
+    merged.sort(key=lambda r: r["value"])
+    _relative_coverage(merged)
+    return merged
+
+
+def _relative_coverage(rows: list[dict[str, Any]]) -> None:
+    """``coverage_rel_pct`` of each row (sorted by value), in place: its area coverage in % of the
+    smallest value's mean coverage (the mean and std of each run's relative coverage)."""
+    base = rows[0]["area_coverage_mean"] if rows else math.nan
+    for r in rows:
+        ok = r["area_coverage_n"] > 0 and base > 0
+        r["coverage_rel_pct_mean"] = 100.0 * (r["area_coverage_mean"] / base) if ok else math.nan
+        r["coverage_rel_pct_std"] = 100.0 * (r["area_coverage_std"] / base) if ok else math.nan
+        r["coverage_rel_pct_n"] = r["area_coverage_n"] if ok else 0
 
 
 def load_reference(path: str | Path | None = None) -> dict[str, Any]:
@@ -234,17 +309,13 @@ def summarize(runs: list[Run], key: str) -> list[dict[str, Any]]:
     groups: dict[float, list[Run]] = defaultdict(list)
     for r in runs:
         groups[_param_value(r, key)].append(r)
-    values = sorted(groups)
-    base_cov = _stats([r.metrics.get("area_coverage") for r in groups[values[0]]])[0] if values else math.nan
     rows = []
-    for value in values:
+    for value in sorted(groups):
         rs = groups[value]
         row: dict[str, Any] = {"param": key, "value": value, "n": len(rs)}
         for col in COLUMNS:
             if col == "coverage_rel_pct":
-                vals = [100.0 * r.metrics["area_coverage"] / base_cov
-                        if r.metrics.get("area_coverage") is not None and base_cov > 0 else None
-                        for r in rs]
+                vals = []  # below, from the rows' area coverage
             elif col in DERIVED:
                 vals = [_derived(r).get(col) for r in rs]
             else:
@@ -254,6 +325,7 @@ def summarize(runs: list[Run], key: str) -> list[dict[str, Any]]:
         row["completed"] = sum(r.metrics.get("status") == "completed" for r in rs)
         row["sim_seconds"] = _stats([r.metrics.get("sim_seconds") for r in rs])[0]
         rows.append(row)
+    _relative_coverage(rows)
     return rows
 
 
@@ -364,11 +436,24 @@ def _sweep_figure(rows, panels, xlabel: str, title: str, path: Path, log_x: bool
     return fig
 
 
-def _pick(runs: list[Run], key: str, want: float) -> list[Run]:
-    vals = sorted({_param_value(r, key) for r in runs})
+def _nearest(values: Sequence[float], want: float) -> float:
+    """The swept value closest to ``want`` on a log scale (0 only where no other is swept)."""
+    vals = sorted(set(values))
     nonzero = [v for v in vals if v > 0] or vals
-    best = min(nonzero, key=lambda v: abs(math.log(v / want)) if v > 0 else math.inf)
-    return [r for r in runs if _param_value(r, key) == best][:3]
+    return min(nonzero, key=lambda v: abs(math.log(v / want)) if v > 0 else math.inf)
+
+
+def _time_panel(runs: list[Run], rows: list[dict[str, Any]], key: str, want: float,
+                window_s: float, title: str, path: Path, with_d: bool,
+                refs: Sequence[Mapping[str, Any]]) -> str:
+    """The panel over time of the first 3 runs at the swept value nearest ``want`` (over every
+    row, runs and earlier summaries alike). Returns a note, or "" where the panel is complete."""
+    best = _nearest([float(r["value"]) for r in rows], want)
+    chosen = [r for r in runs if _param_value(r, key) == best][:3]
+    if not chosen:
+        return (f"{path.name} not drawn: {key}={best:g} comes from an earlier summary, and a "
+                f"panel over time needs its runs")
+    return _time_figure(chosen, window_s, title, path, with_d, refs) or ""
 
 
 def _draw_time_refs(ax: Any, entries: Sequence[Mapping[str, Any]], ts: Mapping[str, np.ndarray],
@@ -563,27 +648,40 @@ def report(
 
     ``sweep_dir`` may be several directories that together hold one sweep (a figure run in
     pieces): the table and figures are those of one sweep over all their runs, written to ``out``
-    (default: ``report/`` in the first directory).
+    (default: ``report/`` in the first directory). A directory holding ``summary.csv`` is an
+    earlier report (:func:`load_summary`): its rows join those of the runs; panels over time are
+    drawn from runs only (where the value they show has no runs here, the panel is not written
+    and a note says so). Direction-dependent reference markers take k = 1 where no run says
+    otherwise.
 
     Returns:
         ``{"experiment": ..., "param": ..., "rows": [...], "files": [...], "notes": [...]}``;
-        ``notes`` says why a panel is empty (also in summary.md).
+        ``notes`` says why a panel is empty or not drawn (also in summary.md).
 
     Raises:
-        ValueError: If there are no runs, or runs of several experiments.
+        ValueError: If there are no runs and no earlier report, runs or reports of several
+            experiments, or a swept value given twice.
     """
     dirs = [sweep_dir] if isinstance(sweep_dir, (str, Path)) else list(sweep_dir)
     if not dirs:
         raise ValueError("no sweep directory given")
-    runs = load_runs(dirs)
-    if not runs:
+    summaries = [(Path(d), *load_summary(d)) for d in dirs if _is_report(d)]
+    sweeps = [d for d in dirs if not _is_report(d)]
+    runs = load_runs(sweeps) if sweeps else []
+    if not runs and not summaries:
         raise ValueError(f"no runs (metrics.json + config.yaml) found under {', '.join(map(str, dirs))}")
-    names = {r.get("experiment_name") for r in runs}
+    names = {str(r.get("experiment_name")) for r in runs} | {e for _, e, _ in summaries}
     if len(names) != 1:
-        raise ValueError(f"runs of several experiments under {', '.join(map(str, dirs))}: {sorted(map(str, names))}")
-    exp = str(names.pop())
-    key, xlabel = _swept_key(exp, runs)
-    rows = summarize(runs, key)
+        raise ValueError(f"runs of several experiments under {', '.join(map(str, dirs))}: {sorted(names)}")
+    exp = names.pop()
+    if runs:
+        key, xlabel = _swept_key(exp, runs)
+    else:
+        key = summaries[0][2][0]["param"] if summaries[0][2] else "guidance.gamma"
+        xlabel = SWEPT.get(exp, (key, key))[1]
+    parts = [(f"the runs under {', '.join(map(str, sweeps))}", summarize(runs, key))] if runs else []
+    parts += [(str(d / "summary.csv"), rows) for d, _, rows in summaries]
+    rows = _merge_rows(parts)
     out = Path(out) if out is not None else Path(dirs[0]) / "report"
     out.mkdir(parents=True, exist_ok=True)
     notes: list[str] = []
@@ -596,19 +694,23 @@ def report(
         _sweep_figure(rows, [[("coverage_rel_pct", "area coverage (% of γ = 0)")],
                              [("mean_abs_omega_z", "⟨|ω_z|⟩ (rad/s)")]],
                       xlabel, "Fig. 2a: TWOWHEELED, pairwise teacher", out / "fig2a.png", log_x)
-        _trajectories(runs, out / "fig2b.png")
+        if runs:
+            _trajectories(runs, out / "fig2b.png")
+        else:
+            notes.append("fig2b.png not drawn: trajectories need runs, and every value is from "
+                         "an earlier summary")
     elif exp == "fig4":
         _sweep_figure(rows, [[("mean_v", "⟨v⟩ (m/s)"), ("mean_abs_v", "⟨|v|⟩ (m/s)"),
                               ("mean_v_2nd_half", "⟨v⟩, 2nd half (m/s)")], [("tts", "tts (s)")]],
                       xlabel, "Fig. 4a: ARMBAND, k = 1", out / "fig4a.png", log_x,
                       refs("fig4a"), sign)
-        notes.append(_time_figure(_pick(runs, key, 0.003), 60.0, "Fig. 4b", out / "fig4b.png",
-                                  with_d=False, refs=refs("fig4b")) or "")
+        notes.append(_time_panel(runs, rows, key, 0.003, 60.0, "Fig. 4b", out / "fig4b.png",
+                                 with_d=False, refs=refs("fig4b")))
     elif exp == "fig5":
         _sweep_figure(rows, [[("mean_abs_v", "⟨|v|⟩ (m/s)")], [("rho_vk", "ρ(v, k)")]], xlabel,
                       "Fig. 5a: ARMBAND, k switched", out / "fig5a.png", log_x, refs("fig5a"))
-        notes.append(_time_figure(_pick(runs, key, 0.003), 10.0, "Fig. 5b", out / "fig5b.png",
-                                  with_d=True, refs=refs("fig5b")) or "")
+        notes.append(_time_panel(runs, rows, key, 0.003, 10.0, "Fig. 5b", out / "fig5b.png",
+                                 with_d=True, refs=refs("fig5b")))
     elif exp in ("fig6a", "fig6b"):
         _sweep_figure(rows, [[("dist", "dist (segment lengths)")], [("tts", "tts (s)")]], xlabel,
                       f"Fig. {exp[3:]}: ARMBAND, k = 1, γ = 0.003", out / f"{exp}.png", False,
@@ -628,7 +730,8 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="gso-report", description=__doc__.split("\n\n")[0])
     p.add_argument("sweep_dir", nargs="+",
                    help="a multirun directory of gso-run (e.g. multirun/fig4/<date>), or several "
-                        "that together hold one sweep (their runs are merged)")
+                        "that together hold one sweep (their runs are merged); an earlier report "
+                        "(a directory with summary.csv) adds its rows")
     p.add_argument("--out", default=None, help="output directory (default: the first SWEEP_DIR/report)")
     args = p.parse_args(argv)
     try:

@@ -158,6 +158,47 @@ def test_report_merges_sweep_directories(tmp_path: Path, capsys) -> None:
     assert len(load_runs([part_a, part_b])) == 6
 
 
+def test_report_completes_an_earlier_report_with_new_runs(tmp_path: Path, capsys) -> None:
+    """The first piece's runs are gone, its report is kept: that report plus the runs of the
+    second piece give the table of one sweep over both, and the panel over time of a value whose
+    runs are gone is left as the earlier report drew it."""
+    one, part_a, part_b = tmp_path / "one", tmp_path / "a", tmp_path / "b"
+    for exp in ("fig2", "fig4"):
+        for i, gamma in enumerate((0.0, 0.003, 0.01, 0.1)):
+            for seed in (1, 2):
+                fake_run(one / exp / f"{i}{seed}", exp, gamma, seed)
+                fake_run((part_a if gamma < 0.005 else part_b) / exp / f"{i}{seed}", exp, gamma, seed)
+        report(one / exp, tmp_path / "whole" / exp)
+        kept = tmp_path / "kept" / exp
+        report(part_a / exp, kept)  # the earlier report; then its runs are deleted
+        fig_b = kept / ("fig2b.png" if exp == "fig2" else "fig4b.png")
+        before = fig_b.read_bytes()
+        main([str(kept), str(part_b / exp), "--out", str(kept)])
+        read = lambda d: (d / "summary.csv").read_text()  # noqa: E731
+        assert read(kept) == read(tmp_path / "whole" / exp)
+        if exp == "fig4":  # γ_S 0.003's runs are in the summary only: fig4b is not redrawn
+            assert fig_b.read_bytes() == before
+            assert "fig4b.png not drawn: guidance.gamma=0.003" in capsys.readouterr().out
+    rows = list(csv.DictReader(open(tmp_path / "kept" / "fig2" / "summary.csv")))
+    assert [float(r["coverage_rel_pct_mean"]) for r in rows][0] == 100.0  # against γ = 0 of part a
+    assert float(rows[-1]["coverage_rel_pct_mean"]) > 100.0
+
+
+def test_report_refuses_a_value_given_twice(tmp_path: Path, capsys) -> None:
+    for seed in (1, 2):
+        fake_run(tmp_path / "a" / str(seed), "fig4", 0.003, seed)
+        fake_run(tmp_path / "b" / str(seed), "fig4", 0.003, seed)
+    report(tmp_path / "a", tmp_path / "kept")
+    with pytest.raises(SystemExit):
+        main([str(tmp_path / "kept"), str(tmp_path / "b")])
+    err = capsys.readouterr().err
+    assert "guidance.gamma=0.003 is in both" in err and "summary.csv" in err
+    fake_run(tmp_path / "c" / "1", "fig5", 0.01, 1)
+    with pytest.raises(SystemExit):
+        main([str(tmp_path / "kept"), str(tmp_path / "c")])
+    assert "several experiments" in capsys.readouterr().err
+
+
 # ------------------------------------------------------------------ the reference beside ours
 
 REF = "reference (LPZRobots, ODE)"
