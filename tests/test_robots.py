@@ -208,6 +208,28 @@ def test_pybullet_plate_boxes_at_the_plate_centres() -> None:
 
 
 # ---------------------------------------------------------------- maps, sensors, wiring
+@pytest.mark.parametrize("engine", ENGINES)
+def test_armband_unclipped_sensors_report_past_the_target_range(engine: str) -> None:
+    """At rest (y = 0, 3 s) the ring sags: its lowest joints bend past θmin, towards the stop. The
+    clipped sensors read −1 there; the reference's unclipped ones (clip_sensors=False) read the
+    angle through the same map, down to the stop's −1.19."""
+    sv = armband_description(13).servo_spec
+    reads = {}
+    for clip in (True, False):
+        robot = Armband(segments=13, wiring=False, engine=engine, clip_sensors=clip)
+        robot.reset(seed=0)
+        for _ in range(300):
+            robot.step(np.zeros((1, 13)))
+        q, reads[clip] = robot.joint_angles()[0], robot.sensors()[0]
+        robot.close()
+    assert q.min() < sv.theta_min  # the sag
+    np.testing.assert_allclose(reads[False], [sv.sensor(a) for a in q], atol=1e-12)
+    assert reads[False].min() < -1.0 and reads[False].min() >= sv.sensor(sv.stop_low) - 0.05
+    assert reads[True].min() == -1.0
+    with pytest.raises(ValueError, match="clip_sensors"):
+        Armband(segments=13, clip_sensors="no")  # type: ignore[arg-type]
+
+
 @settings(max_examples=50, deadline=None)
 @given(st.integers(3, 64), st.floats(-1.0, 1.0))
 def test_servo_target_sensor_round_trip(m: int, y: float) -> None:
