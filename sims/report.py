@@ -451,8 +451,8 @@ def _time_panel(runs: list[Run], rows: list[dict[str, Any]], key: str, want: flo
     best = _nearest([float(r["value"]) for r in rows], want)
     chosen = [r for r in runs if _param_value(r, key) == best][:3]
     if not chosen:
-        return (f"{path.name} not drawn: {key}={best:g} comes from an earlier summary, and a "
-                f"panel over time needs its runs")
+        return (f"{path.name} not redrawn: {key}={best:g} has its runs only in an earlier summary "
+                f"(a panel over time needs the runs; a {path.name} already here is kept)")
     return _time_figure(chosen, window_s, title, path, with_d, refs) or ""
 
 

@@ -178,7 +178,7 @@ def test_report_completes_an_earlier_report_with_new_runs(tmp_path: Path, capsys
         assert read(kept) == read(tmp_path / "whole" / exp)
         if exp == "fig4":  # γ_S 0.003's runs are in the summary only: fig4b is not redrawn
             assert fig_b.read_bytes() == before
-            assert "fig4b.png not drawn: guidance.gamma=0.003" in capsys.readouterr().out
+            assert "fig4b.png not redrawn: guidance.gamma=0.003" in capsys.readouterr().out
     rows = list(csv.DictReader(open(tmp_path / "kept" / "fig2" / "summary.csv")))
     assert [float(r["coverage_rel_pct_mean"]) for r in rows][0] == 100.0  # against γ = 0 of part a
     assert float(rows[-1]["coverage_rel_pct_mean"]) > 100.0
