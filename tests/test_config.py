@@ -54,8 +54,9 @@ def test_paper_parameters(compose_cfg) -> None:
     cfg = compose_cfg("experiment=fig5")
     assert cfg.teacher.switch_every == 30000 and list(cfg.teacher.k_sequence) == [0, 1]
     assert cfg.duration == 1800
-    # c_init: the calibrated value in the paper's range 0.5-1.2 (conf/controller/semox.yaml)
-    assert cfg.controller.c_init == 0.7 and cfg.controller.gamma_cont == 0.005
+    # c_init: the reference's 0.5 (conf/controller/semox.yaml, docs/fidelity.md section 4)
+    assert cfg.controller.c_init == 0.5 and cfg.controller.gamma_cont == 0.005
+    assert cfg.robot.clip_sensors is False  # the reference's unclipped sensors
     demo = compose_cfg("experiment=demo")
     assert demo.robot.segments == 13 and demo.teacher.k == 1 and demo.guidance.gamma > 0
 

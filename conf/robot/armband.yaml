@@ -12,7 +12,7 @@ servo_kd: 0.01  # PD derivative time constant, s.
 max_torque: 50.0  # Servo torque bound at m = 13, N·m.
 servo_scaling_exponent: 1.5  # p: kp and max_torque scale with (m/13)^p.
 speed_cap: 10.0  # Largest link speed, m/s (null: off).
-clip_sensors: true  # Clip the sensors to [-1, 1] (false: the reference's, reporting the angle up to the stops).
+clip_sensors: false  # Clip the sensors to [-1, 1] (false: the reference's, reporting the angle up to the stops; docs/fidelity.md section 4).
 efference_weight: 0.75  # Weight of the efference copy y_{t-1} in the sensor wiring.
 sensor_noise: 0.05  # Coloured-noise strength per sensor channel.
 wiring: true  # False: bare sensors (no efference copy, no noise).

@@ -52,8 +52,8 @@ def auto_physics_dt(description: ArmbandDescription, engine: str = "pybullet") -
 class Armband(BatchedRobot):
     """B ARMBAND rings in one world, side by side along +y (``lane_spacing`` apart, never colliding).
 
-    Sensors (n = m): joint angles scaled by the inverse target map (clipped to [−1, 1] unless
-    ``clip_sensors`` is False, as in the reference, whose sensors reach the stops' −1.19 … +1.41), then wired
+    Sensors (n = m): joint angles scaled by the inverse target map (not clipped, as in the reference,
+    so they reach the stops' −1.19 … +1.41; ``clip_sensors=True`` clips them to [−1, 1]), then wired
     (efference copy + coloured noise, see :class:`WiringSpec`). Motors (m): servo targets
     ``θ* = (y + 1)(θmax − θmin)/2 + θmin``. Forward rolling (``state().v > 0``) moves the ring
     towards +x of its frame and of the world.
@@ -69,8 +69,8 @@ class Armband(BatchedRobot):
         max_torque: Torque bound at m = 13, N·m (scaled like servo_kp).
         servo_scaling_exponent: p of the m-scaling (0 = reference, unscaled).
         speed_cap: Largest plate speed, m/s, enforced after each control step (None: off).
-        clip_sensors: Clip the sensors to [−1, 1] (False: the reference's unclipped sensors, which
-            beyond θmin and θmax keep reporting the angle up to the hard stops).
+        clip_sensors: Clip the sensors to [−1, 1] (False, the default: the reference's unclipped
+            sensors, which beyond θmin and θmax keep reporting the angle up to the hard stops).
         efference_weight: w of ``x = w y_{t−1} + (1 − w)(s + noise)``, in [0, 1).
         sensor_noise: Coloured-noise strength per channel (0: none).
         wiring: False gives bare sensors (no efference copy, no noise).
@@ -95,7 +95,7 @@ class Armband(BatchedRobot):
         max_torque: float = 50.0,
         servo_scaling_exponent: float = 1.5,
         speed_cap: float | None = 10.0,
-        clip_sensors: bool = True,
+        clip_sensors: bool = False,
         efference_weight: float = 0.75,
         sensor_noise: float = 0.05,
         wiring: bool = True,

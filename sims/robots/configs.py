@@ -40,7 +40,7 @@ class ArmbandConfig:
     """p: kp and max_torque scale with (m/13)^p."""
     speed_cap: float | None = 10.0
     """Largest link speed, m/s (null: off)."""
-    clip_sensors: bool = True
+    clip_sensors: bool = False
     """Clip the sensors to [-1, 1] (false: the reference's, reporting the angle up to the stops)."""
     efference_weight: float = 0.75
     """Weight of the efference copy y_{t-1} in the sensor wiring."""
