@@ -23,10 +23,10 @@ run: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check gso_torch sims tests benchmarks
 	$(BIN)/mypy
-	$(BIN)/python -m pytest -q -m "not slow and not benchmark"
+	$(BIN)/python -m pytest -q -n auto -m "not slow and not benchmark"
 
 test-slow: $(STAMP)
-	$(BIN)/python -m pytest -q -m slow
+	$(BIN)/python -m pytest -q -n auto -m slow
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks

@@ -6,6 +6,7 @@ runner's loop, outputs and measures can be tested in milliseconds per simulated 
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from pathlib import Path
 
@@ -22,6 +23,10 @@ from sims.robots.protocol import RobotState
 
 REPO = Path(__file__).resolve().parent.parent
 CONF = REPO / "conf"
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # `make test` runs one worker per core (pytest -n auto): one torch thread each.
+    torch.set_num_threads(1)
 
 
 class FakeRobot:
