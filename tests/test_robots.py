@@ -241,22 +241,34 @@ def test_servo_target_sensor_round_trip(m: int, y: float) -> None:
 
 @pytest.mark.parametrize("engine", ENGINES)
 def test_armband_sensors_in_range_and_wiring(engine: str) -> None:
-    robot = Armband(engine=engine, segments=13, efference_weight=0.75, sensor_noise=0.05)
-    robot.reset(seed=0)
-    rng = np.random.default_rng(1)
-    y = rng.uniform(-1, 1, (1, 13))
-    for _ in range(200):
-        x = robot.step(y).numpy()
-        s = robot.sensors()
-        assert np.all(np.abs(s) <= 1.0)
-        assert np.all(np.abs(x) <= 1.0 + 0.25 * 0.05 * 5)
+    """Under random motor values the sensors stay within the map of the hard stops (the default,
+    unclipped like the reference's) or within [−1, 1] (clip_sensors=True), and the wired x within
+    the efference copy's and the noise's share of that."""
+    sv = armband_description(13).servo_spec
+    past = 0.2  # rad the joints may press into the soft stops (measured 0.09 PyBullet, 0.12 MuJoCo)
+    unclipped = (sv.sensor(sv.stop_low - past), sv.sensor(sv.stop_high + past))
+    for clip, (lo, hi) in ((False, unclipped), (True, (-1.0, 1.0))):
+        robot = Armband(engine=engine, segments=13, efference_weight=0.75, sensor_noise=0.05,
+                        clip_sensors=clip)
+        robot.reset(seed=0)
+        rng = np.random.default_rng(1)
         y = rng.uniform(-1, 1, (1, 13))
+        seen = []
+        for _ in range(200):
+            x = robot.step(y).numpy()
+            s = robot.sensors()
+            seen.append(s)
+            assert lo <= s.min() and s.max() <= hi, (clip, s)
+            assert np.all(np.abs(x) <= 0.75 + 0.25 * (max(-lo, hi) + 0.05 * 5))
+            y = rng.uniform(-1, 1, (1, 13))
+        robot.close()
+        if not clip:
+            assert np.abs(np.array(seen)).max() > 1.0  # random targets drive some joint past ±1
     # bare wiring: x is exactly the scaled sensor
     bare = Armband(engine=engine, segments=13, wiring=False)
     bare.reset(seed=0)
     x = bare.step(np.zeros((1, 13))).numpy()
     np.testing.assert_array_equal(x, bare.sensors())
-    robot.close()
     bare.close()
 
 

@@ -25,8 +25,9 @@ KEYS = {"mean_v", "mean_abs_v", "rho_vk", "dist", "tts", "area_coverage", "mean_
 def gso_run(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     env = dict(os.environ, HYDRA_FULL_ERROR="")
     env.pop("HYDRA_FULL_ERROR")
+    # A generous timeout: under pytest -n another worker shares the cores.
     return subprocess.run([sys.executable, "-m", "sims.runner", *args], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=600)
 
 
 def scalars(tb: Path) -> dict[str, np.ndarray]:
