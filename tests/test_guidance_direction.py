@@ -143,6 +143,7 @@ def test_a_switch_of_k_reverses_quickly(compose_cfg):
 
 @pytest.mark.slow
 def test_switching_every_5_min_reverses_within_120_s(compose_cfg):
-    rev = _reversals(compose_cfg, gamma=0.003, every_s=300.0, seconds=660.0, seeds=2, seed=71)
+    # 720 s: the last switch (at 600 s) gets the 120 s the bound allows.
+    rev = _reversals(compose_cfg, gamma=0.003, every_s=300.0, seconds=720.0, seeds=2, seed=71)
     print(f"reversal after the switch, s: {rev}")
     assert (rev <= 120.0).all() and np.median(rev) <= 75.0, rev
