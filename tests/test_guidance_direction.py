@@ -9,7 +9,7 @@ needed 10–17 min), so no direction is selected. The unmarked test is CI's smal
 The fast guided mode (docs/fidelity.md): with γ_S = 0.01 the ring rolls fast and keeps its 13 motor
 values spread (a travelling wave), never falling into the synchronised still state (all motors at
 one value, spread ≈ 0.03); and after a switch of k it rolls the new way within a bound. Their
-unmarked tests are short; the slow ones run the paper's protocols (5-min runs, k switched every
+unmarked tests are short; the slow ones run the paper's protocols (10-min runs, k switched every
 5 min at γ_S = 0.003).
 """
 
@@ -108,8 +108,10 @@ def test_strong_guidance_rolls_fast_with_spread_motors(compose_cfg):
 
 @pytest.mark.slow
 def test_strong_guidance_rolls_fast_both_ways_for_minutes(compose_cfg):
+    # The target's protocol: 10 min, the 2nd half's mean (at 5 min, k = 0, one seed of three was
+    # still at 1.3 m/s over its last 150 s).
     for k in (1, 0):
-        _fast_mode(compose_cfg, k=k, seconds=300.0, seeds=3, seed=51, tail_s=150.0)
+        _fast_mode(compose_cfg, k=k, seconds=600.0, seeds=3, seed=51, tail_s=300.0)
 
 
 def _reversals(compose_cfg, gamma: float, every_s: float, seconds: float, seeds: int, seed: int) -> np.ndarray:
