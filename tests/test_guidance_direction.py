@@ -79,7 +79,7 @@ def _windows(a: np.ndarray, seconds: float) -> np.ndarray:
 
 #: Latest onset (first 10-s mean of v·D above 0.2 m/s) the fast-mode guards accept, s: γ_S 0.01
 #: with the reference's c_init 0.5 starts after 42–53 s (docs/fidelity.md) and, on the quick
-#: guard's seeds 41 and 42, after 100 and 110 s (the reference: 30–43 s).
+#: guard's seeds 41 and 42, after 50 and 110 s (the reference: 30–43 s).
 ONSET_MAX_S = 150.0
 
 
