@@ -83,37 +83,60 @@ def _windows(a: np.ndarray, seconds: float) -> np.ndarray:
 ONSET_MAX_S = 150.0
 
 
-def _fast_mode(compose_cfg, k: int, seconds: float, seeds: int, seed: int, tail_s: float) -> None:
+def _fast_mode(compose_cfg, k: int, seconds: float, seeds: int, seed: int,
+               tail_s: float) -> list[str]:
+    """Runs the fast-mode protocol and returns, per robot, what it missed ('' where it met all:
+    an onset by ONSET_MAX_S, the last ``tail_s`` above 1.45 m/s the way k says, and after the
+    onset the motor spread above 0.2 and every minute above 0.3 m/s)."""
     v, spread = _trace(compose_cfg, k, 0.01, seconds, seeds, seed)
     sign = 1.0 if k == 1 else -1.0
     tens_v = _windows(sign * v, 10.0)
-    started = tens_v > 0.2
-    assert started.any(0).all(), tens_v.T
-    onset = started.argmax(0)  # index of the first started 10-s window, per robot
-    assert (onset * 10.0 <= ONSET_MAX_S).all(), onset * 10.0
-    fast = sign * v[-int(round(tail_s / 0.01)):].mean(0)
     tens = _windows(spread, 10.0)
-    after = [tens[o + 1:, b] for b, o in enumerate(onset)]
-    minutes = [_windows(sign * v[int((o + 1) * 10.0 / 0.01):, b], 60.0) for b, o in enumerate(onset)]
-    print(f"k={k}: onset {onset * 10.0} s, last {tail_s:.0f} s v {sign * fast}, "
-          f"lowest 10-s spread after it {[a.min() for a in after]}, minutes {minutes}")
-    assert (fast > 1.45).all(), fast  # the reference: 2.7–3.1 m/s
-    assert all((a > 0.2).all() for a in after), after  # never synchronised (frozen: ≈ 0.03)
-    assert all((m > 0.3).all() for m in minutes), minutes  # no frozen minute after the start
+    started = tens_v > 0.2
+    misses = []
+    for b in range(seeds):
+        if not started[:, b].any():
+            misses.append(f"seed {seed + b}: never started (10-s means {tens_v[:, b].round(2)})")
+            continue
+        o = int(started[:, b].argmax())  # the first started 10-s window
+        fast = float(sign * v[-int(round(tail_s / 0.01)):, b].mean())
+        lowest = float(tens[o + 1:, b].min()) if o + 1 < tens.shape[0] else np.inf
+        minutes = _windows(sign * v[int((o + 1) * 10.0 / 0.01):, b], 60.0)
+        print(f"k={k} seed {seed + b}: onset {o * 10.0:.0f} s, last {tail_s:.0f} s v "
+              f"{sign * fast:.2f}, lowest 10-s spread after it {lowest:.2f}, minutes {minutes.round(2)}")
+        miss = [f"onset {o * 10.0:.0f} s > {ONSET_MAX_S:.0f} s"] if o * 10.0 > ONSET_MAX_S else []
+        if fast <= 1.45:  # the reference: 2.7–3.1 m/s
+            miss.append(f"last {tail_s:.0f} s at {fast:.2f} m/s <= 1.45")
+        if lowest <= 0.2:  # synchronised (frozen: ≈ 0.03)
+            miss.append(f"motor spread fell to {lowest:.2f} <= 0.2")
+        if (minutes <= 0.3).any():  # a frozen minute after the start
+            miss.append(f"minutes after the onset {minutes.round(2)} not all > 0.3 m/s")
+        misses.append(f"seed {seed + b}: {', '.join(miss)}" if miss else "")
+    return misses
 
 
 def test_strong_guidance_rolls_fast_with_spread_motors(compose_cfg):
-    _fast_mode(compose_cfg, k=1, seconds=180.0, seeds=2, seed=41, tail_s=60.0)
+    misses = _fast_mode(compose_cfg, k=1, seconds=180.0, seeds=2, seed=41, tail_s=60.0)
+    assert not any(misses), misses
+
+
+#: The one known miss of the 10-min guard (docs/fidelity.md section 5): seed 52, k = 0 starts at
+#: 150 s, rolls −1.45 m/s and slows to −0.5 m/s over 7 min with the motor spread at 0.08.
+KNOWN_SLOW_MODE = (0, 52)
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="seed 52, k = 0: after its onset at 150 s the ring slows "
-                   "to 0.5 m/s with the motor spread at 0.08 for 7 min (docs/fidelity.md section 5)")
-def test_strong_guidance_rolls_fast_both_ways_for_minutes(compose_cfg):
-    # The target's protocol: 10 min, the 2nd half's mean. k = 1 passes on these seeds (onset
-    # 50-60 s, 4.4-4.9 m/s after it); strict: a fix of the slow, low-spread mode shows as XPASS.
-    for k in (1, 0):
-        _fast_mode(compose_cfg, k=k, seconds=600.0, seeds=3, seed=51, tail_s=300.0)
+@pytest.mark.parametrize("k", [1, 0])
+def test_strong_guidance_rolls_fast_both_ways_for_minutes(compose_cfg, k):
+    # The target's protocol: 10 min, the 2nd half's mean, seeds 51-53. Every robot must meet it
+    # but the known one, which must still miss it: once it meets it, KNOWN_SLOW_MODE goes.
+    misses = _fast_mode(compose_cfg, k=k, seconds=600.0, seeds=3, seed=51, tail_s=300.0)
+    unexpected = [m for b, m in enumerate(misses) if m and (k, 51 + b) != KNOWN_SLOW_MODE]
+    assert not unexpected, unexpected
+    if k == KNOWN_SLOW_MODE[0]:
+        assert misses[KNOWN_SLOW_MODE[1] - 51], (
+            f"seed {KNOWN_SLOW_MODE[1]}, k = {k} meets the target now: remove KNOWN_SLOW_MODE "
+            "and update docs/fidelity.md section 5")
 
 
 def _reversals(compose_cfg, gamma: float, every_s: float, seconds: float, seeds: int, seed: int) -> np.ndarray:
