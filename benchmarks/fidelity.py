@@ -17,6 +17,8 @@ synchronised still state near 0), the per-minute mean centre-of-mass height, the
 the number of frozen minutes after the start (minute mean of v·D < 0.3 m/s after the first
 minute above it), the onset (first t with a 10-s mean of v·D > 0.2 m/s) and, with switching,
 the time from each switch to the first 10-s mean of v·D > 0.3 m/s in the new direction,
+the per-minute common mode of the motor values (their mean across motors) and the amplitude of
+their spatial mode 2 (:func:`spatial_mode`: two waves around the ring, the fast mode's shape),
 and the travelling wave of the 2nd half (:func:`wave`: frequency, wave number, distance per cycle)
 (definitions of docs/reproduction/README.md and docs/fidelity.md). Run:
 ``python -m benchmarks.fidelity RUN [RUN ...] [--k 1] [--change-min 5]``.
@@ -30,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Trace", "load", "summarise", "wave", "main"]
+__all__ = ["Trace", "load", "spatial_mode", "summarise", "wave", "main"]
 
 DT = 0.01
 
@@ -115,6 +117,14 @@ def _window_mean(a: np.ndarray, dt: float, window: float) -> np.ndarray:
     return (c[n:] - c[:-n]) / n  # mean over [i, i + n)
 
 
+def spatial_mode(y: np.ndarray, n: int) -> np.ndarray:
+    """The amplitude of spatial mode ``n`` of the motor values around the ring, per sample [T]:
+    ``2 |Σ_i y_i e^{−2πi n i/m}| / m``, so that ``y_i = a cos(2π n i / m + φ)`` gives ``a``.
+    The synchronised state (all motors at one value) has every mode n ≥ 1 at 0."""
+    m = y.shape[1]
+    return 2.0 * np.abs(np.fft.fft(y, axis=1)[:, n]) / m
+
+
 def wave(tr: Trace, start_s: float | None = None, end_s: float | None = None,
          min_hz: float = 0.3) -> dict[str, float] | None:
     """The travelling wave of the motor values over ``[start_s, end_s)`` (default: the 2nd half).
@@ -172,6 +182,10 @@ def summarise(tr: Trace, k: int = 1, change_min: float = 0.0) -> dict[str, objec
         "v_per_min": np.round(_per_minute(tr.v, tr.dt_v), 2).tolist(),
         "spread_per_min": np.round(_per_minute(tr.spread, tr.dt_y), 3).tolist(),
         "com_z_per_min": np.round(_per_minute(tr.com_z, tr.dt_z), 2).tolist() if tr.com_z.size else [],
+        "motor_mean_per_min": (np.round(_per_minute(tr.y.mean(axis=1), tr.dt_y), 2).tolist()
+                               if tr.y is not None and tr.y.ndim == 2 else []),
+        "mode2_per_min": (np.round(_per_minute(spatial_mode(tr.y, 2), tr.dt_y), 3).tolist()
+                          if tr.y is not None and tr.y.ndim == 2 and tr.y.shape[1] > 4 else []),
         "v_2nd_half": round(float(tr.v[n // 2:].mean()), 3),
         "frozen_minutes": frozen,
         "onset_s": onset,

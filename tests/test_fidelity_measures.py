@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmarks.fidelity import load, summarise, wave
+from benchmarks.fidelity import load, spatial_mode, summarise, wave
 
 
 def _npz(path: Path, v: np.ndarray, y: np.ndarray, k: np.ndarray | None = None) -> Path:
@@ -61,3 +61,16 @@ def test_wave_frequency_number_and_distance_per_cycle(tmp_path: Path, hz: float,
     assert w["wave_number"] == pytest.approx(number, abs=0.05)
     assert w["m_per_cycle"] == pytest.approx(3.0 / w["wave_hz"], abs=0.01)
     assert wave(load(_npz(tmp_path / "s.npz", v[:1000], y[:100]))) is None  # under 10 s
+
+
+def test_common_mode_and_spatial_mode_2(tmp_path: Path) -> None:
+    m, T = 13, 6000 * 2
+    i = np.arange(m)
+    wave2 = 0.4 * np.cos(2 * np.pi * 2 * i / m + 0.3)  # two waves around the ring
+    y = np.vstack([np.tile(wave2 - 0.1, (T // 20, 1)),  # minute 1: the wave about −0.1
+                   np.full((T // 20, m), -0.5)])        # minute 2: synchronised at −0.5
+    assert spatial_mode(y[:1], 2)[0] == pytest.approx(0.4)
+    assert spatial_mode(y[:1], 1)[0] == pytest.approx(0.0, abs=1e-12)
+    s = summarise(load(_npz(tmp_path / "c.npz", np.ones(T), y)), k=1)
+    assert s["motor_mean_per_min"] == [-0.1, -0.5]
+    assert s["mode2_per_min"] == [0.4, 0.0]
