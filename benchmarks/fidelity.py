@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sims.metrics import reversal_times
+
 __all__ = ["Trace", "load", "spatial_mode", "summarise", "wave", "main"]
 
 DT = 0.01
@@ -191,16 +193,9 @@ def summarise(tr: Trace, k: int = 1, change_min: float = 0.0) -> dict[str, objec
         "onset_s": onset,
     }
     out.update(wave(tr) or {})
-    switches = np.flatnonzero(np.diff(kk) != 0) + 1
-    if switches.size:
-        rev = []
-        for s in switches:
-            nd = d[s]
-            end = switches[switches > s][0] if np.any(switches > s) else n
-            seg = _window_mean(tr.v[s:end] * nd, tr.dt_v, 10.0)
-            hit = np.flatnonzero(seg > 0.3)
-            rev.append(round(float(hit[0] * tr.dt_v), 1) if hit.size else None)
-        out["reversal_s"] = rev
+    reversals = reversal_times(tr.v, tr.dt_v, kk)
+    if reversals:
+        out["reversal_s"] = [None if r is None else round(r, 1) for _, r in reversals]
     return out
 
 

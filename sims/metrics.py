@@ -26,7 +26,15 @@ __all__ = [
     "area_coverage",
     "distance",
     "time_to_start",
+    "second_half_mean",
+    "windows_against",
+    "reversal_times",
+    "REVERSAL_SPEED",
 ]
+
+#: Speed in the new direction (m/s, 10-s mean of v·D) that marks a reversal after a switch of k
+#: (Fig. 5b; the measure of the reference's reversal times in docs/fidelity.md).
+REVERSAL_SPEED = 0.3
 
 
 def direction_signal(k: np.ndarray) -> np.ndarray:
@@ -308,6 +316,43 @@ def windows_against(
         return 0.0
     means = (v[: n * w] * d[: n * w]).reshape(n, w).mean(axis=1)
     return float((means < -min_speed).mean())
+
+
+def reversal_times(
+    v: np.ndarray, dt: float, k: np.ndarray, *, threshold: float = REVERSAL_SPEED,
+    window_s: float = 10.0,
+) -> list[tuple[float, float | None]]:
+    """The time from each switch of k until the robot rolls the new way (Fig. 5b).
+
+    For each switch at step s, the first t >= 0 such that the mean of ``v·D`` over
+    [s·dt + t, s·dt + t + window_s] exceeds ``threshold``, with D = 2k − 1 of the new phase and the
+    window inside that phase (it ends at the next switch or the end of the run).
+
+    Args:
+        v: Velocity per control step, shape [T].
+        dt: Control step in seconds.
+        k: k per control step, shape [T].
+        threshold: Speed in the new direction, m/s (default :data:`REVERSAL_SPEED`).
+        window_s: Window length in seconds (default 10).
+
+    Returns:
+        One ``(phase_s, reversal_s)`` per switch: the length of the phase the switch begins (s)
+        and the time to the reversal (s), ``None`` where none came within the phase.
+    """
+    v = _as_1d(v, "v")
+    k = np.asarray(k)
+    if k.shape != v.shape:
+        raise ValueError(f"k must have the shape of v {v.shape}, got {k.shape}")
+    d = direction_signal(k)
+    window = max(1, int(round(window_s / dt)))
+    switches = np.flatnonzero(np.diff(k) != 0) + 1
+    ends = np.append(switches[1:], v.size)
+    out: list[tuple[float, float | None]] = []
+    for s, e in zip(switches, ends, strict=True):
+        means = sliding_mean(v[s:e] * d[s:e], window) if e - s >= window else np.empty(0)
+        hits = np.flatnonzero(means > threshold)
+        out.append((float((e - s) * dt), float(hits[0] * dt) if hits.size else None))
+    return out
 
 
 def _as_1d(a: np.ndarray, name: str) -> np.ndarray:

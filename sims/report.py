@@ -50,10 +50,11 @@ SWEPT = {
     "fig6a": ("teacher.connections", "l (cross-motor connections)"),
     "fig6b": ("robot.segments", "m (segments)"),
 }
-COLUMNS = ("mean_v", "mean_abs_v", "mean_v_2nd_half", "against_k_pct", "rho_vk", "dist", "tts",
-           "area_coverage", "coverage_rel_pct", "mean_abs_omega_z")
+COLUMNS = ("mean_v", "mean_abs_v", "mean_v_2nd_half", "against_k_pct", "rho_vk", "reversal_s",
+           "missed_reversals", "dist", "tts", "area_coverage", "coverage_rel_pct",
+           "mean_abs_omega_z")
 #: columns derived from a run's time series (not in metrics.json)
-DERIVED = ("mean_v_2nd_half", "against_k_pct")
+DERIVED = ("mean_v_2nd_half", "against_k_pct", "reversal_s", "missed_reversals")
 #: What each column of summary.md means (its footnote explains the columns it shows).
 COLUMN_NOTES = {
     "mean_v": "⟨v⟩: mean signed velocity over the run (m/s)",
@@ -63,6 +64,10 @@ COLUMN_NOTES = {
                      "(D = 2k − 1) is below −0.1 m/s, i.e. the robot moves against the guided "
                      "direction",
     "rho_vk": "ρ(v, k): correlation of v with D = 2k − 1 (needs a switching k)",
+    "reversal_s": "reversal time (s): the run's median over its switches of k of the time from the "
+                  f"switch to the first 10-s mean of v·D above {M.REVERSAL_SPEED:g} m/s in the new "
+                  "phase; a switch not followed within its phase counts as the phase's length",
+    "missed_reversals": "switches of k per run not followed by a reversal within their phase",
     "dist": "distance rolled, ∫v dt, in segment lengths",
     "tts": "time to start (s): the first t where the mean of v·D over [t, t + 10 s] exceeds "
            "0.2 m/s; (n) counts the runs that started",
@@ -158,6 +163,9 @@ def load_summary(report_dir: str | Path) -> tuple[str, list[dict[str, Any]]]:
                     row[col] = int(text)
                 else:
                     row[col] = float(text)
+            for col in COLUMNS:  # a report written before a column existed has none of it
+                if f"{col}_n" not in row:
+                    row.update({f"{col}_mean": math.nan, f"{col}_std": math.nan, f"{col}_n": 0})
             rows.append(row)
     return exp, rows
 
@@ -286,8 +294,8 @@ def _stats(values: list[Any]) -> tuple[float, float, int]:
 
 
 def _derived(run: Run) -> dict[str, float | None]:
-    """Second-half mean speed and the % of 10-s windows moving against D = 2k − 1 (ARMBAND runs
-    with a cross-motor teacher; None otherwise)."""
+    """Second-half mean speed, the % of 10-s windows moving against D = 2k − 1 and, where k
+    switches, the reversal times (ARMBAND runs with a cross-motor teacher; None otherwise)."""
     if run.metrics.get("dist") is None or (run.path / "timeseries.npz").exists() is False:
         return {}
     ts = run.series()
@@ -297,6 +305,10 @@ def _derived(run: Run) -> dict[str, float | None]:
     dt = float(ts["dt"])
     if "k" in ts and ts["v"].size * dt >= 10.0:  # at least one 10-s window
         out["against_k_pct"] = 100.0 * M.windows_against(ts["v"], dt, M.direction_signal(ts["k"]))
+        reversals = M.reversal_times(ts["v"], dt, ts["k"])
+        if reversals:
+            out["reversal_s"] = float(np.median([phase if r is None else r for phase, r in reversals]))
+            out["missed_reversals"] = float(sum(r is None for _, r in reversals))
     return out
 
 

@@ -126,3 +126,21 @@ def test_second_half_mean_and_windows_against():
     assert windows_against(v, dt, -1.0) == 0.5
     d = np.concatenate([np.ones(200), -np.ones(200)])
     assert windows_against(v, dt, d) == 0.5
+
+
+def test_reversal_times_per_switch():
+    from sims.metrics import reversal_times
+
+    dt = 0.1  # 10-s windows are 100 samples
+    k = np.repeat([0, 1, 0, 1], 300)  # switches at 30, 60 and 90 s, phases of 30 s
+    v = np.where(k == 1, 1.0, -1.0)
+    v[300:350] = -1.0  # after the 1st switch 5 s more the old way
+    v[900:] = -1.0  # the last switch is never followed
+    got = reversal_times(v, dt, k)
+    assert [p for p, _ in got] == [30.0, 30.0, 30.0]
+    assert got[0][1] == pytest.approx(1.6)  # window [1.6, 11.6): 34 samples −1, 66 +1 → 0.32
+    assert got[1][1] == 0.0
+    assert got[2][1] is None
+    assert reversal_times(v, dt, np.ones_like(k)) == []  # no switch, no reversal
+    with pytest.raises(ValueError, match="shape"):
+        reversal_times(v, dt, k[:-1])

@@ -356,3 +356,37 @@ def test_fig6a_marks_the_papers_l(tmp_path: Path, figures: dict) -> None:
         assert "paper (Martius & Herrmann 2011): full performance from l ≈ 8" in legend_texts(ax)
     report(tmp_path / "b")  # l up to 5: the guide is outside the sweep
     assert all(ref_artists(ax) == [] for ax in figures["fig6a.png"].axes)
+
+
+def test_fig5_reports_the_reversal_times(tmp_path: Path) -> None:
+    """A switching sweep's table gives each run's median reversal time and its missed reversals:
+    a ring that follows each switch at once reverses in 0 s, one that never moves misses all three
+    switches (each counted as its 15-s phase)."""
+    for gamma in (0.0, 0.1):
+        for seed in (1, 2):
+            fake_run(tmp_path / "sweep" / f"{gamma}-{seed}", "fig5", gamma, seed, steps=6000,
+                     switch_steps=1500)
+    rows = {r["value"]: r for r in report(tmp_path / "sweep")["rows"]}
+    assert rows[0.1]["reversal_s_mean"] == 0.0 and rows[0.1]["missed_reversals_mean"] == 0.0
+    assert rows[0.0]["reversal_s_mean"] == 15.0 and rows[0.0]["missed_reversals_mean"] == 3.0
+    md = (tmp_path / "sweep" / "report" / "summary.md").read_text()
+    assert "reversal_s" in md and "missed_reversals" in md
+
+
+def test_report_merges_a_summary_written_before_a_column(tmp_path: Path) -> None:
+    """An earlier report without the reversal columns merges with new runs that have them."""
+    for seed in (1, 2):
+        fake_run(tmp_path / "a" / str(seed), "fig5", 0.0, seed, steps=6000, switch_steps=1500)
+        fake_run(tmp_path / "b" / str(seed), "fig5", 0.1, seed, steps=6000, switch_steps=1500)
+    report(tmp_path / "a", tmp_path / "kept")
+    path = tmp_path / "kept" / "summary.csv"
+    rows = list(csv.DictReader(open(path)))
+    old = [c for c in rows[0] if not c.startswith(("reversal_s", "missed_reversals"))]
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=old, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    main([str(tmp_path / "kept"), str(tmp_path / "b"), "--out", str(tmp_path / "merged")])
+    merged = list(csv.DictReader(open(tmp_path / "merged" / "summary.csv")))
+    assert [r["reversal_s_n"] for r in merged] == ["0", "2"]
+    assert "| — |" in (tmp_path / "merged" / "summary.md").read_text()
