@@ -346,7 +346,7 @@ def reversal_times(
     d = direction_signal(k)
     window = max(1, int(round(window_s / dt)))
     switches = np.flatnonzero(np.diff(k) != 0) + 1
-    ends = np.append(switches[1:], v.size)
+    ends = np.append(switches[1:], v.size) if switches.size else switches
     out: list[tuple[float, float | None]] = []
     for s, e in zip(switches, ends, strict=True):
         means = sliding_mean(v[s:e] * d[s:e], window) if e - s >= window else np.empty(0)
