@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import gc
 import json
 import os
 import signal
@@ -27,9 +28,12 @@ _MALLOC_TRIM = getattr(_LIBC, "malloc_trim", None)  # glibc only
 
 
 def rss_mb() -> float:
-    """Resident memory after handing free heap pages back to the OS: what the allocator keeps
-    cached after a figure or a checkpoint (a 15-18 MB step, kept or returned at random) is not
+    """Resident memory after collecting cyclic garbage and handing free heap pages back to the OS:
+    neither what the allocator keeps cached after a figure or a checkpoint (a 15-18 MB step, kept
+    or returned at random) nor the figures' reference cycles that wait for Python's next full
+    collection (a saw of +10 MB per checkpoint period for two or three periods, then -25 MB) is
     live memory, and a leak is."""
+    gc.collect()
     if _MALLOC_TRIM is not None:
         _MALLOC_TRIM(0)
     with open("/proc/self/statm") as f:
@@ -102,11 +106,11 @@ def check_flat(res: dict, max_growth_mb: float) -> None:
     fds = s[:, 2]
     assert np.median(fds[-q:]) <= np.median(fds[:q]), f"open files grew: {fds.tolist()}"
     assert fds.max() - fds.min() <= 4, f"open files changed by more than transients: {fds.tolist()}"
-    # memory: no growth per step. Even after malloc_trim, live memory alternates by ~10 MB with
-    # the checkpoints and figures (a step that lasts one checkpoint period, then goes), and
-    # matplotlib fills its caches at the first figures. A leak lifts the floor; the alternation
-    # does not, so compare the lowest sample of the second and the last quarter of the run (each
-    # spans several checkpoint periods).
+    # memory: no growth per step. Live memory may still alternate with the checkpoints and
+    # figures (a step that lasts one checkpoint period, then goes), and matplotlib fills its
+    # caches at the first figures. A leak lifts the floor; an alternation does not, so compare
+    # the lowest sample of the second and the last quarter of the run (each spans several
+    # checkpoint periods).
     q = len(s) // 4
     growth = s[-q:, 1].min() - s[q : 2 * q, 1].min()
     steps = s[-1, 0] - s[q, 0]
@@ -125,10 +129,10 @@ def test_soak_short(tmp_path, monkeypatch) -> None:
     args = ("robot=fake_ring", "batch_size=8", "duration=30", "checkpoint_every=3",
             "figure_every=3", "progress=false")
     res = soak(tmp_path, monkeypatch, args, every=25, interrupt_at=567)
-    # without a leak the floor moved by -8 to +3 MB between quarters (6 runs); a leak of 2 kB per
-    # robot-step (8 robots), e.g. a few [m] float64 vectors kept per robot and step, lifted it by
-    # 17-24 MB (2 of 2 runs caught; 1.5 kB: 3 of 4)
-    check_flat(res, max_growth_mb=12.0)
+    # without a leak, live memory (rss_mb) stayed within 398.7-399.6 MB over the whole resumed run;
+    # a leak of 2 kB per robot-step (8 robots), e.g. a few [m] float64 vectors kept per robot and
+    # step, lifted the floor by 17-24 MB, so 6 MB catches about 0.6 kB per robot-step
+    check_flat(res, max_growth_mb=6.0)
 
 
 def _samples(leak_mb_per_step: float) -> dict:
