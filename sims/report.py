@@ -78,7 +78,7 @@ COLUMN_NOTES = {
 
 
 #: How each kind of reference entry is drawn (sims/data/reference.yaml explains the kinds).
-REFERENCE_KINDS = ("points", "ranges", "vline", "guides", "after_switch")
+REFERENCE_KINDS = ("points", "mean_std", "ranges", "vline", "guides", "after_switch")
 _ENTRY_FIELDS = ("id", "figure", "source", "kind", "protocol", "measure", "data")
 _PROTOCOL_FIELDS = ("robot", "m", "controller", "duration_s", "seeds")
 #: kinds drawn in a time figure (matched by ``gamma``); the others in a sweep figure (``columns``)
@@ -390,7 +390,8 @@ def _draw_sweep_refs(ax: Any, entries: Sequence[Mapping[str, Any]], x_range: tup
                      sign: float = 1.0) -> int:
     """Draw the reference entries of a sweep panel whose x lies in ``x_range`` (the swept values'
     span; nothing is drawn outside it). ``points`` are drawn as v·D (D = 2k − 1 of the entry's k,
-    v where k is null), times ``sign`` (the D of our runs). Each artist's gid is the entry's id.
+    v where k is null), times ``sign`` (the D of our runs); ``mean_std`` as it is (mean ± std
+    of the reference's runs, like ours). Each artist's gid is the entry's id.
     Returns the number of artists drawn."""
     lo, hi = x_range
     inside = lambda x: lo <= float(x) <= hi  # noqa: E731
@@ -404,6 +405,15 @@ def _draw_sweep_refs(ax: Any, entries: Sequence[Mapping[str, Any]], x_range: tup
                 xs, ys = zip(*pts, strict=True)
                 ax.plot(xs, ys, ls="none", marker="D", ms=5, mfc="none", color="k", alpha=0.8,
                         label=e["label"], gid=e["id"])
+                drawn += 1
+        elif e["kind"] == "mean_std":
+            rows = [(float(d["x"]), float(d["mean"]), float(d["std"])) for d in data if inside(d["x"])]
+            if rows:
+                xs, means, stds = zip(*rows, strict=True)
+                bars = ax.errorbar(xs, means, yerr=stds, ls="none", marker="s", ms=6, mfc="none",
+                                   color="k", capsize=3, alpha=0.8, label=e["label"])
+                for artist in (bars.lines[0], *bars.lines[1], *bars.lines[2]):
+                    artist.set_gid(e["id"])
                 drawn += 1
         elif e["kind"] == "ranges":
             bars = [(float(d["x"]), *map(float, d["range"])) for d in data if inside(d["x"])]

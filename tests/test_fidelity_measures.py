@@ -74,3 +74,36 @@ def test_common_mode_and_spatial_mode_2(tmp_path: Path) -> None:
     s = summarise(load(_npz(tmp_path / "c.npz", np.ones(T), y)), k=1)
     assert s["motor_mean_per_min"] == [-0.1, -0.5]
     assert s["mode2_per_min"] == [0.4, 0.0]
+
+
+def _reference_run(folder: Path, start_s: float, speed: float, minutes: int = 10) -> Path:
+    """A reference run folder: still until ``start_s``, then rolling at ``speed`` towards −x (its
+    k = 1 direction); the centre of mass every 0.5 s, the controller log every second."""
+    folder.mkdir()
+    t = np.arange(0.0, minutes * 60.0 + 0.25, 0.5)
+    x = -speed * np.clip(t - start_s, 0.0, None)
+    np.savetxt(folder / "sliderWheelie_30_track_uni_2026-01-01_00-00-00.log",
+               np.column_stack([t, x, np.zeros_like(t), np.full_like(t, 0.3)]), header="C t x y z")
+    tc = np.arange(0.0, minutes * 60.0, 1.0)
+    xy = np.tile(np.linspace(-0.5, 0.5, 26), (len(tc), 1))
+    np.savetxt(folder / "r_sliderWheelie_30.log", np.column_stack([tc, xy]), header="C t x y")
+    return folder
+
+
+def test_reference_sweep_dist_and_tts(tmp_path: Path) -> None:
+    from benchmarks.reference_sweep import sweep_data
+
+    runs = [_reference_run(tmp_path / "l8_s1", 100.0, 1.0), _reference_run(tmp_path / "l8_s2", 200.0, 1.0),
+            _reference_run(tmp_path / "l13_s1", 50.0, 2.0), _reference_run(tmp_path / "l0_s1", 0.0, 0.0)]
+    data = sweep_data(runs)
+    dist = {d["x"]: d for d in data["dist"]}
+    # ∫v dt in segment lengths (0.4 m): 500 m and 400 m at l = 8, 1100 m at l = 13
+    assert dist[8.0]["mean"] == pytest.approx((500 + 400) / 2 / 0.4, rel=2e-3) and dist[8.0]["n"] == 2
+    assert dist[13.0]["mean"] == pytest.approx(1100 / 0.4, rel=2e-3)
+    assert dist[0.0]["mean"] == 0.0
+    tts = {d["x"]: d for d in data["tts"]}
+    assert set(tts) == {8.0, 13.0}  # l = 0 never started
+    # the 10-s window from t holds v > 0.2 m/s on average once t > start − 8 s
+    assert tts[8.0]["mean"] == pytest.approx(142.0, abs=1.0) and (tts[8.0]["n"], tts[8.0]["of"]) == (2, 2)
+    with pytest.raises(ValueError, match="does not match --pattern"):
+        sweep_data([tmp_path / "l8_s1"], pattern=r"m(\d+)")

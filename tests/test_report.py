@@ -247,7 +247,7 @@ def test_reference_file_loads_with_its_fields() -> None:
     assert "docs/fidelity.md" in ref["sources"]["lpzrobots"]["text"]
     by_id = {e["id"]: e for e in ref["entries"]}
     assert set(by_id) == {"fig4a_speed", "fig4a_start", "fig4b_course", "fig5b_reversal",
-                          "fig6a_full_performance"}
+                          "fig6a_full_performance", "fig6a_reference_dist", "fig6a_reference_tts"}
     for e in ref["entries"]:
         assert {"robot", "m", "controller", "duration_s", "seeds"} <= set(e["protocol"]), e["id"]
         assert e["measure"] and e["label"].startswith(ref["sources"][e["source"]]["label"])
@@ -260,6 +260,9 @@ def test_reference_file_loads_with_its_fields() -> None:
     assert all(v < 0 for d in speed["data"] if d["k"] == 0 for v in d["values"])
     assert by_id["fig5b_reversal"]["data"] == {"from_s": 27, "to_s": 47, "then_v": 2.0}
     assert by_id["fig6a_full_performance"]["source"] == "paper"
+    for entry in ("fig6a_reference_dist", "fig6a_reference_tts"):  # the reference, l of m coupled
+        assert by_id[entry]["label"].startswith(REF) and by_id[entry]["protocol"]["duration_s"] == 600
+        assert all({"x", "mean", "std", "n"} <= set(d) and 0 <= d["x"] <= 13 for d in by_id[entry]["data"])
     # shipped with the package
     pyproject = tomllib.loads((REPO / "pyproject.toml").read_text())
     assert "data/*.yaml" in pyproject["tool"]["setuptools"]["package-data"]["sims"]
@@ -355,7 +358,27 @@ def test_fig6a_marks_the_papers_l(tmp_path: Path, figures: dict) -> None:
         assert list(guide.get_xdata()) == [8.0, 8.0]
         assert "paper (Martius & Herrmann 2011): full performance from l ≈ 8" in legend_texts(ax)
     report(tmp_path / "b")  # l up to 5: the guide is outside the sweep
-    assert all(ref_artists(ax) == [] for ax in figures["fig6a.png"].axes)
+    assert all(ref_artists(ax, "fig6a_full_performance") == [] for ax in figures["fig6a.png"].axes)
+
+
+def test_fig6a_draws_the_references_runs_beside_ours(tmp_path: Path, figures: dict) -> None:
+    """The reference's mean ± std per l (kind mean_std) in each panel: a marker at each mean and
+    a bar from mean − std to mean + std, inside the swept range only."""
+    for i, l in enumerate((6, 8, 13)):
+        fake_run(tmp_path / str(i), "fig6a", 0.003, 2, connections=l)
+    report(tmp_path)
+    by_id = {e["id"]: e for e in load_reference()["entries"]}
+    for ax, entry in zip(figures["fig6a.png"].axes, ("fig6a_reference_dist", "fig6a_reference_tts"),
+                         strict=True):
+        want = sorted((float(d["x"]), float(d["mean"]), float(d["std"]))
+                      for d in by_id[entry]["data"] if 6 <= d["x"] <= 13)
+        assert want and by_id[entry]["label"] in legend_texts(ax)
+        drawn = ref_artists(ax, entry)
+        (marks,) = [a for a in drawn if a in ax.lines and a.get_marker() == "s"]
+        assert sorted(zip(marks.get_xdata(), marks.get_ydata(), strict=True)) == [w[:2] for w in want]
+        (bars,) = [a for a in drawn if a in ax.collections]
+        ends = sorted((float(s[0][0]), float(s[0][1]), float(s[1][1])) for s in bars.get_segments())
+        assert np.allclose(ends, [(x, m - sd, m + sd) for x, m, sd in want])
 
 
 def test_fig5_reports_the_reversal_times(tmp_path: Path) -> None:

@@ -3,6 +3,7 @@
 # stands beside (for the sweep figures), the protocol and the measure it was taken with, its
 # source, its legend text after the source's label (optional), and how it is drawn (kind):
 #   points        per x (the swept value) one value per run, one marker each;
+#   mean_std      per x the mean ± std of the reference's runs (n of them), drawn like ours;
 #   ranges        per x a [low, high] range, drawn as a bar;
 #   vline         a vertical guide at x;
 #   guides        horizontal guides over [from_s, to_s] of a time figure (to_s null: to its end);
@@ -20,6 +21,13 @@ sources:
       the authors' simulation LPZRobots guidingCMC/Armband_new
       (github.com/georgmartius/lpzrobots, commit 7e1ef15e), run headless unchanged;
       see docs/fidelity.md
+  lpzrobots_connections:
+    label: reference (LPZRobots, ODE), l of m
+    text: >-
+      the same simulation with one change in a local copy: only the l equally spaced motors of
+      gso_torch.teachers.coupled_motors keep their cross-motor source, the others' source lists
+      are empty, so they are taught with their own last value (as the reference's
+      CrossMotorCoupling teaches every motor without a source); see docs/fidelity.md
   paper:
     label: paper (Martius & Herrmann 2011)
     text: the paper's text on its Fig. 6a (Martius & Herrmann, ECAL 2011)
@@ -124,3 +132,50 @@ entries:
       seeds: 20 per l
     measure: the paper's claim "full performance from about l = 8"
     data: {x: 8}
+
+  - id: fig6a_reference_dist
+    figure: fig6a
+    columns: [dist]
+    source: lpzrobots_connections
+    kind: mean_std
+    protocol:
+      robot: ARMBAND (the reference's SliderWheelie), ODE, 100 Hz
+      m: 13
+      controller: SeMoX + cross-motor coupling (threshold 0.4), c_init 0.5
+      teacher: cross-motor, k = 1, gamma 0.003, l of the 13 motors coupled (equally spaced)
+      duration_s: 600
+      seeds: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
+    legend: dist, mean ± std of 20 runs per l
+    measure: >-
+      dist: the integral of v over the run in segment lengths (0.4 m), v the centre of mass's
+      speed along the reference's -x (its k = 1 direction); mean ± std over the n runs
+      (python -m benchmarks.reference_sweep)
+    data:
+      - {x: 4, mean: 31.6, std: 0, n: 1}
+      - {x: 6, mean: 276, std: 190.2, n: 20}
+      - {x: 8, mean: 498.8, std: 313.9, n: 20}
+      - {x: 10, mean: 876.3, std: 208.1, n: 20}
+      - {x: 13, mean: 1406.3, std: 107.8, n: 20}
+
+  - id: fig6a_reference_tts
+    figure: fig6a
+    columns: [tts]
+    source: lpzrobots_connections
+    kind: mean_std
+    protocol:
+      robot: ARMBAND (the reference's SliderWheelie), ODE, 100 Hz
+      m: 13
+      controller: SeMoX + cross-motor coupling (threshold 0.4), c_init 0.5
+      teacher: cross-motor, k = 1, gamma 0.003, l of the 13 motors coupled (equally spaced)
+      duration_s: 600
+      seeds: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
+    legend: tts, mean ± std of the runs that started
+    measure: >-
+      tts (s): the first t at which the 10-s mean of v·D exceeds 0.2 m/s, as ours; mean ± std
+      over the n runs that started, of the l's runs (python -m benchmarks.reference_sweep)
+    data:
+      - {x: 4, mean: 551.5, std: 0, n: 1, of: 1}
+      - {x: 6, mean: 202.8, std: 57.2, n: 19, of: 20}
+      - {x: 8, mean: 205.5, std: 45.4, n: 20, of: 20}
+      - {x: 10, mean: 191.3, std: 51.1, n: 20, of: 20}
+      - {x: 13, mean: 79, std: 14.8, n: 20, of: 20}
