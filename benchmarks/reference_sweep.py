@@ -33,7 +33,8 @@ def measure(folder: str | Path, k: int = 1) -> tuple[float, float | None]:
     tr = load(folder)
     d = 1.0 if k == 1 else -1.0
     dist = float(d * tr.v.sum() * tr.dt_v / SEGMENT_LENGTH)
-    return dist, summarise(tr, k)["onset_s"]
+    onset = summarise(tr, k)["onset_s"]
+    return dist, None if onset is None else float(onset)  # type: ignore[arg-type]
 
 
 def _mean_std(values: list[float]) -> tuple[float, float]:
