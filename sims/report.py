@@ -410,8 +410,11 @@ def _draw_sweep_refs(ax: Any, entries: Sequence[Mapping[str, Any]], x_range: tup
             rows = [(float(d["x"]), float(d["mean"]), float(d["std"])) for d in data if inside(d["x"])]
             if rows:
                 xs, means, stds = zip(*rows, strict=True)
+                from matplotlib.transforms import offset_copy
+
+                beside = offset_copy(ax.transData, fig=ax.figure, x=5, units="points")  # not over ours
                 bars = ax.errorbar(xs, means, yerr=stds, ls="none", marker="s", ms=6, mfc="none",
-                                   color="k", capsize=3, alpha=0.8, label=e["label"])
+                                   color="k", capsize=3, alpha=0.8, label=e["label"], transform=beside)
                 for artist in (bars.lines[0], *bars.lines[1], *bars.lines[2]):
                     artist.set_gid(e["id"])
                 drawn += 1

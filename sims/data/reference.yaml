@@ -151,10 +151,13 @@ entries:
       speed along the reference's -x (its k = 1 direction); mean ± std over the n runs
       (python -m benchmarks.reference_sweep)
     data:
-      - {x: 4, mean: 31.6, std: 0, n: 1}
+      - {x: 4, mean: 73.2, std: 199.2, n: 20}
       - {x: 6, mean: 276, std: 190.2, n: 20}
       - {x: 8, mean: 498.8, std: 313.9, n: 20}
+      - {x: 9, mean: 884.5, std: 294.9, n: 20}
       - {x: 10, mean: 876.3, std: 208.1, n: 20}
+      - {x: 11, mean: 1170, std: 137.8, n: 20}
+      - {x: 12, mean: 1300.6, std: 103.8, n: 13}
       - {x: 13, mean: 1406.3, std: 107.8, n: 20}
 
   - id: fig6a_reference_tts
@@ -174,8 +177,11 @@ entries:
       tts (s): the first t at which the 10-s mean of v·D exceeds 0.2 m/s, as ours; mean ± std
       over the n runs that started, of the l's runs (python -m benchmarks.reference_sweep)
     data:
-      - {x: 4, mean: 551.5, std: 0, n: 1, of: 1}
+      - {x: 4, mean: 356.3, std: 128.1, n: 16, of: 20}
       - {x: 6, mean: 202.8, std: 57.2, n: 19, of: 20}
       - {x: 8, mean: 205.5, std: 45.4, n: 20, of: 20}
+      - {x: 9, mean: 142.2, std: 24.6, n: 20, of: 20}
       - {x: 10, mean: 191.3, std: 51.1, n: 20, of: 20}
+      - {x: 11, mean: 109, std: 20.7, n: 20, of: 20}
+      - {x: 12, mean: 105.1, std: 23.6, n: 13, of: 13}
       - {x: 13, mean: 79, std: 14.8, n: 20, of: 20}
