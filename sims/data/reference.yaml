@@ -151,13 +151,19 @@ entries:
       speed along the reference's -x (its k = 1 direction); mean ± std over the n runs
       (python -m benchmarks.reference_sweep)
     data:
+      - {x: 0, mean: 26.7, std: 53.9, n: 20}
+      - {x: 1, mean: 65.6, std: 125.7, n: 20}
+      - {x: 2, mean: 41.9, std: 142.8, n: 20}
+      - {x: 3, mean: 55.4, std: 123.1, n: 20}
       - {x: 4, mean: 73.2, std: 199.2, n: 20}
+      - {x: 5, mean: 138.4, std: 224, n: 20}
       - {x: 6, mean: 276, std: 190.2, n: 20}
+      - {x: 7, mean: 460.2, std: 222.7, n: 20}
       - {x: 8, mean: 498.8, std: 313.9, n: 20}
       - {x: 9, mean: 884.5, std: 294.9, n: 20}
       - {x: 10, mean: 876.3, std: 208.1, n: 20}
       - {x: 11, mean: 1170, std: 137.8, n: 20}
-      - {x: 12, mean: 1300.6, std: 103.8, n: 13}
+      - {x: 12, mean: 1261, std: 121.5, n: 20}
       - {x: 13, mean: 1406.3, std: 107.8, n: 20}
 
   - id: fig6a_reference_tts
@@ -177,11 +183,17 @@ entries:
       tts (s): the first t at which the 10-s mean of v·D exceeds 0.2 m/s, as ours; mean ± std
       over the n runs that started, of the l's runs (python -m benchmarks.reference_sweep)
     data:
+      - {x: 0, mean: 357.3, std: 109.5, n: 13, of: 20}
+      - {x: 1, mean: 378.4, std: 112.9, n: 14, of: 20}
+      - {x: 2, mean: 306.8, std: 87.5, n: 20, of: 20}
+      - {x: 3, mean: 362.5, std: 127.5, n: 16, of: 20}
       - {x: 4, mean: 356.3, std: 128.1, n: 16, of: 20}
+      - {x: 5, mean: 242.6, std: 102, n: 18, of: 20}
       - {x: 6, mean: 202.8, std: 57.2, n: 19, of: 20}
+      - {x: 7, mean: 210.6, std: 30.9, n: 20, of: 20}
       - {x: 8, mean: 205.5, std: 45.4, n: 20, of: 20}
       - {x: 9, mean: 142.2, std: 24.6, n: 20, of: 20}
       - {x: 10, mean: 191.3, std: 51.1, n: 20, of: 20}
       - {x: 11, mean: 109, std: 20.7, n: 20, of: 20}
-      - {x: 12, mean: 105.1, std: 23.6, n: 13, of: 13}
+      - {x: 12, mean: 109.8, std: 28.8, n: 20, of: 20}
       - {x: 13, mean: 79, std: 14.8, n: 20, of: 20}
