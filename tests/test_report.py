@@ -247,7 +247,8 @@ def test_reference_file_loads_with_its_fields() -> None:
     assert "docs/fidelity.md" in ref["sources"]["lpzrobots"]["text"]
     by_id = {e["id"]: e for e in ref["entries"]}
     assert set(by_id) == {"fig4a_speed", "fig4a_start", "fig4b_course", "fig5b_reversal",
-                          "fig6a_full_performance", "fig6a_reference_dist", "fig6a_reference_tts"}
+                          "fig6a_full_performance", "fig6a_reference_dist", "fig6a_reference_tts",
+                          "fig6b_reference_dist", "fig6b_reference_tts"}
     for e in ref["entries"]:
         assert {"robot", "m", "controller", "duration_s", "seeds"} <= set(e["protocol"]), e["id"]
         assert e["measure"] and e["label"].startswith(ref["sources"][e["source"]]["label"])
@@ -263,6 +264,9 @@ def test_reference_file_loads_with_its_fields() -> None:
     for entry in ("fig6a_reference_dist", "fig6a_reference_tts"):  # the reference, l of m coupled
         assert by_id[entry]["label"].startswith(REF) and by_id[entry]["protocol"]["duration_s"] == 600
         assert all({"x", "mean", "std", "n"} <= set(d) and 0 <= d["x"] <= 13 for d in by_id[entry]["data"])
+    for entry in ("fig6b_reference_dist", "fig6b_reference_tts"):  # the reference, m plates, l = m
+        assert by_id[entry]["source"] == "lpzrobots_segments" and by_id[entry]["protocol"]["duration_s"] == 600
+        assert {d["x"] for d in by_id[entry]["data"]} <= {6, 8, 10, 13, 16, 20, 25, 30, 40}
     # shipped with the package
     pyproject = tomllib.loads((REPO / "pyproject.toml").read_text())
     assert "data/*.yaml" in pyproject["tool"]["setuptools"]["package-data"]["sims"]
@@ -316,11 +320,11 @@ def test_reference_only_inside_the_swept_range(tmp_path: Path, figures: dict) ->
     assert ref_artists(figures["fig4b.png"].axes[0]) == []  # γ_S 0.02, not the reference's 0.003
 
 
-@pytest.mark.parametrize("exp", ["fig2", "fig5", "fig6b"])
+@pytest.mark.parametrize("exp", ["fig2", "fig5"])
 def test_no_reference_where_it_has_no_number(tmp_path: Path, figures: dict, exp: str) -> None:
     report(sweep(tmp_path, exp, (0.0, 0.003)))
     assert figures
-    for name in ("fig2a.png", "fig2b.png", "fig5a.png", "fig6b.png"):
+    for name in ("fig2a.png", "fig2b.png", "fig5a.png"):
         for ax in figures[name].axes if name in figures else ():
             assert ref_artists(ax) == [], name
             assert not any(t.startswith((REF, "paper")) for t in legend_texts(ax)), name
@@ -361,14 +365,16 @@ def test_fig6a_marks_the_papers_l(tmp_path: Path, figures: dict) -> None:
     assert all(ref_artists(ax, "fig6a_full_performance") == [] for ax in figures["fig6a.png"].axes)
 
 
-def test_fig6a_draws_the_references_runs_beside_ours(tmp_path: Path, figures: dict) -> None:
-    """The reference's mean ± std per l (kind mean_std) in each panel: a marker at each mean and
-    a bar from mean − std to mean + std, inside the swept range only."""
-    for i, l in enumerate((6, 8, 13)):
-        fake_run(tmp_path / str(i), "fig6a", 0.003, 2, connections=l)
+@pytest.mark.parametrize("exp, swept", [("fig6a", "connections"), ("fig6b", "segments")])
+def test_fig6_draws_the_references_runs_beside_ours(tmp_path: Path, figures: dict, exp: str,
+                                                    swept: str) -> None:
+    """The reference's mean ± std per l or m (kind mean_std) in each panel: a marker at each mean
+    and a bar from mean − std to mean + std, inside the swept range only (6 … 13)."""
+    for i, value in enumerate((6, 8, 13)):
+        fake_run(tmp_path / str(i), exp, 0.003, 2, **{swept: value})
     report(tmp_path)
     by_id = {e["id"]: e for e in load_reference()["entries"]}
-    for ax, entry in zip(figures["fig6a.png"].axes, ("fig6a_reference_dist", "fig6a_reference_tts"),
+    for ax, entry in zip(figures[f"{exp}.png"].axes, (f"{exp}_reference_dist", f"{exp}_reference_tts"),
                          strict=True):
         want = sorted((float(d["x"]), float(d["mean"]), float(d["std"]))
                       for d in by_id[entry]["data"] if 6 <= d["x"] <= 13)

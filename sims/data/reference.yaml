@@ -28,6 +28,12 @@ sources:
       gso_torch.teachers.coupled_motors keep their cross-motor source, the others' source lists
       are empty, so they are taught with their own last value (as the reference's
       CrossMotorCoupling teaches every motor without a source); see docs/fidelity.md
+  lpzrobots_segments:
+    label: reference (LPZRobots, ODE), m plates
+    text: >-
+      the same simulation with one change in a local copy: the ring has m plates
+      (SliderWheelieConf segmNumber) instead of 13, with l = m; its servo (motor power 5, torque
+      bound 50) is not scaled with m, as ours is above m = 13 (docs/robots.md); see docs/fidelity.md
   paper:
     label: paper (Martius & Herrmann 2011)
     text: the paper's text on its Fig. 6a (Martius & Herrmann, ECAL 2011)
@@ -197,3 +203,52 @@ entries:
       - {x: 11, mean: 109, std: 20.7, n: 20, of: 20}
       - {x: 12, mean: 109.8, std: 28.8, n: 20, of: 20}
       - {x: 13, mean: 79, std: 14.8, n: 20, of: 20}
+
+  - id: fig6b_reference_dist
+    figure: fig6b
+    columns: [dist]
+    source: lpzrobots_segments
+    kind: mean_std
+    protocol:
+      robot: ARMBAND (the reference's SliderWheelie), ODE, 100 Hz, m plates, its servo unscaled
+      m: [6, 8, 10, 13, 16, 20]
+      controller: SeMoX + cross-motor coupling (threshold 0.4), c_init 0.5
+      teacher: cross-motor, k = 1, gamma 0.003, l = m
+      duration_s: 600
+      seeds: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
+    legend: dist, mean ± std of 20 runs per m
+    measure: >-
+      dist: the integral of v over the run in segment lengths (0.4 m), v the centre of mass's
+      speed along the reference's -x (its k = 1 direction); mean ± std over the n runs
+      (python -m benchmarks.reference_sweep --pattern 'm(\d+)_s\d+')
+    data:
+      - {x: 6, mean: 619.8, std: 267.5, n: 20}
+      - {x: 8, mean: 1176.7, std: 364.7, n: 20}
+      - {x: 10, mean: 869.1, std: 296.8, n: 20}
+      - {x: 13, mean: 1406.3, std: 107.8, n: 20}
+      - {x: 16, mean: 1650.4, std: 492.4, n: 20}
+      - {x: 20, mean: 239.9, std: 242.7, n: 20}
+
+  - id: fig6b_reference_tts
+    figure: fig6b
+    columns: [tts]
+    source: lpzrobots_segments
+    kind: mean_std
+    protocol:
+      robot: ARMBAND (the reference's SliderWheelie), ODE, 100 Hz, m plates, its servo unscaled
+      m: [6, 8, 10, 13, 16, 20]
+      controller: SeMoX + cross-motor coupling (threshold 0.4), c_init 0.5
+      teacher: cross-motor, k = 1, gamma 0.003, l = m
+      duration_s: 600
+      seeds: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
+    legend: tts, mean ± std of the runs that started
+    measure: >-
+      tts (s): the first t at which the 10-s mean of v·D exceeds 0.2 m/s, as ours; mean ± std
+      over the n runs that started, of the m's runs (python -m benchmarks.reference_sweep)
+    data:
+      - {x: 6, mean: 275.8, std: 55.8, n: 20, of: 20}
+      - {x: 8, mean: 225.1, std: 59.9, n: 20, of: 20}
+      - {x: 10, mean: 234.8, std: 54.1, n: 20, of: 20}
+      - {x: 13, mean: 79, std: 14.8, n: 20, of: 20}
+      - {x: 16, mean: 16.1, std: 18.6, n: 20, of: 20}
+      - {x: 20, mean: 313.9, std: 14.8, n: 20, of: 20}
