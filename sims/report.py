@@ -393,6 +393,8 @@ def _draw_sweep_refs(ax: Any, entries: Sequence[Mapping[str, Any]], x_range: tup
     v where k is null), times ``sign`` (the D of our runs); ``mean_std`` as it is (mean ± std
     of the reference's runs, like ours). Each artist's gid is the entry's id.
     Returns the number of artists drawn."""
+    from matplotlib.transforms import offset_copy
+
     lo, hi = x_range
     inside = lambda x: lo <= float(x) <= hi  # noqa: E731
     drawn = 0
@@ -410,13 +412,14 @@ def _draw_sweep_refs(ax: Any, entries: Sequence[Mapping[str, Any]], x_range: tup
             rows = [(float(d["x"]), float(d["mean"]), float(d["std"])) for d in data if inside(d["x"])]
             if rows:
                 xs, means, stds = zip(*rows, strict=True)
-                from matplotlib.transforms import offset_copy
-
                 beside = offset_copy(ax.transData, fig=ax.figure, x=5, units="points")  # not over ours
                 bars = ax.errorbar(xs, means, yerr=stds, ls="none", marker="s", ms=6, mfc="none",
                                    color="k", capsize=3, alpha=0.8, label=e["label"], transform=beside)
                 for artist in (bars.lines[0], *bars.lines[1], *bars.lines[2]):
                     artist.set_gid(e["id"])
+                # drawn through an offset transform, which autoscaling ignores: the bars' data limits
+                ax.update_datalim([(x, m + s) for x, m, s in rows] + [(x, m - s) for x, m, s in rows])
+                ax.autoscale_view()
                 drawn += 1
         elif e["kind"] == "ranges":
             bars = [(float(d["x"]), *map(float, d["range"])) for d in data if inside(d["x"])]

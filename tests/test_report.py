@@ -385,6 +385,8 @@ def test_fig6_draws_the_references_runs_beside_ours(tmp_path: Path, figures: dic
         (bars,) = [a for a in drawn if a in ax.collections]
         ends = sorted((float(s[0][0]), float(s[0][1]), float(s[1][1])) for s in bars.get_segments())
         assert np.allclose(ends, [(x, m - sd, m + sd) for x, m, sd in want])
+        lo, hi = ax.get_ylim()
+        assert all(lo <= m - sd and m + sd <= hi for _, m, sd in want)  # the bars lie inside the axes
 
 
 def test_fig5_reports_the_reversal_times(tmp_path: Path) -> None:
