@@ -211,12 +211,12 @@ entries:
     kind: mean_std
     protocol:
       robot: ARMBAND (the reference's SliderWheelie), ODE, 100 Hz, m plates, its servo unscaled
-      m: [6, 8, 10, 13, 16, 20]
+      m: [6, 8, 10, 13, 16, 20, 25, 30]
       controller: SeMoX + cross-motor coupling (threshold 0.4), c_init 0.5
       teacher: cross-motor, k = 1, gamma 0.003, l = m
       duration_s: 600
-      seeds: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
-    legend: dist, mean ± std of 20 runs per m
+      seeds: 1-20 for m <= 20, 1-5 for larger m (each run of a 25-plate ring or larger costs minutes of a core here)
+    legend: dist, mean ± std of the runs per m
     measure: >-
       dist: the integral of v over the run in segment lengths (0.4 m), v the centre of mass's
       speed along the reference's -x (its k = 1 direction); mean ± std over the n runs
@@ -228,6 +228,8 @@ entries:
       - {x: 13, mean: 1406.3, std: 107.8, n: 20}
       - {x: 16, mean: 1650.4, std: 492.4, n: 20}
       - {x: 20, mean: 239.9, std: 242.7, n: 20}
+      - {x: 25, mean: 0.1, std: 0.2, n: 5}
+      - {x: 30, mean: 0, std: 0.2, n: 5}
 
   - id: fig6b_reference_tts
     figure: fig6b
@@ -236,15 +238,16 @@ entries:
     kind: mean_std
     protocol:
       robot: ARMBAND (the reference's SliderWheelie), ODE, 100 Hz, m plates, its servo unscaled
-      m: [6, 8, 10, 13, 16, 20]
+      m: [6, 8, 10, 13, 16, 20, 25, 30]
       controller: SeMoX + cross-motor coupling (threshold 0.4), c_init 0.5
       teacher: cross-motor, k = 1, gamma 0.003, l = m
       duration_s: 600
-      seeds: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20]
+      seeds: 1-20 for m <= 20, 1-5 for larger m (each run of a 25-plate ring or larger costs minutes of a core here)
     legend: tts, mean ± std of the runs that started
     measure: >-
       tts (s): the first t at which the 10-s mean of v·D exceeds 0.2 m/s, as ours; mean ± std
-      over the n runs that started, of the m's runs (python -m benchmarks.reference_sweep)
+      over the n runs that started, of the m's runs (python -m benchmarks.reference_sweep); no
+      point where none started
     data:
       - {x: 6, mean: 275.8, std: 55.8, n: 20, of: 20}
       - {x: 8, mean: 225.1, std: 59.9, n: 20, of: 20}
