@@ -1,7 +1,7 @@
 """PyBullet and MuJoCo side by side, simulated seconds per wall second.
 
-For ARMBAND m = 13 and 40 at B = 1 and 16, in each engine (default settings of each: PyBullet
-0.005 s steps; MuJoCo 0.01 s at m = 13, 0.0025 s at m = 40):
+For ARMBAND m = 13 and 40 at B = 1 and 16, in each engine at its default step
+(``auto_physics_dt``: PyBullet 0.005 s at m = 13, 0.0025 s at m = 40; MuJoCo 0.00125 s):
 
 - ``bare``: fixed servo targets (the ring at rest), physics only (``robot.bare_step()``).
 - ``closed``: the closed loop robot + SeMoX with cross-motor coupling (γ 0.003, k = 1), batched

@@ -10,7 +10,7 @@ The fast guided mode (docs/fidelity.md): with γ_S = 0.01 the ring rolls fast an
 values spread (a travelling wave), never falling into the synchronised still state (all motors at
 one value, spread ≈ 0.03); and after a switch of k it rolls the new way within a bound. Their
 unmarked tests are short; the slow ones run the paper's protocols (10-min runs, k switched every
-5 min at γ_S = 0.003).
+5 min at γ_S = 0.003), and one runs the fast mode in MuJoCo at a fine step both ways (within 20 % of each other).
 """
 
 from __future__ import annotations
@@ -137,6 +137,27 @@ def test_strong_guidance_rolls_fast_both_ways_for_minutes(compose_cfg, k):
         assert misses[KNOWN_SLOW_MODE[1] - 51], (
             f"seed {KNOWN_SLOW_MODE[1]}, k = {k} meets the target now: remove KNOWN_SLOW_MODE "
             "and update docs/fidelity.md section 5")
+
+
+#: MuJoCo's step at which the fast mode's two directions are resolved (docs/fidelity.md 3(k)):
+#: forward at 0.0025 s 2.2-2.7 m/s against 3.9-4.4 backward, at 0.00125 s (the default) 19-21 %
+#: apart, at 0.000625 s 10-12 %.
+FINE_MUJOCO_DT = 0.000625
+
+
+@pytest.mark.slow
+def test_mujoco_fast_mode_rolls_both_ways_alike_at_a_fine_step(compose_cfg):
+    # γ_S 0.01, 10 min, seeds 51-53 per direction: every robot rolls the way k says and the two
+    # directions' 2nd-half means are within 20 % of each other (the target of docs/fidelity.md 5).
+    halves = {}
+    for k in (1, 0):
+        v, _ = _trace(compose_cfg, k, 0.01, 600.0, 3, 51, "robot.engine=mujoco",
+                      f"robot.physics_dt={FINE_MUJOCO_DT}")
+        halves[k] = (1.0 if k == 1 else -1.0) * v[v.shape[0] // 2:].mean(0)
+    print(f"2nd-half v·D: k=1 {halves[1].round(2)}, k=0 {halves[0].round(2)}")
+    assert (halves[1] > 1.45).all() and (halves[0] > 1.45).all(), halves
+    fwd, bwd = float(halves[1].mean()), float(halves[0].mean())
+    assert abs(fwd - bwd) <= 0.2 * max(fwd, bwd), (fwd, bwd)
 
 
 def _reversals(compose_cfg, gamma: float, every_s: float, seconds: float, seeds: int, seed: int) -> np.ndarray:

@@ -66,8 +66,8 @@ def test_model_matches_description(m: int) -> None:
     np.testing.assert_allclose(model.jnt_range[1 : m + 1], [[sv.stop_low, sv.stop_high]] * m)
     total = robot.description.plate.mass * m
     assert model.body_subtreemass[1] == pytest.approx(total)
-    assert model.opt.timestep == {13: 0.0025, 40: 0.0025}[m]
-    assert robot.physics.substeps == {13: 4, 40: 4}[m]
+    assert model.opt.timestep == {13: 0.00125, 40: 0.00125}[m]
+    assert robot.physics.substeps == {13: 8, 40: 8}[m]
     x = robot.reset(seed=0)
     s = robot.state()
     assert s.closure_gap.max() < 1e-9  # built closed

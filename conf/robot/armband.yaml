@@ -4,7 +4,7 @@ _target_: sims.robots.Armband  # the robot class (any engine)
 engine: pybullet  # physics engine: pybullet or mujoco (`robot.engine=mujoco`; pip install gso-torch[mujoco]; docs/mujoco.md)
 segments: 13  # m, number of plates (3 … 128).
 batch_size: 1  # B robots in one world.
-physics_dt: null  # Physics step, s (0.01 / integer); null: the engine's stable default (PyBullet 0.005 up to m = 32; MuJoCo 0.0025 up to m = 40).
+physics_dt: null  # Physics step, s (0.01 / integer); null: the engine's stable default (PyBullet 0.005 up to m = 32; MuJoCo 0.00125 up to m = 103).
 solver_iterations: 50  # Constraint solver iterations per physics step.
 ground_friction: 0.8  # Coulomb friction coefficient plate-ground.
 servo_kp: 5.0  # PD gain at m = 13, N·m/rad.

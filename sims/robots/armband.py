@@ -31,10 +31,11 @@ __all__ = ["Armband", "auto_physics_dt", "STIFFNESS_STEP_LIMIT", "STIFFNESS"]
 #: chatter; 3.4e-4 and below held everything tried. MuJoCo: the reference ring (kp 5) at 0.01 s
 #: (5e-4) broke up after 27–36 s of random commands, at 0.005 s (1.25e-4) it held 10 minutes; the
 #: m = 40 ring (kp 27) left the weld open at 0.005 s (6.7e-4) and held at 0.0025 s (1.7e-4).
-#: MuJoCo's largest step is 0.0025 s for accuracy, not stability: at 0.005 s the m = 13 ring's
-#: fast guided mode (γ_S 0.01, k = 1) broke up after 3–4 min into slow rolling against k, at
-#: 0.0025 s it held (docs/fidelity.md section 5).
-STIFFNESS: dict[str, tuple[float, float]] = {"pybullet": (0.005, 5e-4), "mujoco": (0.0025, 1.75e-4)}
+#: MuJoCo's largest step is 0.00125 s for accuracy, not stability: the m = 13 ring's fast guided
+#: mode (γ_S 0.01) rolls forward (k = 1) at 0.1–0.2 m/s at 0.005 s, 2.2–2.7 at 0.0025 s and
+#: 3.2–3.7 at 0.00125 s, backward at 3.1–3.5, 3.9–4.4 and 4.3–4.5: the two directions are 41 %
+#: apart at 0.0025 s, 19–21 % at 0.00125 s, 10–12 % at 0.000625 s (docs/fidelity.md 3(k)).
+STIFFNESS: dict[str, tuple[float, float]] = {"pybullet": (0.005, 5e-4), "mujoco": (0.00125, 1.75e-4)}
 
 #: PyBullet's stiffness limit (the default engine's), for config checks.
 STIFFNESS_STEP_LIMIT = STIFFNESS["pybullet"][1]
@@ -43,8 +44,8 @@ STIFFNESS_STEP_LIMIT = STIFFNESS["pybullet"][1]
 def auto_physics_dt(description: ArmbandDescription, engine: str = "pybullet") -> float:
     """The largest step ``dt_max / 2^k`` (s) with ``kp · dt² ≤`` the engine's limit.
 
-    PyBullet: 0.005 s up to m = 32, 0.0025 s up to 82, 0.00125 s above. MuJoCo: 0.0025 s up to
-    m = 40, 0.00125 s above.
+    PyBullet: 0.005 s up to m = 32, 0.0025 s up to 82, 0.00125 s above. MuJoCo: 0.00125 s up to
+    m = 103, 0.000625 s above.
     """
     dt, limit = STIFFNESS[engine]
     while description.servo_spec.kp * dt * dt > limit * (1 + 1e-9) and dt > 1e-4:
