@@ -563,7 +563,7 @@ def test_speed_cap_limits_link_speeds(engine: str) -> None:
     robot.reset(seed=0)
     kick(robot)
     robot.step(np.zeros((1, 13)))
-    assert robot.speed_cap_hits >= 1
+    assert robot.speed_cap_hits.tolist() == [1]  # per robot of the batch
     assert robot.link_speeds().max() <= 10.0 + 1e-9
     free = Armband(engine=engine, segments=13, speed_cap=None)
     free.reset(seed=0)

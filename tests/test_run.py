@@ -48,6 +48,18 @@ def check_metrics_match_series(d: Path) -> dict:
     return m
 
 
+def test_speed_cap_share_counts_the_capped_control_steps(tmp_path: Path) -> None:
+    # A cap far below the ring's settling speeds acts at nearly every control step; the tag is the
+    # share per dump, so it lies in [0, 1], and the one of the default cap (10 m/s) stays 0.
+    out = tmp_path / "run"
+    r = gso_run("robot=armband", "robot.speed_cap=0.001", "duration=1", "log_every=10",
+                f"hydra.run.dir={out}", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    share = scalars(out / "tb")["motion/speed_cap_share"]
+    assert share.size == 10 and ((share >= 0) & (share <= 1)).all(), share
+    assert share.mean() > 0.5, share
+
+
 def test_armband_end_to_end(tmp_path: Path) -> None:
     out = tmp_path / "run"
     r = gso_run("robot=armband", "robot.segments=13", "controller=semox", "teacher=cross_motor",
@@ -66,10 +78,11 @@ def test_armband_end_to_end(tmp_path: Path) -> None:
     assert set(ts["k"]) == {1}
     tags = scalars(out / "tb")
     for tag in ("behaviour/velocity", "motion/v_trailing_10s", "motion/v_trailing_1min", "guidance/gamma",
-                "guidance/k", "motion/abs_omega_z", "learning/tle", "learning/prediction_error",
-                "learning/norm_C", "learning/norm_A"):
+                "guidance/k", "motion/abs_omega_z", "motion/speed_cap_share", "learning/tle",
+                "learning/prediction_error", "learning/norm_C", "learning/norm_A"):
         assert tag in tags, tag
     assert tags["behaviour/velocity"].size == 30  # 300 steps / log_every 10
+    assert not tags["motion/speed_cap_share"].any()  # 3 s from rest: the cap never acts
     # logged velocity = means of the saved series over each 10-step block
     np.testing.assert_allclose(tags["behaviour/velocity"], ts["v"].reshape(30, 10).mean(1), rtol=1e-5, atol=1e-7)
     np.testing.assert_allclose(tags["guidance/gamma"], 0.003, rtol=1e-6)

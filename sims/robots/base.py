@@ -155,6 +155,10 @@ class BatchedRobot:
 
     Randomness: ``reset(seed)`` seeds robot b's noise generator with ``seed + b``, so robot b of a
     batch sees the same noise as a single robot reset with ``seed + b``.
+
+    ``speed_cap_hits`` [B] counts, per robot, the control steps since the last reset at which the
+    speed cap (``physics.speed_cap``) scaled its velocities down: where it grows every second, the
+    cap, not the gait, sets the speed (docs/fidelity.md, section 3(k)).
     """
 
     control_dt: float = CONTROL_DT
@@ -193,7 +197,7 @@ class BatchedRobot:
             World(description, self._origins, arena, gui=gui, integrator=integrator)
         )
         self.gui = bool(getattr(self.backend, "gui", False))
-        self.speed_cap_hits = 0
+        self.speed_cap_hits = np.zeros(self.batch_size, dtype=np.int64)
         self._last_y = np.zeros((self.batch_size, self.n_motors))
         self._noise = np.zeros((self.batch_size, self.n_sensors))
         self._rngs: list[np.random.Generator] = []
@@ -233,7 +237,8 @@ class BatchedRobot:
         """
         seed = 0 if seed is None else check_int("seed", seed, 0)
         self.backend.build()
-        self.speed_cap_hits = 0  # interventions of the speed cap since the last reset
+        # per robot, the control steps since the last reset at which the speed cap intervened
+        self.speed_cap_hits = np.zeros(self.batch_size, dtype=np.int64)
         self._rngs = [np.random.default_rng(seed + b) for b in range(self.batch_size)]
         self._last_y = np.zeros((self.batch_size, self.n_motors))
         self._noise = np.zeros((self.batch_size, self.n_sensors))
@@ -393,4 +398,4 @@ class BatchedRobot:
         top = np.linalg.norm(lin, axis=2).max(axis=1)
         for b in np.flatnonzero(top > cap):
             self.backend.scale_velocities(int(b), cap / float(top[b]))
-            self.speed_cap_hits += 1
+            self.speed_cap_hits[b] += 1

@@ -231,6 +231,8 @@ class _Run:
     dead: torch.Tensor | None = None
     """bool [B, 1] once a robot is stopped: its motors are held at zero."""
     last_dump: int = 0
+    cap_hits: np.ndarray | int = 0
+    """The robot's ``speed_cap_hits`` at the last dump."""
     wall0: float = 0.0
     wall: float = 0.0
     faulted: bool = False
@@ -383,6 +385,11 @@ def _dump(r: _Run, a: int, b: int) -> dict[str, np.ndarray]:
         per_robot["behaviour/rho_vk"] = r.stats.rho()
     if r.stats.grid is not None:
         per_robot["behaviour/area_coverage"] = r.stats.coverage()
+    hits = getattr(r.robot, "speed_cap_hits", None)
+    if hits is not None:  # the share of this dump's control steps at which the speed cap acted
+        hits = np.asarray(hits, dtype=np.int64)
+        per_robot["motion/speed_cap_share"] = (hits - r.cap_hits) / max(b - a, 1)
+        r.cap_hits = hits.copy()
     diag = {k: val.detach().reshape(-1).numpy() for k, val in r.agent.diagnostics().items()}
     for key, val in diag.items():
         per_robot[f"learning/{key}"] = np.broadcast_to(val, (len(r.recs),))
