@@ -78,11 +78,13 @@ def test_armband_end_to_end(tmp_path: Path) -> None:
     assert set(ts["k"]) == {1}
     tags = scalars(out / "tb")
     for tag in ("behaviour/velocity", "motion/v_trailing_10s", "motion/v_trailing_1min", "guidance/gamma",
-                "guidance/k", "motion/abs_omega_z", "motion/speed_cap_share", "learning/tle",
+                "guidance/k", "motion/abs_omega_z", "motion/speed_cap_share", "motion/closure_gap",
+                "learning/tle",
                 "learning/prediction_error", "learning/norm_C", "learning/norm_A"):
         assert tag in tags, tag
     assert tags["behaviour/velocity"].size == 30  # 300 steps / log_every 10
     assert not tags["motion/speed_cap_share"].any()  # 3 s from rest: the cap never acts
+    assert (tags["motion/closure_gap"] >= 0).all() and tags["motion/closure_gap"].max() < 0.01
     # logged velocity = means of the saved series over each 10-step block
     np.testing.assert_allclose(tags["behaviour/velocity"], ts["v"].reshape(30, 10).mean(1), rtol=1e-5, atol=1e-7)
     np.testing.assert_allclose(tags["guidance/gamma"], 0.003, rtol=1e-6)

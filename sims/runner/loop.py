@@ -233,6 +233,8 @@ class _Run:
     last_dump: int = 0
     cap_hits: np.ndarray | int = 0
     """The robot's ``speed_cap_hits`` at the last dump."""
+    gap_max: np.ndarray | float = 0.0
+    """The largest ``closure_gap`` per robot since the last dump, m."""
     wall0: float = 0.0
     wall: float = 0.0
     faulted: bool = False
@@ -330,6 +332,7 @@ def _control_step(r: _Run, t: int) -> None:
     s.v[t] = st.v
     s.com_xy[t] = st.com[:, :2]
     s.omega_z[t] = st.omega_z
+    r.gap_max = np.maximum(r.gap_max, st.closure_gap)
     if r.k_source is not None and s.k is not None:
         s.k[t] = r.k_source.k_at(t)
     s.steps = t + 1
@@ -390,6 +393,8 @@ def _dump(r: _Run, a: int, b: int) -> dict[str, np.ndarray]:
         hits = np.asarray(hits, dtype=np.int64)
         per_robot["motion/speed_cap_share"] = (hits - r.cap_hits) / max(b - a, 1)
         r.cap_hits = hits.copy()
+    per_robot["motion/closure_gap"] = np.broadcast_to(r.gap_max, (len(r.recs),))
+    r.gap_max = 0.0
     diag = {k: val.detach().reshape(-1).numpy() for k, val in r.agent.diagnostics().items()}
     for key, val in diag.items():
         per_robot[f"learning/{key}"] = np.broadcast_to(val, (len(r.recs),))

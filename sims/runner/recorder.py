@@ -48,6 +48,7 @@ LAYOUT: dict[str, dict[str, list[Any]]] = {
     "motion": {
         "|ω_z| (rad/s)": ["Multiline", ["motion/abs_omega_z"]],
         "share of control steps at the speed cap": ["Multiline", ["motion/speed_cap_share"]],
+        "largest closure gap (m)": ["Multiline", ["motion/closure_gap"]],
         "γ (guidance factor)": ["Multiline", ["guidance/gamma"]],
     },
     "learning": {
