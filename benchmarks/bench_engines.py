@@ -8,8 +8,10 @@ For ARMBAND m = 13 and 40 at B = 1 and 16, in each engine at its default step
   torch agent, ``x = robot.step(agent.step(x))``.
 
 Rates count simulated seconds of all B robots (B × simulated time) per wall second, one thread.
-A summary line gives MuJoCo's speed-up over PyBullet per case. Run:
-``python -m benchmarks.bench_engines [--seconds 5] [--batches 1 16] [--segments 13 40]``.
+A summary line gives MuJoCo's speed-up over PyBullet per case. ``--physics-dt DT`` runs both
+engines at one step instead (e.g. MuJoCo's 0.00125 s against its former 0.0025 s). Run:
+``python -m benchmarks.bench_engines [--seconds 5] [--batches 1 16] [--segments 13 40]
+[--physics-dt DT]``.
 """
 
 from __future__ import annotations
@@ -27,10 +29,11 @@ from sims.robots import Armband
 ENGINES = ("pybullet", "mujoco")
 
 
-def rates(engine: str, m: int, batch: int, seconds: float) -> tuple[float, float]:
-    """(bare, closed) simulated robot-seconds per wall second."""
+def rates(engine: str, m: int, batch: int, seconds: float,
+          physics_dt: float | None = None) -> tuple[float, float]:
+    """(bare, closed) simulated robot-seconds per wall second (physics_dt None: the default)."""
     steps = max(1, int(seconds / 0.01))
-    robot = Armband(segments=m, batch_size=batch, engine=engine)
+    robot = Armband(segments=m, batch_size=batch, engine=engine, physics_dt=physics_dt)
     robot.reset(seed=0)
     robot.step(np.zeros((batch, m)))
     t0 = time.perf_counter()
@@ -56,6 +59,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per case")
     ap.add_argument("--batches", type=int, nargs="+", default=[1, 16])
     ap.add_argument("--segments", type=int, nargs="+", default=[13, 40])
+    ap.add_argument("--physics-dt", type=float, default=None, help="one step for both engines, s")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     print(
@@ -65,8 +69,8 @@ def main(argv: list[str] | None = None) -> None:
     ups_bare, ups_closed = [], []
     for m in args.segments:
         for b in args.batches:
-            pb = rates("pybullet", m, b, args.seconds)
-            mj = rates("mujoco", m, b, args.seconds)
+            pb = rates("pybullet", m, b, args.seconds, args.physics_dt)
+            mj = rates("mujoco", m, b, args.seconds, args.physics_dt)
             ups_bare.append(mj[0] / pb[0])
             ups_closed.append(mj[1] / pb[1])
             print(

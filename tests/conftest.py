@@ -41,6 +41,7 @@ class FakeRobot:
         self.description = twowheeled_description() if wheeled else armband_description(segments)
         self.arena_bounds: tuple[float, float, float, float] | None = \
             (-5.0, 5.0, -5.0, 5.0) if wheeled else None
+        self.speed_cap_hits = np.zeros(batch_size, dtype=np.int64)  # no cap: never grows
         self._x = torch.zeros(batch_size, self.n_sensors, dtype=torch.float64)
         self._com = np.zeros((batch_size, 3))
         self._v = np.zeros(batch_size)

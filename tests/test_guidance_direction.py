@@ -10,7 +10,8 @@ The fast guided mode (docs/fidelity.md): with γ_S = 0.01 the ring rolls fast an
 values spread (a travelling wave), never falling into the synchronised still state (all motors at
 one value, spread ≈ 0.03); and after a switch of k it rolls the new way within a bound. Their
 unmarked tests are short; the slow ones run the paper's protocols (10-min runs, k switched every
-5 min at γ_S = 0.003), and one runs the fast mode in MuJoCo at a fine step both ways (within 20 % of each other).
+5 min at γ_S = 0.003), and one runs the fast mode in MuJoCo at a fine step both ways (within 20 %
+of each other).
 """
 
 from __future__ import annotations

@@ -50,7 +50,7 @@ def check_metrics_match_series(d: Path) -> dict:
 
 def test_speed_cap_share_counts_the_capped_control_steps(tmp_path: Path) -> None:
     # A cap far below the ring's settling speeds acts at nearly every control step; the tag is the
-    # share per dump, so it lies in [0, 1], and the one of the default cap (10 m/s) stays 0.
+    # share per dump, so it lies in [0, 1] (the default cap's stays 0: test_armband_end_to_end).
     out = tmp_path / "run"
     r = gso_run("robot=armband", "robot.speed_cap=0.001", "duration=1", "log_every=10",
                 f"hydra.run.dir={out}", cwd=tmp_path)
@@ -79,8 +79,7 @@ def test_armband_end_to_end(tmp_path: Path) -> None:
     tags = scalars(out / "tb")
     for tag in ("behaviour/velocity", "motion/v_trailing_10s", "motion/v_trailing_1min", "guidance/gamma",
                 "guidance/k", "motion/abs_omega_z", "motion/speed_cap_share", "motion/closure_gap",
-                "learning/tle",
-                "learning/prediction_error", "learning/norm_C", "learning/norm_A"):
+                "learning/tle", "learning/prediction_error", "learning/norm_C", "learning/norm_A"):
         assert tag in tags, tag
     assert tags["behaviour/velocity"].size == 30  # 300 steps / log_every 10
     assert not tags["motion/speed_cap_share"].any()  # 3 s from rest: the cap never acts

@@ -31,6 +31,8 @@ class RobotLike(Protocol):
     segment_length: float | None
     #: The free floor ``(x_min, x_max, y_min, y_max)`` in the robot's frame, or ``None``.
     arena_bounds: tuple[float, float, float, float] | None
+    #: Per robot [B], the control steps since the last reset at which the speed cap acted.
+    speed_cap_hits: np.ndarray
 
     @property
     def description(self) -> ArmbandDescription | TwoWheeledDescription:

@@ -388,11 +388,9 @@ def _dump(r: _Run, a: int, b: int) -> dict[str, np.ndarray]:
         per_robot["behaviour/rho_vk"] = r.stats.rho()
     if r.stats.grid is not None:
         per_robot["behaviour/area_coverage"] = r.stats.coverage()
-    hits = getattr(r.robot, "speed_cap_hits", None)
-    if hits is not None:  # the share of this dump's control steps at which the speed cap acted
-        hits = np.asarray(hits, dtype=np.int64)
-        per_robot["motion/speed_cap_share"] = (hits - r.cap_hits) / max(b - a, 1)
-        r.cap_hits = hits.copy()
+    hits = r.robot.speed_cap_hits  # the share of this dump's control steps at which the cap acted
+    per_robot["motion/speed_cap_share"] = (hits - r.cap_hits) / max(b - a, 1)
+    r.cap_hits = hits.copy()
     per_robot["motion/closure_gap"] = np.broadcast_to(r.gap_max, (len(r.recs),))
     r.gap_max = 0.0
     diag = {k: val.detach().reshape(-1).numpy() for k, val in r.agent.diagnostics().items()}
