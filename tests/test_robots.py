@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import os
+import re
 
 import numpy as np
 import pytest
@@ -481,60 +482,66 @@ def test_obstacle_layout_seeded() -> None:
 
 
 # ---------------------------------------------------------------- bad input
+def bad_value_message(kwargs: dict, allowed: str) -> str:
+    """The one-line message for a bad value: the key, the allowed values, the value given."""
+    ((name, value),) = kwargs.items()
+    return f"^{re.escape(name)} must .*{re.escape(allowed)}.*, got {re.escape(repr(value))}$"
+
+
 @pytest.mark.parametrize(
-    ("kwargs", "name"),
+    ("kwargs", "allowed"),
     [
-        ({"segments": 2}, "segments"),
-        ({"segments": 13.5}, "segments"),
-        ({"batch_size": 0}, "batch_size"),
-        ({"physics_dt": 0.003}, "physics_dt"),
-        ({"efference_weight": 1.0}, "efference_weight"),
-        ({"sensor_noise": -0.1}, "sensor_noise"),
-        ({"servo_kp": 0.0}, "servo_kp"),
-        ({"speed_cap": -1.0}, "speed_cap"),
-        ({"lane_spacing": 1.0}, "lane_spacing"),
+        ({"segments": 2}, "[3, 128]"),
+        ({"segments": 13.5}, "an integer in [3, 128]"),
+        ({"batch_size": 0}, "[1, 4096]"),
+        ({"physics_dt": 0.003}, "divide control_dt=0.01 into whole substeps"),
+        ({"efference_weight": 1.0}, "[0, 1)"),
+        ({"sensor_noise": -0.1}, "[0.0, 1.0]"),
+        ({"servo_kp": 0.0}, "(0.0, 10000.0]"),
+        ({"speed_cap": -1.0}, "(0.0, 1000.0]"),
+        ({"lane_spacing": 1.0}, "[2.0, 10000.0]"),
     ],
 )
 @pytest.mark.parametrize("engine", ENGINES)
-def test_armband_bad_arguments(kwargs: dict, name: str, engine: str) -> None:
-    with pytest.raises(ValueError, match=name):
+def test_armband_bad_arguments(kwargs: dict, allowed: str, engine: str) -> None:
+    with pytest.raises(ValueError, match=bad_value_message(kwargs, allowed)):
         Armband(engine=engine, **kwargs)
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "name"),
+    ("kwargs", "allowed"),
     [
-        ({"arena": "maze"}, "arena"),
-        ({"arena_size": 0.5}, "arena_size"),
-        ({"n_obstacles": -1}, "n_obstacles"),
-        ({"max_wheel_speed": 0.0}, "max_wheel_speed"),
-        ({"noise": "pink"}, "noise"),
+        ({"arena": "maze"}, "('obstacles', 'plane')"),
+        ({"arena_size": 0.5}, "[2.0, 1000.0]"),
+        ({"n_obstacles": -1}, "[0, 1000]"),
+        ({"max_wheel_speed": 0.0}, "(0.0, 1000.0]"),
+        ({"noise": "pink"}, "'coloured' or 'white'"),
     ],
 )
 @pytest.mark.parametrize("engine", ENGINES)
-def test_twowheeled_bad_arguments(kwargs: dict, name: str, engine: str) -> None:
-    with pytest.raises(ValueError, match=name):
+def test_twowheeled_bad_arguments(kwargs: dict, allowed: str, engine: str) -> None:
+    with pytest.raises(ValueError, match=bad_value_message(kwargs, allowed)):
         TwoWheeled(engine=engine, **kwargs)
 
 
 @pytest.mark.parametrize("engine", ENGINES)
 def test_bad_motor_vectors(engine: str) -> None:
     robot = Armband(engine=engine, segments=5)
-    with pytest.raises(RuntimeError, match="reset"):
+    with pytest.raises(RuntimeError, match=re.escape("call reset(seed) before step(y)")):
         robot.step(np.zeros((1, 5)))
-    with pytest.raises(ValueError, match="seed"):
+    with pytest.raises(ValueError, match="^" + re.escape("seed must be in [0, inf], got -1")):
         robot.reset(seed=-1)
     robot.reset(seed=0)
-    with pytest.raises(ValueError, match="y"):
+    with pytest.raises(ValueError, match="^" + re.escape("y must have shape [1, 5], got [1, 4]")):
         robot.step(np.zeros((1, 4)))
-    with pytest.raises(ValueError, match="NaN"):
+    with pytest.raises(ValueError, match="^y contains NaN or inf"):
         robot.step(np.full((1, 5), np.nan))
     x = robot.step(torch.full((1, 5), 3.0))  # out of range: clipped, accepted
     assert torch.isfinite(x).all()
     robot.close()
     tw = TwoWheeled(engine=engine, arena="plane")
     tw.reset(seed=0)
-    with pytest.raises(ValueError, match="y"):
+    with pytest.raises(ValueError, match="^" + re.escape("y must have shape [1, 2], got [1, 3]")):
         tw.step(np.zeros(3))
     tw.close()
 
