@@ -23,7 +23,7 @@ run: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check gso_torch sims tests benchmarks
 	$(BIN)/mypy
-	$(BIN)/python -m pytest -q -n auto -m "not slow and not benchmark"
+	$(BIN)/python -m pytest -q -n auto -m "not slow"
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto -m slow

@@ -99,13 +99,6 @@ def test_armband_end_to_end(tmp_path: Path) -> None:
     assert f"Plot: {out / 'run.png'}" in r.stdout and "tensorboard --logdir" in r.stdout
 
 
-def _has_twowheeled() -> bool:
-    import sims.robots
-
-    return hasattr(sims.robots, "TwoWheeled")
-
-
-@pytest.mark.skipif(not _has_twowheeled(), reason="sims.robots.TwoWheeled not exported yet")
 def test_twowheeled_end_to_end(tmp_path: Path) -> None:
     out = tmp_path / "run"
     r = gso_run("robot=twowheeled", "controller=sox", "teacher=pairwise", "guidance.gamma=0.01",
