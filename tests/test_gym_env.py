@@ -113,17 +113,42 @@ def test_made_by_id_in_a_fresh_interpreter() -> None:
     assert "pybullet build time" not in r.stderr
 
 
-def test_entry_point_declared() -> None:
-    """pyproject.toml declares register_envs under ``gymnasium.envs``; an install made from it
-    lists the entry point (the installed metadata can be stale: checked where it has one)."""
+#: The ids register_envs registers: name -> (robot, engine).
+WANT_IDS = {
+    "gso/Armband-v0": ("armband", "pybullet"),
+    "gso/TwoWheeled-v0": ("twowheeled", "pybullet"),
+    "gso/MujocoArmband-v0": ("armband", "mujoco"),
+    "gso/MujocoTwoWheeled-v0": ("twowheeled", "mujoco"),
+}
+
+
+@pytest.mark.parametrize("plugin", [False, True])
+def test_entry_point_declared(plugin: bool) -> None:
+    """pyproject.toml declares register_envs under ``gymnasium.envs``; the install (``make
+    install``, editable from pyproject.toml) lists exactly that entry point, and loading and
+    calling it registers every id, as Gymnasium's plugin loader does (inside the ``gso``
+    namespace) and as the import does (outside it)."""
     import tomllib
+    from gymnasium.envs.registration import namespace
 
     eps = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["entry-points"]
     assert eps["gymnasium.envs"] == {"gso": "sims.gym_env:register_envs"}
-    installed = [e for e in importlib.metadata.entry_points(group="gymnasium.envs") if e.name == "gso"]
-    for e in installed:
-        assert e.value == "sims.gym_env:register_envs"
-        assert callable(e.load())
+    (ep,) = [e for e in importlib.metadata.entry_points(group="gymnasium.envs") if e.name == "gso"]
+    assert ep.value == "sims.gym_env:register_envs"
+    assert {name: (robot, engine) for name, robot, engine in ENV_IDS} == WANT_IDS
+    saved = {name: gym.registry.pop(name) for name in WANT_IDS}
+    try:
+        if plugin:
+            with namespace("gso"):
+                ep.load()()
+        else:
+            ep.load()()
+        for name, (robot, engine) in WANT_IDS.items():
+            spec = gym.registry[name]
+            assert spec.entry_point == "sims.gym_env:RobotEnv", name
+            assert spec.kwargs == {"robot": robot, "engine": engine}, name
+    finally:
+        gym.registry.update(saved)
 
 
 def test_rl_loop_smoke() -> None:
