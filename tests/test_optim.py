@@ -83,13 +83,32 @@ def test_joint_clip_scale_and_damping():
 
 
 def test_state_dict_round_trip_and_bad_values():
+    """An optimizer loaded from another's state_dict takes the other's step (its ε, γ and
+    clip), not the one its own arguments would give."""
+
+    def one_step(opt: GuidedHomeokinesis, K: Controller, M: LinearForwardModel, x, xi, yG):
+        opt.zero_grad()
+        time_loop_error(K, M, x, xi).sum().backward()
+        gG = torch.autograd.grad(motor_teaching_error(K, x, yG).sum(), [K.C, K.h])
+        opt.step(guidance_grads=gG)
+        return K.C.detach().clone(), K.h.detach().clone()
+
+    def fresh(**kw):
+        K, M, x, xi, yG = setup()
+        return GuidedHomeokinesis([{"params": [K.C]}, {"params": [K.h]}], **kw), K, M, x, xi, yG
+
+    saved = dict(lr=0.1, gamma=0.5, clip=0.01)
+    opt, *rest = fresh(**saved)
+    want = one_step(opt, *rest)
+    loaded, *rest = fresh(lr=0.5)
+    loaded.load_state_dict(fresh(**saved)[0].state_dict())
+    got = one_step(loaded, *rest)
+    own, *rest = fresh(lr=0.5)
+    other = one_step(own, *rest)
+    for w, g, o in zip(want, got, other, strict=True):
+        assert torch.equal(g, w)
+        assert not torch.allclose(o, w)  # the arguments alone would step elsewhere
     K, *_ = setup()
-    opt = GuidedHomeokinesis([K.C, K.h], lr=0.1, gamma=0.01)
-    opt.step()
-    sd = opt.state_dict()
-    opt2 = GuidedHomeokinesis([K.C, K.h], lr=0.5)
-    opt2.load_state_dict(sd)
-    assert opt2.param_groups[0]["lr"] == 0.1 and opt2.state_dict()["state"][0]["step"] == 1
     for kw, name in [({"lr": -1.0}, "lr"), ({"gamma": -0.1}, "gamma"), ({"clip": 0.0}, "clip"),
                      ({"damping": -1.0}, "damping")]:
         with pytest.raises(ValueError, match=name):
