@@ -8,6 +8,12 @@ Two sources:
 - recorded: :class:`PoseRenderer` draws link poses (``RobotState.link_poses[b]``, one [L, 7] array
   per frame) in a visual-only world built from the robot's description;
   :func:`render_poses` turns a recorded run [T, L, 7] into a GIF or MP4.
+
+The parts a robot needs to draw itself live below it, in :mod:`sims.robots` (the renderer
+imports the robots, never the other way), and are importable from here too:
+:func:`camera_image` (PyBullet's TinyRenderer, :mod:`sims.robots.engines.pybullet`),
+:func:`rasterise_poses` (:mod:`sims.robots.raster`), :func:`view_distance` and
+:func:`default_yaw` (:mod:`sims.robots.geometry`).
 """
 
 from __future__ import annotations
@@ -22,8 +28,10 @@ import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
-from sims.robots.base import quat_to_mats
 from sims.robots.description import ArmbandDescription, TwoWheeledDescription
+from sims.robots.engines.pybullet import camera_image
+from sims.robots.geometry import default_yaw, view_distance
+from sims.robots.raster import rasterise_poses
 
 __all__ = [
     "PoseRenderer",
@@ -38,50 +46,6 @@ __all__ = [
 ]
 
 Description = ArmbandDescription | TwoWheeledDescription
-
-
-def view_distance(description: Description) -> float:
-    """Camera distance that frames the robot, m."""
-    if isinstance(description, ArmbandDescription):
-        return 2.2 * description.circumradius + 2.5
-    return 3.0
-
-
-def default_yaw(description: Description) -> float:
-    """ARMBAND: look along the ring axis (the ring's profile); TWOWHEELED: from behind-left."""
-    return 0.0 if isinstance(description, ArmbandDescription) else 30.0
-
-
-def camera_image(
-    client: BulletClient,
-    target: np.ndarray,
-    distance: float,
-    *,
-    width: int = 320,
-    height: int = 240,
-    yaw: float = 0.0,
-    pitch: float = -20.0,
-) -> np.ndarray:
-    """An RGB frame [H, W, 3] uint8 of ``client``'s world, looking at ``target`` (TinyRenderer)."""
-    view = client.computeViewMatrixFromYawPitchRoll(
-        cameraTargetPosition=[float(t) for t in target],
-        distance=distance,
-        yaw=yaw,
-        pitch=pitch,
-        roll=0.0,
-        upAxisIndex=2,
-    )
-    proj = client.computeProjectionMatrixFOV(
-        fov=60.0, aspect=width / height, nearVal=0.05, farVal=100.0
-    )
-    _, _, rgba, _, _ = client.getCameraImage(
-        width,
-        height,
-        viewMatrix=view,
-        projectionMatrix=proj,
-        renderer=pybullet.ER_TINY_RENDERER,
-    )
-    return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
 
 
 def render_live(
@@ -253,87 +217,3 @@ def render_poses(
     finally:
         r.close()
     return _write_video(frames, path, fps)
-
-
-_BG = np.array([235, 235, 240], dtype=np.uint8)
-
-
-def _fill_quad(img: np.ndarray, quad: np.ndarray, color: tuple[int, int, int]) -> None:
-    """Fill the convex quadrilateral ``quad`` [4, 2] (pixel coordinates, any winding)."""
-    h, w = img.shape[:2]
-    x0, y0 = np.floor(quad.min(axis=0)).astype(int)
-    x1, y1 = np.ceil(quad.max(axis=0)).astype(int)
-    x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w - 1), min(y1, h - 1)
-    if x1 < x0 or y1 < y0:
-        return
-    yy, xx = np.mgrid[y0 : y1 + 1, x0 : x1 + 1]
-    pts = np.stack([xx + 0.5, yy + 0.5], axis=-1)
-    sign = None
-    inside = np.ones(xx.shape, dtype=bool)
-    for k in range(4):
-        a, b = quad[k], quad[(k + 1) % 4]
-        cross = (b[0] - a[0]) * (pts[..., 1] - a[1]) - (b[1] - a[1]) * (pts[..., 0] - a[0])
-        s = np.sign(
-            (b[0] - a[0]) * (quad[(k + 2) % 4][1] - a[1])
-            - (b[1] - a[1]) * (quad[(k + 2) % 4][0] - a[0])
-        )
-        sign = s if s != 0 else (sign or 1.0)
-        inside &= cross * sign >= 0
-    img[y0 : y1 + 1, x0 : x1 + 1][inside] = color
-
-
-def rasterise_poses(
-    description: ArmbandDescription | TwoWheeledDescription,
-    poses: np.ndarray,
-    *,
-    width: int = 320,
-    height: int = 240,
-) -> np.ndarray:
-    """Draw one robot's link poses [L, 7] (xyz + quaternion xyzw) as an RGB frame [H, W, 3].
-
-    ARMBAND: side view (x right, z up) of each plate's length × thickness rectangle, ground line
-    at z = 0. TWOWHEELED: top view (x right, y up) of body and wheels.
-    """
-    poses = np.asarray(poses, dtype=np.float64)
-    img = np.empty((height, width, 3), dtype=np.uint8)
-    img[:] = _BG
-    rot = quat_to_mats(poses[:, 3:])
-    if isinstance(description, ArmbandDescription):
-        p = description.plate
-        half = np.array([[-1, 0, -1], [1, 0, -1], [1, 0, 1], [-1, 0, 1]]) * np.array(
-            [p.length / 2, 0.0, p.thickness / 2]
-        )
-        axes = (0, 2)
-        centre = np.array([poses[:, 0].mean(), description.circumradius])
-        span = 2.6 * description.circumradius + 1.0
-        colors = [(50, 100, 215)] + [(215, 115, 40)] * (len(poses) - 1)
-    else:
-        d = description
-        hl, hw = d.body_length / 2 + d.body_radius, d.body_radius
-        wr, ww = d.wheel.radius, d.wheel.width / 2
-        shapes = [np.array([[-hl, -hw, 0], [hl, -hw, 0], [hl, hw, 0], [-hl, hw, 0]])]
-        shapes += [np.array([[-wr, -ww, 0], [wr, -ww, 0], [wr, ww, 0], [-wr, ww, 0]])] * 2
-        axes = (0, 1)
-        centre = poses[0, :2]
-        span = 3.0
-        colors = [(50, 125, 230), (40, 40, 40), (40, 40, 40)]
-    scale = min(width, height) / span
-
-    def to_px(xy: np.ndarray) -> np.ndarray:
-        return np.stack(
-            [
-                (xy[:, 0] - centre[0]) * scale + width / 2,
-                height / 2 - (xy[:, 1] - centre[1]) * scale,
-            ],
-            axis=1,
-        )
-
-    if isinstance(description, ArmbandDescription):
-        gy = int(round(height / 2 + centre[1] * scale))
-        if 0 <= gy < height:
-            img[gy:, :] = (150, 150, 155)
-    for i in range(len(poses)):
-        local = half if isinstance(description, ArmbandDescription) else shapes[i]
-        world = poses[i, :3] + local @ rot[i].T
-        _fill_quad(img, to_px(world[:, axes]), colors[i])
-    return img

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import check_float, check_int
+from .checks import check_float, check_int
 
 __all__ = ["ARENAS", "ArenaSpec", "Obstacle", "obstacle_layout", "arena_spec", "arena_boxes", "Box"]
 

@@ -11,17 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import (
-    BatchedRobot,
-    RobotState,
-    check_float,
-    check_int,
-    check_wiring,
-    physics_spec,
-    quat_to_mats,
-)
+from .base import BatchedRobot, RobotState, check_wiring, physics_spec
+from .checks import check_float, check_int
 from .description import ArmbandDescription, armband_description
 from .engines import Links, check_engine
+from .geometry import quat_to_mats
 
 __all__ = ["Armband", "auto_physics_dt", "STIFFNESS_STEP_LIMIT", "STIFFNESS"]
 

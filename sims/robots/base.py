@@ -1,19 +1,23 @@
-"""What every robot shares, in every engine: :class:`RobotState`, the input checks, and
-:class:`BatchedRobot` (reset, step, state, snapshot, wiring, seeding, frames) over an engine
-backend (:mod:`sims.robots.engines`)."""
+"""What every robot shares, in every engine: :class:`RobotState`, the checks of the physics and
+wiring arguments, and :class:`BatchedRobot` (reset, step, state, snapshot, wiring, seeding, frames)
+over an engine backend (:mod:`sims.robots.engines`). The generic checks are in
+:mod:`sims.robots.checks`, the quaternion and camera geometry in :mod:`sims.robots.geometry`
+(``check_int``, ``check_float`` and ``quat_to_mats`` are importable from here too)."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
+from .checks import check_float, check_int
 from .description import PhysicsSpec, WiringSpec
 from .engines import Links
+from .geometry import default_yaw, quat_to_mats, view_distance
 from .io import check_motors, wire_sensors
+from .raster import rasterise_poses
 
 if TYPE_CHECKING:
     from .arena import ArenaSpec
@@ -53,30 +57,6 @@ class RobotState:
     closure_gap: np.ndarray
 
 
-def check_int(name: str, value: Any, low: int, high: int | None = None) -> int:
-    """Return ``value`` as int or raise ValueError naming ``name`` and the allowed range."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name} must be an integer in [{low}, {high or 'inf'}], got {value!r}")
-    if value < low or (high is not None and value > high):
-        raise ValueError(f"{name} must be in [{low}, {high or 'inf'}], got {value}")
-    return int(value)
-
-
-def check_float(
-    name: str, value: Any, low: float, high: float = math.inf, *, low_open: bool = False
-) -> float:
-    """Return ``value`` as float or raise ValueError naming ``name`` and the allowed range."""
-    try:
-        f = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number in [{low}, {high}], got {value!r}") from None
-    bad_low = f <= low if low_open else f < low
-    if not math.isfinite(f) or bad_low or f > high:
-        lo = "(" if low_open else "["
-        raise ValueError(f"{name} must be in {lo}{low}, {high}], got {value!r}")
-    return f
-
-
 def check_physics_dt(physics_dt: Any, control_dt: float = CONTROL_DT) -> float:
     """Validate a physics step: positive and dividing the control step into whole substeps."""
     dt = check_float("physics_dt", physics_dt, 0.0, control_dt, low_open=True)
@@ -113,34 +93,6 @@ def physics_spec(
         if speed_cap is None
         else check_float("speed_cap", speed_cap, 0.0, 1000.0, low_open=True),
     )
-
-
-def _quat_basis() -> np.ndarray:
-    """C [16, 9] with ``R.flat = (q ⊗ q).flat @ C`` for a unit quaternion q = (x, y, z, w)."""
-    c = np.zeros((4, 4, 3, 3))
-    x, y, z, w = range(4)
-    for i, sign in ((x, 1), (y, -1), (z, -1), (w, 1)):
-        c[i, i, 0, 0] = sign
-    for i, sign in ((x, -1), (y, 1), (z, -1), (w, 1)):
-        c[i, i, 1, 1] = sign
-    for i, sign in ((x, -1), (y, -1), (z, 1), (w, 1)):
-        c[i, i, 2, 2] = sign
-    for (a, b), (i, j), sign in (
-        ((x, y), (0, 1), 1), ((z, w), (0, 1), -1), ((x, z), (0, 2), 1), ((y, w), (0, 2), 1),
-        ((x, y), (1, 0), 1), ((z, w), (1, 0), 1), ((y, z), (1, 2), 1), ((x, w), (1, 2), -1),
-        ((x, z), (2, 0), 1), ((y, w), (2, 0), -1), ((y, z), (2, 1), 1), ((x, w), (2, 1), 1),
-    ):
-        c[a, b, i, j] = c[b, a, i, j] = sign
-    return c.reshape(16, 9)
-
-
-_QUAT_BASIS = _quat_basis()
-
-
-def quat_to_mats(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices [..., 3, 3] of unit quaternions [..., 4] (xyzw), one matrix product."""
-    outer = (q[..., :, None] * q[..., None, :]).reshape(q.shape[:-1] + (16,))
-    return (outer @ _QUAT_BASIS).reshape(q.shape[:-1] + (3, 3))
 
 
 class BatchedRobot:
@@ -343,13 +295,11 @@ class BatchedRobot:
         """An RGB frame [H, W, 3] uint8 of robot ``b`` in its world, camera on its centre of mass.
 
         The engine draws it where it can; otherwise (MuJoCo without OpenGL) the link poses are
-        drawn flat (:func:`sims.render.rasterise_poses`; ``render_backend`` reads ``"raster"``).
+        drawn flat (:func:`sims.robots.raster.rasterise_poses`; ``render_backend`` reads ``"raster"``).
 
         Raises:
             ValueError: If ``b`` is not a robot of the batch or the size is not 16 … 640 × 16 … 480.
         """
-        from sims.render import default_yaw, rasterise_poses, view_distance
-
         if isinstance(b, bool) or not isinstance(b, (int, np.integer)) or not 0 <= b < self.batch_size:
             raise ValueError(f"b must be an integer in [0, {self.batch_size}), got {b!r}")
         if not (16 <= int(width) <= 640 and 16 <= int(height) <= 480):

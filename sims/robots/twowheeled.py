@@ -10,16 +10,11 @@ from __future__ import annotations
 import numpy as np
 
 from .arena import ArenaSpec, arena_spec
-from .base import (
-    BatchedRobot,
-    RobotState,
-    check_float,
-    check_wiring,
-    physics_spec,
-    quat_to_mats,
-)
+from .base import BatchedRobot, RobotState, check_wiring, physics_spec
+from .checks import check_float
 from .description import TwoWheeledDescription, WheelSpec, twowheeled_description
 from .engines import Links
+from .geometry import quat_to_mats
 
 __all__ = ["TwoWheeled"]
 

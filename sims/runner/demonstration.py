@@ -35,7 +35,8 @@ from gso_torch.teachers import (
     Teacher,
     cross_motor_permutation,
 )
-from sims.robots.base import BatchedRobot, quat_to_mats
+from sims.robots.base import BatchedRobot
+from sims.robots.geometry import quat_to_mats
 
 from .recorder import Recorder, write_json, write_npz
 

@@ -28,7 +28,7 @@ from ..arena import ArenaSpec, arena_boxes
 from ..description import ArmbandDescription, TwoWheeledDescription
 from . import Links, World
 
-__all__ = ["Backend", "build_arena"]
+__all__ = ["Backend", "build_arena", "camera_image"]
 
 _ALL = 0x7FFFFFFF
 
@@ -52,6 +52,38 @@ def build_arena(client: BulletClient, spec: ArenaSpec, offset: tuple[float, floa
         client.setCollisionFilterGroupMask(body, -1, 1, _ALL)
         ids.append(body)
     return ids
+
+
+def camera_image(
+    client: BulletClient,
+    target: np.ndarray,
+    distance: float,
+    *,
+    width: int = 320,
+    height: int = 240,
+    yaw: float = 0.0,
+    pitch: float = -20.0,
+) -> np.ndarray:
+    """An RGB frame [H, W, 3] uint8 of ``client``'s world, looking at ``target`` (TinyRenderer)."""
+    view = client.computeViewMatrixFromYawPitchRoll(
+        cameraTargetPosition=[float(t) for t in target],
+        distance=distance,
+        yaw=yaw,
+        pitch=pitch,
+        roll=0.0,
+        upAxisIndex=2,
+    )
+    proj = client.computeProjectionMatrixFOV(
+        fov=60.0, aspect=width / height, nearVal=0.05, farVal=100.0
+    )
+    _, _, rgba, _, _ = client.getCameraImage(
+        width,
+        height,
+        viewMatrix=view,
+        projectionMatrix=proj,
+        renderer=pybullet.ER_TINY_RENDERER,
+    )
+    return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
 
 
 class Backend:
@@ -359,8 +391,6 @@ class Backend:
         self, target: np.ndarray, distance: float, width: int, height: int, yaw: float, pitch: float
     ) -> np.ndarray | None:
         """TinyRenderer frame of the world (PyBullet's yaw convention)."""
-        from sims.render import camera_image
-
         self.render_backend = "pybullet"
         return camera_image(self.client, target, distance, width=width, height=height, yaw=yaw, pitch=pitch)
 
