@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import torch
@@ -62,12 +64,26 @@ def test_nonfinite_sensor_raises_or_holds(n, m, bad, where):
     assert torch.isfinite(y).all() and int(agent.nonfinite_count.sum()) == 1
 
 
-@settings(max_examples=25, deadline=None)
-@given(st.integers(1, 5), st.integers(1, 5), st.lists(st.integers(1, 6), min_size=1, max_size=3))
-def test_wrong_shapes_raise_value_error(n, m, shape):
-    agent = SeMoX(n, m, batch_size=2)
-    if shape in ([n], [2, n]):
-        agent.step(torch.zeros(shape, dtype=torch.float64)) if shape == [2, n] else None
-        return
-    with pytest.raises(ValueError, match="x "):
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 5), st.integers(1, 5), st.sampled_from([1, 2]),
+       st.lists(st.integers(1, 6), min_size=1, max_size=3), st.integers(0, 2**31 - 1))
+def test_valid_shapes_step_and_wrong_shapes_raise(n, m, B, shape, seed):
+    """[B, n] gives [B, m] motors (and, for one robot, [n] gives the same motors as [m]); any
+    other shape is refused with a message that names the shapes allowed and the shape given."""
+    xs = torch.as_tensor(np.random.default_rng(seed).uniform(-1, 1, (3, B, n)))
+    agent, unbatched = SeMoX(n, m, batch_size=B), SeMoX(n, m, batch_size=B)
+    for x in xs:
+        y = agent.step(x)
+        assert y.shape == (B, m) and torch.isfinite(y).all() and y.abs().max() <= 1.0
+        if B == 1:
+            y1 = unbatched.step(x[0])
+            assert y1.shape == (m,) and torch.equal(y1, y[0])
+    if shape == [B, n] or (B == 1 and shape == [n]):
+        return  # valid: stepped above
+    if shape[-1] == n and len(shape) <= 2:
+        given = shape[0] if len(shape) == 2 else 1
+        want = f"x has batch size {given} but the agent was built for {B} robots"
+    else:
+        want = f"x must have shape [{n}] or [B, {n}], got {shape}"
+    with pytest.raises(ValueError, match="^" + re.escape(want)):
         agent.step(torch.zeros(shape, dtype=torch.float64))
