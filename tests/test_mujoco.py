@@ -202,6 +202,10 @@ def test_rendered_frames_not_blank() -> None:
 
 
 def test_metrics_on_mujoco_states() -> None:
+    """The measures on MuJoCo's states: the forward wave rolls the ring forward, tts is the start
+    of the first window whose mean exceeds the threshold (found here by hand); the wheeled
+    robot's 2-s arc covers the boxes its centre passed through (counted here by hand), as many
+    as on PyBullet to 15 %."""
     from sims.metrics import area_coverage, mean_velocity, time_to_start
 
     robot = MujocoArmband(segments=13)
@@ -211,17 +215,37 @@ def test_metrics_on_mujoco_states() -> None:
         robot.step(wave(13, t, 0.5, FORWARD_WAVE_D)[None])
         vs.append(robot.state().v[0])
     v = np.array(vs)
-    assert mean_velocity(v) > 0.5
-    assert time_to_start(v, 0.01, 1.0, threshold=0.2, window_s=2.0) is not None
+    assert mean_velocity(v) == pytest.approx(v.mean()) and v.mean() > 0.5
+    # the wave drives the ring from the first step: at 0.2 m/s over 2 s it has started at once,
+    # it takes 0.2-0.6 s to exceed 1.5 m/s over 0.5 s, and it never rolls backward
+    assert time_to_start(v, 0.01, 1.0, threshold=0.2, window_s=2.0) == 0.0
+    tts = time_to_start(v, 0.01, 1.0, threshold=1.5, window_s=0.5)
+    window_means = np.convolve(v, np.ones(50) / 50, mode="valid")  # [i]: the mean over [i, i + 50)
+    first = int(np.flatnonzero(window_means > 1.5)[0])
+    assert tts == pytest.approx(first * 0.01) and 0.2 < tts < 0.6
+    assert time_to_start(v, 0.01, -1.0, threshold=0.2, window_s=2.0) is None
     robot.close()
-    tw = MujocoTwoWheeled(arena="obstacles")
-    tw.reset(seed=0)
-    xy = []
-    for _ in range(200):
-        tw.step(np.array([[0.6, 0.4]]))
-        xy.append(tw.state().com[0, :2])
-    assert area_coverage is not None and np.ptp(np.array(xy), axis=0).max() > 0.5
-    tw.close()
+    coverage = {}
+    for engine in ("mujoco", "pybullet"):
+        tw = TwoWheeled(engine=engine, arena="obstacles")
+        tw.reset(seed=0)
+        xy = []
+        for _ in range(200):
+            tw.step(np.array([[0.6, 0.4]]))
+            xy.append(tw.state().com[0, :2].copy())
+        x0, x1, y0, y1 = tw.arena_bounds
+        tw.close()
+        xy = np.array(xy)
+        box = (x1 - x0) / 300
+        cells = {(int((x - x0) // box), int((y - y0) // box)) for x, y in xy}
+        coverage[engine] = area_coverage(xy, (x0, x1), (y0, y1))
+        assert coverage[engine] == pytest.approx(100.0 * len(cells) / 300**2)
+        path = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+        assert 2.0 < path < 3.0  # 2 s at (0.6 + 0.4) / 2 · 3 m/s = 1.5 m/s, less the start
+        # a continuous path visits at least one box per box width it spans, and the samples
+        # (1.5 cm apart, the boxes 3.3 cm) at most one new box each
+        assert np.ptp(xy, axis=0).max() / box <= len(cells) <= len(xy)
+    assert coverage["mujoco"] == pytest.approx(coverage["pybullet"], rel=0.15)
 
 
 def test_missing_mujoco_says_how_to_install(monkeypatch) -> None:
