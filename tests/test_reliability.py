@@ -13,6 +13,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +25,14 @@ from hydra.core.config_store import ConfigStore
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 import sims.runner.cli as R
-from sims.runner.checkpoint import ResumeError
+from sims.runner.checkpoint import (
+    CHECKPOINT,
+    PREVIOUS,
+    ResumeError,
+    load_checkpoint,
+    load_newest,
+    write_checkpoint,
+)
 from sims.runner.config import ConfigError, validate
 
 REPO = Path(__file__).resolve().parent.parent
@@ -177,7 +185,7 @@ def test_resume_checks_config_and_replay(tmp_path, monkeypatch) -> None:
         R.run(cfg(*BASE, "seed=5", "resume=true"), tmp_path)
     ck = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
     ck["x"] = ck["x"] + 1e-12  # a replay that does not reproduce the stored sensors
-    torch.save(ck, tmp_path / "checkpoint.pt")
+    write_checkpoint(tmp_path / "checkpoint.pt", ck)  # a valid checksum: only the replay can tell
     with pytest.raises(ResumeError, match="did not reproduce"):
         R.run(cfg(*BASE, "resume=true"), tmp_path)
 
@@ -214,6 +222,105 @@ def test_armband_interrupted_and_resumed_is_bitwise(tmp_path, monkeypatch) -> No
     monkeypatch.setattr(R, "build", orig)
     R.run(cfg(*args, "resume=true"), tmp_path / "run")
     assert_same_run(tmp_path / "ref", tmp_path / "run")
+
+
+# ------------------------------------------------------------------ damaged and foreign checkpoints
+
+
+def damage(path: Path, where: str) -> None:
+    """Overwrite 4 bytes of a checkpoint: in the zip's first header (``zip``: torch.load fails) or
+    in the middle of its largest tensor's bytes (``tensor``: torch.load does not notice)."""
+    data = bytearray(path.read_bytes())
+    with zipfile.ZipFile(path) as z:
+        rec = max((i for i in z.infolist() if "/data/" in i.filename), key=lambda i: i.file_size)
+    h = rec.header_offset
+    name_len, extra_len = (int.from_bytes(data[h + o:h + o + 2], "little") for o in (26, 28))
+    off = 0 if where == "zip" else h + 30 + name_len + extra_len + rec.file_size // 2
+    data[off:off + 4] = bytes(b ^ 0xFF for b in data[off:off + 4])
+    path.write_bytes(bytes(data))
+
+
+@pytest.mark.parametrize("where", ["zip", "tensor"])
+def test_damaged_newest_checkpoint_resumes_from_the_previous_bitwise(tmp_path, monkeypatch, capsys,
+                                                                     where) -> None:
+    ref, run = tmp_path / "ref", tmp_path / "run"
+    R.run(cfg(*BASE, "batch_size=2"), ref)
+    assert not (ref / PREVIOUS).exists()  # a completed run keeps no previous checkpoint
+    kill_at(monkeypatch, 237)
+    R.run(cfg(*BASE, "batch_size=2"), run)
+    monkeypatch.delenv("GSO_TEST_KILL_STEP")
+    assert load_checkpoint(run / CHECKPOINT)["step"] == 237  # written at the interruption
+    assert load_checkpoint(run / PREVIOUS)["step"] == 200  # the last periodic one before it
+    damage(run / CHECKPOINT, where)
+    if where == "tensor":
+        torch.load(run / CHECKPOINT, weights_only=False)  # torch alone would resume a wrong state
+    capsys.readouterr()
+    R.run(cfg(*BASE, "batch_size=2", "resume=true"), run)
+    out = capsys.readouterr().out
+    assert f"resuming {run} from t=2.00s of {PREVIOUS}, the newest readable: {run / CHECKPOINT} " \
+        "is unreadable (" in out
+    for b in range(2):
+        assert_same_run(ref / f"b{b}", run / f"b{b}")  # series and TensorBoard cut back to step 200
+    assert (run / (CHECKPOINT + ".unreadable")).is_file()  # kept to look at, out of the rotation
+
+
+def test_rotation_keeps_a_readable_checkpoint_and_names_both_when_none_is(tmp_path) -> None:
+    ck = tmp_path / CHECKPOINT
+    for step in (1, 2):
+        write_checkpoint(ck, {"step": step, "agent": {"C": torch.full((4, 4), float(step))},
+                              "x": np.full((2, 3), step, dtype=np.float64)})
+    assert load_checkpoint(ck)["step"] == 2 and load_checkpoint(tmp_path / PREVIOUS)["step"] == 1
+    assert load_newest(tmp_path)["file"] == str(ck)
+    os.replace(ck, tmp_path / "saved")  # a kill between the two renames: only the previous is left
+    assert load_newest(tmp_path)["step"] == 1
+    os.replace(tmp_path / "saved", ck)
+    damage(ck, "tensor")
+    damage(tmp_path / PREVIOUS, "zip")
+    with pytest.raises(ResumeError) as e:
+        load_newest(tmp_path)
+    msg = str(e.value)
+    assert "\n" not in msg and msg.startswith("gso-run: cannot resume: no readable checkpoint: ")
+    assert f"{ck} is unreadable (its content does not match its checksum (damaged))" in msg
+    assert f"{tmp_path / PREVIOUS} is unreadable (" in msg
+
+
+class Planted:
+    """A foreign object: unpickling it calls ``call(arg)``, which writes ``marker``."""
+
+    def __init__(self, how: str, marker: Path) -> None:
+        self.how, self.marker = how, marker
+
+    def __reduce__(self):
+        if self.how == "os.system":
+            return os.system, (f"touch '{self.marker}'",)
+        return exec, (f"open({str(self.marker)!r}, 'w').close()",)
+
+
+@pytest.mark.parametrize("how", ["os.system", "exec"])
+def test_checkpoint_with_a_foreign_object_is_refused_and_nothing_runs(tmp_path, monkeypatch, capsys,
+                                                                      how) -> None:
+    run, marker = tmp_path / "run", tmp_path / "marker"
+    kill_at(monkeypatch, 120)
+    R.run(cfg(*BASE), run)
+    monkeypatch.delenv("GSO_TEST_KILL_STEP")
+    good = (run / PREVIOUS).read_bytes()
+    for name in (CHECKPOINT, PREVIOUS):
+        ck = torch.load(run / name, weights_only=False)
+        ck["planted"] = Planted(how, marker)
+        write_checkpoint(run / name, ck, keep_previous=False)  # even with a valid checksum
+    with pytest.raises(ResumeError) as e:
+        R.run(cfg(*BASE, "resume=true"), run)
+    msg = str(e.value)
+    assert "\n" not in msg and f"{run / CHECKPOINT} is unreadable (it holds a pickled object that " \
+        "is not part of a checkpoint (" in msg and f"{run / PREVIOUS} is unreadable (" in msg
+    assert "refused by torch.load(weights_only=True) and not built" in msg
+    assert not marker.exists()
+    (run / PREVIOUS).write_bytes(good)  # one good checkpoint left: the run resumes from it
+    capsys.readouterr()
+    R.run(cfg(*BASE, "resume=true"), run)
+    assert f"of {PREVIOUS}, the newest readable" in capsys.readouterr().out
+    assert json.loads((run / "metrics.json").read_text())["status"] == "completed"
+    assert not marker.exists()
 
 
 # ------------------------------------------------------------------ subprocess: SIGKILL, sweeps

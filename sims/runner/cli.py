@@ -248,7 +248,7 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         if done is not None:
             print(f"gso-run: {run_dir} already completed (status: {done}); nothing to do")
             return json.loads((run_dirs[0] / "metrics.json").read_text())
-        if (run_dir / _ck.CHECKPOINT).is_file():
+        if _ck.checkpoint_files(run_dir):
             resume = _load_resume(cfg, run_dir)
     _ck.check_output_dir(run_dir, float(cfg.faults.min_free_mb))
     run_cfgs = _run_configs(cfg, B)
@@ -276,8 +276,10 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         faults=_faults(cfg),
     )
     if resume is not None:
-        log.info("resuming %s from step %d (t=%.2fs)", run_dir, resume["step"], resume["sim_seconds"])
+        log.info("resuming %s from step %d (t=%.2fs) of %s", run_dir, resume["step"],
+                 resume["sim_seconds"], _ck.resume_note(resume))
         print(f"gso-run: resuming {run_dir} from t={resume['sim_seconds']:.2f}s "
+              f"of {_ck.resume_note(resume)} "
               f"(replaying {resume['step']} recorded motor steps first)")
     log.info("run dir %s: %d robot(s), %.0f simulated s", run_dir, B, spec.duration)
     try:
@@ -303,9 +305,9 @@ def _faults(cfg: DictConfig) -> FaultBounds:
 
 def _load_resume(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """The checkpoint of ``run_dir``, checked against ``cfg`` (same config but resume/progress)."""
-    ck = _ck.load_checkpoint(run_dir / _ck.CHECKPOINT)
+    ck = _ck.load_newest(run_dir)  # the newest readable of checkpoint.pt, checkpoint.prev.pt
     if ck.get("series") is None or ck.get("x") is None:
-        raise _ck.ResumeError(f"gso-run: cannot resume: {run_dir / _ck.CHECKPOINT} holds no resume "
+        raise _ck.ResumeError(f"gso-run: cannot resume: {ck['file']} holds no resume "
                               "data (a completed run's, or an older gso-run's); start the run again")
     old = ck.get("config") or {}
     new = _container(cfg)

@@ -37,6 +37,7 @@ from .checkpoint import (
     CHECKPOINT,
     LAST_GOOD,
     MOTORS,
+    PREVIOUS,
     MotorLog,
     ResumeError,
     rng_state,
@@ -517,6 +518,7 @@ def _finish(r: _Run, signum: int | None) -> None:
         r.recs[b].close()
     if all(st == "completed" for st in s.status):
         (spec.checkpoint_dir / MOTORS).unlink(missing_ok=True)  # only needed to resume
+        (spec.checkpoint_dir / PREVIOUS).unlink(missing_ok=True)  # needs the motor log
         s.remove()
 
 
