@@ -229,14 +229,19 @@ def test_armband_interrupted_and_resumed_is_bitwise(tmp_path, monkeypatch) -> No
 
 def damage(path: Path, where: str) -> None:
     """Overwrite 4 bytes of a checkpoint: in the zip's first header (``zip``: torch.load fails) or
-    in the middle of its largest tensor's bytes (``tensor``: torch.load does not notice)."""
+    in the middle of each tensor's bytes (``tensor``: torch.load does not notice)."""
     data = bytearray(path.read_bytes())
     with zipfile.ZipFile(path) as z:
-        rec = max((i for i in z.infolist() if "/data/" in i.filename), key=lambda i: i.file_size)
-    h = rec.header_offset
-    name_len, extra_len = (int.from_bytes(data[h + o:h + o + 2], "little") for o in (26, 28))
-    off = 0 if where == "zip" else h + 30 + name_len + extra_len + rec.file_size // 2
-    data[off:off + 4] = bytes(b ^ 0xFF for b in data[off:off + 4])
+        recs = [i for i in z.infolist() if "/data/" in i.filename and i.file_size >= 4]
+    offsets = [0]
+    if where == "tensor":
+        offsets = []
+        for rec in recs:
+            h = rec.header_offset
+            name_len, extra_len = (int.from_bytes(data[h + o:h + o + 2], "little") for o in (26, 28))
+            offsets.append(h + 30 + name_len + extra_len + (rec.file_size - 4) // 2)
+    for off in offsets:
+        data[off:off + 4] = bytes(b ^ 0xFF for b in data[off:off + 4])
     path.write_bytes(bytes(data))
 
 
