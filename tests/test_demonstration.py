@@ -45,6 +45,37 @@ def test_lagged_correlations_are_pearson() -> None:
     assert corr[1, 0] == pytest.approx(np.corrcoef(x[2:, 1], x[:-2, 0])[0, 1])
 
 
+def relay(perm: list[int], a: float = 0.8, T: int = 20000, seed: int = 0) -> np.ndarray:
+    """x_i(t) = a x_{perm[i]}(t − 1) + e_i(t), e white: each sensor repeats its source one step
+    later. Stationary, all channels of variance 1 / (1 − a²); closed form of the lagged
+    correlations: corr(x_i(t), x_j(t − 1)) = a where j = perm[i], else 0."""
+    e = np.random.default_rng(seed).standard_normal((T, len(perm)))
+    x = np.zeros_like(e)
+    for t in range(1, T):
+        x[t] = a * x[t - 1, perm] + e[t]
+    return x[100:]  # past the start
+
+
+@pytest.mark.parametrize("perm", [[3, 0, 4, 1, 2], [2, 3, 4, 5, 6, 0, 1], [1, 0, 3, 2]])
+def test_a_relay_gives_its_permutation(perm: list[int]) -> None:
+    x = relay(perm)
+    n = len(perm)
+    want = np.zeros((n, n))
+    want[np.arange(n), perm] = 0.8
+    np.testing.assert_allclose(lagged_correlations(x, 1), want, atol=0.03)
+    assert derive_coupling(x, 1, estimator="argmax").perm == perm
+    s = perm[0]
+    circulant = perm == [(i + s) % n for i in range(n)]
+    c = derive_coupling(x, 1)
+    if circulant:
+        assert c.shift == s and c.perm == perm
+        assert c.shift_scores[s] == pytest.approx(0.8, abs=0.03)
+    else:  # no one shift explains it: the scores are the mean of its 1-of-n entries per shift
+        np.testing.assert_allclose(c.shift_scores, [0.8 * np.mean([(i + t) % n == perm[i]
+                                                                   for i in range(n)])
+                                                    for t in range(n)], atol=0.03)
+
+
 def test_no_motion_is_a_clear_error() -> None:
     still = 0.3 + 0.001 * np.random.default_rng(0).standard_normal((400, 5))
     with pytest.raises(DemonstrationError, match="too little motion"):
@@ -53,18 +84,34 @@ def test_no_motion_is_a_clear_error() -> None:
         derive_coupling(wave(5, 1, T=5), 1)
 
 
-def test_demonstration_run_derives_a_coupling_and_runs_the_guided_phase(tmp_path) -> None:
-    m = R.run(cfg(*SMALL), tmp_path)
+def shift_by_hand(x: np.ndarray, lag: int) -> int:
+    """The circulant estimator written out: the s ≠ 0 maximising mean_i corr(x_i(t), x_{i+s}(t − lag))."""
+    n = x.shape[1]
+    score = {s: np.mean([np.corrcoef(x[lag:, i], x[:-lag, (i + s) % n])[0, 1] for i in range(n)])
+             for s in range(1, n)}
+    return max(score, key=score.__getitem__)
+
+
+# ARMBAND m = 13 pushed 1 s (docs/demonstration.md, "A poor demonstration": still the right π)
+PUSHED = ("experiment=demonstration", "robot.segments=13", "demonstration.duration=1", "duration=1",
+          "figure_every=0", "progress=false", "seed=2")
+
+
+@pytest.mark.parametrize(("direction", "k"), [(1, 1), (-1, 0)])
+def test_demonstration_run_derives_a_coupling_and_runs_the_guided_phase(tmp_path, direction,
+                                                                       k) -> None:
+    """Pushed forward the ring shows the paper's k = 1 permutation (s = 7), backward k = 0 (s = 6):
+    the mode-2 deformation puts s = 6 and 7 close, the direction is in which one wins."""
+    m = R.run(cfg(*PUSHED, f"demonstration.direction={direction}"), tmp_path)
     d = m["demonstration"]
-    assert d["mean_v"] > 0.1  # the push rolled the ring the demonstrated way
+    assert direction * d["mean_v"] > 0.1  # the push rolled the ring the demonstrated way
     z = np.load(tmp_path / "demonstration.npz")
-    assert z["x"].shape == (300, 1, 6) and z["corr"].shape == (6, 6)
+    assert z["x"].shape == (100, 1, 13) and z["corr"].shape == (13, 13)
     assert np.ptp(z["x"]) > 0.1  # real recorded sensors, not zeros
-    perm = derive_coupling(z["x"][:, 0], 1).perm
-    assert d["perm"] == perm == list(z["perm"])
-    assert d["k_equivalent"] in (None, -1, 0, 1)
-    if d["k_equivalent"] is not None:
-        assert cross_motor_permutation(6, d["k_equivalent"]) == perm
+    s = shift_by_hand(z["x"][:, 0], 1)
+    assert s == 6 + k and d["shift"] == s and d["k_equivalent"] == k
+    assert d["perm"] == list(z["perm"]) == [(i + s) % 13 for i in range(13)]
+    assert cross_motor_permutation(13, k) == d["perm"]
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved["mean_v_guided"] == saved["mean_v"] and saved["steps"] == 100  # phase 2 ran
     acc = EventAccumulator(str(tmp_path / "tb"), size_guidance={"scalars": 0, "images": 0})
