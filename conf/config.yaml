@@ -15,7 +15,7 @@ duration: 60.0          # simulated seconds
 seed: 0
 batch_size: 1           # robots per process (one batched agent); robot i gets seed + i
 guidance:
-  gamma: 0.0            # guidance factor γ (γ_S for ARMBAND); >= 0
+  gamma: ${gso_gamma_start:${guidance.adapt}}   # guidance factor γ (γ_S for ARMBAND), >= 0; not given: 0 (0.003 with guidance.adapt=true)
   gammas: null          # per-robot γ of a batched run (length batch_size)
 log_every: 10           # control steps per TensorBoard dump (0.1 s)
 figure_every: 60.0      # simulated s between figures (C heat map, trajectory)

@@ -18,6 +18,7 @@ onto the controllers' arguments.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 import os
 import shutil
@@ -27,8 +28,9 @@ from typing import Any
 
 from hydra.core.config_store import ConfigStore
 from hydra.errors import CompactHydraException
-from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf import II, MISSING, DictConfig, OmegaConf
 
+from gso_torch.adaptive import AdaptiveGamma
 from gso_torch.agent import NONFINITE_POLICIES
 from gso_torch.teachers import K_VALUES
 from sims.robots import configs as robot_configs
@@ -95,8 +97,9 @@ class AdaptiveGammaConfig:
 class GuidanceConfig:
     """Strength of the guidance (the paper's γ, γ_S)."""
 
-    gamma: float = 0.0
-    """Guidance factor γ >= 0, shared by all robots of the batch (with ``adapt``: γ's start)."""
+    gamma: float = II("gso_gamma_start:${guidance.adapt}")
+    """Guidance factor γ >= 0, shared by all robots of the batch (with ``adapt``: γ's start).
+    Not given: 0, or with ``adapt`` :data:`ADAPT_GAMMA_START` (``AdaptiveGamma``'s gamma0)."""
     gammas: list[float] | None = None
     """Optional per-robot γ for a batched run (length batch_size); overrides ``gamma``."""
     adapt: bool = False
@@ -335,6 +338,14 @@ class CrossSensorTeacherConfig:
 
 # --------------------------------------------------------------------------- validation
 
+#: γ's start value of ``guidance.adapt=true`` without ``guidance.gamma``: the default ``gamma0``
+#: of :class:`gso_torch.adaptive.AdaptiveGamma` (docs/adaptive_gamma.md).
+ADAPT_GAMMA_START: float = inspect.signature(AdaptiveGamma).parameters["gamma0"].default
+
+#: The teachers' θ: |value| >= θ engages the coupling; the motor values lie in (−1, 1), so a θ
+#: of 1 or more would never engage it.
+THRESHOLD_ALLOWED = "a number in [0, 1) (|value| >= θ engages the coupling; from 1 on it never does)"
+
 #: Largest ``measures.coverage_boxes`` (the visited-box grid is boxes² bytes per robot).
 MAX_COVERAGE_BOXES = 3000
 
@@ -513,8 +524,8 @@ def _check_demonstration(d: DictConfig, batch_size: int) -> None:
         _fail("demonstration.min_activity", d.min_activity, "a finite number >= 0")
     if d.teach_space not in ("sensor", "motor"):
         _fail("demonstration.teach_space", d.teach_space, "sensor or motor")
-    if not _number(d.threshold) or d.threshold < 0:
-        _fail("demonstration.threshold", d.threshold, "a finite number >= 0")
+    if not _number(d.threshold) or not 0 <= d.threshold < 1:
+        _fail("demonstration.threshold", d.threshold, THRESHOLD_ALLOWED)
     if batch_size != 1:
         _fail("batch_size", batch_size, "1 with experiment=demonstration")
 
@@ -557,8 +568,8 @@ def _check_teacher(t: DictConfig, segments: int | None) -> None:
         if t.connections < 0 or (segments is not None and t.connections > segments):
             allowed = f"null (all) or 0 … {segments}" if segments is not None else "null or >= 0"
             _fail("teacher.connections", t.connections, allowed)
-    if "threshold" in t and (not _number(t.threshold) or t.threshold < 0):
-        _fail("teacher.threshold", t.threshold, "a finite number >= 0")
+    if "threshold" in t and (not _number(t.threshold) or not 0 <= t.threshold < 1):
+        _fail("teacher.threshold", t.threshold, THRESHOLD_ALLOWED)
     if "frequency" in t and t.frequency < 0:
         _fail("teacher.frequency", t.frequency, "a frequency in Hz >= 0")
 
@@ -607,6 +618,11 @@ def _check_physics(robot: DictConfig, segments: Any) -> None:
 
 def _gso_gamma(gamma: float, gammas: Any) -> Any:
     return list(gammas) if gammas is not None else gamma
+
+
+def _gso_gamma_start(adapt: Any) -> float:
+    """``guidance.gamma`` when not given: 0, or with ``guidance.adapt`` γ's default start."""
+    return ADAPT_GAMMA_START if bool(adapt) else 0.0
 
 
 def _gso_any_positive(gamma: float, gammas: Any) -> bool:
@@ -673,6 +689,7 @@ def register() -> None:
     ):
         cs.store(group=f"schema/{group}", name=name, node=node)
     for name, fn in (("gso_gamma", _gso_gamma), ("gso_any_positive", _gso_any_positive),
+                     ("gso_gamma_start", _gso_gamma_start),
                      ("gso_hydra_subdir", _gso_hydra_subdir), ("gso_job_name", _gso_job_name)):
         if not OmegaConf.has_resolver(name):
             OmegaConf.register_new_resolver(name, fn)
