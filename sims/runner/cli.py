@@ -10,7 +10,9 @@ file's location (``<repo>/sims/runner/cli.py`` -> ``<repo>/conf``); that is what
 (``pip install -e .``) gives. An installed console script does not find configs relative to the
 working directory, so the path is made absolute here, when ``main`` is called.
 
-``@hydra.main`` only calls :func:`run`, a plain function of the composed config. ``main`` also
+``@hydra.main`` only calls :func:`run`, a plain function of the composed config; the robot, agent,
+teacher and the loop's spec come from :mod:`sims.runner.assemble` (:func:`build` is importable
+from here too), as for the demonstration (:mod:`sims.runner.demonstration`). ``main`` also
 silences PyBullet's import banner, resolves ``--cfg`` output (``--resolve``), leaves Hydra's
 ``HYDRA_FULL_ERROR`` hint off the one-line errors, and a multirun ends with the ``gso-report``
 command for its sweep (:class:`ReportHint`).
@@ -18,7 +20,6 @@ command for its sweep (:class:`ReportHint`).
 
 from __future__ import annotations
 
-import inspect
 import json
 import logging
 import math
@@ -30,20 +31,17 @@ from typing import Any, TextIO
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
-from hydra.errors import InstantiationException
 from hydra.experimental.callback import Callback
-from hydra.utils import get_class, instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from gso_torch.protocols import AgentLike, TeacherLike
 from sims._stdio import import_quietly
-from sims.robots.protocol import RobotLike
+from sims.plots import plot_run
 
 from . import checkpoint as _ck
 from . import config as _config  # registers schemas and resolvers
-from . import preflight as _preflight
-from .faults import FAULT_KEYS, FaultBounds
-from .loop import RunSpec, simulate
+from .assemble import build, container, run_configs, run_spec
+from .demonstration import run_demonstration
+from .loop import simulate
 
 __all__ = ["config_dir", "build", "run", "main", "final_line", "ReportHint", "GROUPS"]
 
@@ -80,133 +78,6 @@ def config_dir() -> Path:
     return path.resolve()
 
 
-def _accepted(target: str, available: dict[str, Any]) -> dict[str, Any]:
-    """The subset of ``available`` keyword arguments that ``target``'s constructor takes."""
-    params = inspect.signature(get_class(target)).parameters
-    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
-        return dict(available)
-    return {k: v for k, v in available.items() if k in params}
-
-
-def _container(node: DictConfig) -> dict[str, Any]:
-    c = OmegaConf.to_container(node, resolve=True)
-    if not isinstance(c, dict):
-        raise TypeError(f"expected a config node, got {type(c).__name__}")
-    return {str(k): v for k, v in c.items()}
-
-
-def _refused(part: str, e: Exception) -> _config.ConfigError:
-    """A constructor's refusal as a one-line ConfigError (Hydra wraps it: show its cause)."""
-    cause = e.__cause__ if isinstance(e, InstantiationException) and e.__cause__ else e
-    return _config.ConfigError(f"gso-run: invalid {part} config: {cause}")
-
-
-def build(cfg: DictConfig) -> tuple[RobotLike, AgentLike, TeacherLike | None]:
-    """Instantiate robot, agent and teacher from a composed config.
-
-    Returns:
-        ``(robot, agent, teacher)``; ``teacher`` is ``None`` for ``teacher=none``.
-
-    Raises:
-        ConfigError: A constructor refused a value (its message names the argument).
-    """
-    from gso_torch import GuidedAgent
-
-    import_quietly("pybullet")  # its build banner, printed from C
-    B = int(cfg.batch_size)
-    try:
-        robot = instantiate(cfg.robot, batch_size=B, _convert_="all")
-    except (ValueError, TypeError, InstantiationException) as e:
-        raise _refused("robot", e) from None
-    dims = {"n_sensors": robot.n_sensors, "n_motors": robot.n_motors, "batch_size": B}
-    try:
-        ctrl_cfg = _container(cfg.controller)
-        model_cfg = ctrl_cfg.pop("model", None)
-        extra: dict[str, Any] = {}
-        if model_cfg is not None:
-            extra["model"] = instantiate(model_cfg, **_accepted(model_cfg["_target_"], dims))
-        ctrl = instantiate(ctrl_cfg, **_accepted(ctrl_cfg["_target_"], dims), **extra)
-        teacher = None
-        if cfg.teacher.get("_target_") is not None:
-            t_cfg = _container(cfg.teacher)
-            _fill_teacher_defaults(t_cfg, robot.n_sensors)
-            t_dims = {**dims, "dt": float(robot.control_dt)}
-            teacher = instantiate(t_cfg, **_accepted(t_cfg["_target_"], t_dims))
-    except (ValueError, TypeError, InstantiationException) as e:
-        robot.close()
-        raise _refused("controller or teacher", e) from None
-    sched = _gamma_schedule(cfg, B, robot.n_motors)
-    return robot, GuidedAgent(ctrl, teacher, gamma_schedule=sched), teacher
-
-
-def _gamma_schedule(cfg: DictConfig, B: int, n_motors: int) -> Any:
-    """``guidance.adapt=true``: the adaptive γ (gso_torch.adaptive, docs/adaptive_gamma.md)."""
-    if not cfg.guidance.get("adapt", False):
-        return None
-    from gso_torch.adaptive import AdaptiveGamma
-
-    g = cfg.guidance
-    sched = AdaptiveGamma(B, gamma0=float(g.gamma), n_motors=n_motors, **_container(g.adaptive))
-    if g.gammas is not None:
-        sched.gamma.copy_(sched.gamma.new_tensor([float(x) for x in g.gammas]))
-    return sched
-
-
-def _fill_teacher_defaults(t_cfg: dict[str, Any], n_sensors: int) -> None:
-    """Sensor teachers: derive the defaults that depend on the robot (see sims.runner.config)."""
-    name = t_cfg["_target_"].rsplit(".", 1)[-1]
-    if name == "CrossSensorTeacher":
-        k = t_cfg.pop("k", 1)
-        if t_cfg.get("perm") is None:
-            from gso_torch.teachers import cross_motor_permutation
-
-            t_cfg["perm"] = cross_motor_permutation(n_sensors, k)
-    elif name == "SensorTeacher" and t_cfg.get("target") is None:
-        t_cfg["target"] = [0.0] * n_sensors
-
-
-def _run_configs(cfg: DictConfig, B: int) -> list[dict[str, Any]]:
-    """One resolved config per robot of the batch, as if each had been run alone."""
-    base = _container(cfg)
-    gammas = base["guidance"]["gammas"] or [base["guidance"]["gamma"]] * B
-    out = []
-    for b in range(B):
-        c = _container(cfg)
-        c["seed"] = base["seed"] + b
-        c["batch_size"] = 1
-        c["guidance"] = {**c["guidance"], "gamma": float(gammas[b]), "gammas": None}
-        for key in ("gamma", "gamma_teach"):
-            if key in c["controller"]:
-                c["controller"][key] = float(gammas[b])
-        if "teaching" in c["controller"]:
-            c["controller"]["teaching"] = float(gammas[b]) > 0
-        out.append(c)
-    return out
-
-
-def _hparams(c: dict[str, Any]) -> dict[str, Any]:
-    """The HParams columns of one run (sims.runner.recorder.HPARAM_COLUMNS), as in force:
-    with ``teacher.switch_every`` set, k follows ``k_sequence`` (``k`` is left empty)."""
-    t = c["teacher"]
-    switching = t.get("switch_every") is not None
-    keys = {
-        "experiment": c.get("experiment_name"),
-        "robot": c["robot"].get("_target_", "").rsplit(".", 1)[-1].lower(),
-        "engine": c["robot"].get("engine"),
-        "segments": c["robot"].get("segments"),
-        "controller": c["controller"].get("_target_", "").rsplit(".", 1)[-1],
-        "teacher": (t.get("_target_") or "none").rsplit(".", 1)[-1],
-        "k": None if switching else t.get("k"),
-        "k_sequence": ",".join(map(str, t.get("k_sequence") or [])) if switching else None,
-        "switch_every": t.get("switch_every"),
-        "connections": t.get("connections"),
-        "gamma": c["guidance"]["gamma"],
-        "seed": c["seed"],
-        "duration": c["duration"],
-    }
-    return {k: v for k, v in keys.items() if v is not None}
-
-
 def final_line(m: dict[str, Any], robots: int = 1) -> str:
     """The last line of a run: status and the rounded main measures of robot 0.
 
@@ -237,8 +108,6 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     """
     _config.validate(cfg)
     if cfg.get("demonstration") is not None:  # experiment=demonstration (docs/demonstration.md)
-        from .demonstration import run_demonstration
-
         return run_demonstration(cfg, run_dir)
     run_dir = Path(run_dir)
     B = int(cfg.batch_size)
@@ -252,30 +121,13 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         if _ck.checkpoint_files(run_dir):
             resume = _load_resume(cfg, run_dir)
     _ck.check_output_dir(run_dir, float(cfg.faults.min_free_mb))
-    run_cfgs = _run_configs(cfg, B)
+    run_cfgs = run_configs(cfg, B)
     robot, agent, teacher = build(cfg)
     for d, c in zip(run_dirs, run_cfgs, strict=True):
         d.mkdir(parents=True, exist_ok=True)
         if resume is None:
             (d / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(c)))
-    spec = RunSpec(
-        duration=float(cfg.duration),
-        seed=int(cfg.seed),
-        gammas=[c["guidance"]["gamma"] for c in run_cfgs],
-        run_dirs=run_dirs,
-        checkpoint_dir=run_dir,
-        log_every=int(cfg.log_every),
-        figure_every=float(cfg.figure_every),
-        checkpoint_every=float(cfg.checkpoint_every),
-        timeseries_every=int(cfg.timeseries_every),
-        progress=bool(cfg.progress),
-        tts_threshold=float(cfg.measures.tts_threshold),
-        tts_window_s=float(cfg.measures.tts_window_s),
-        coverage_boxes=int(cfg.measures.coverage_boxes),
-        hparams=[_hparams(c) for c in run_cfgs],
-        extra_checkpoint={"config": _container(cfg)},
-        faults=_faults(cfg),
-    )
+    spec = run_spec(cfg, run_cfgs, run_dirs, checkpoint_dir=run_dir)
     if resume is not None:
         log.info("resuming %s from step %d (t=%.2fs) of %s", run_dir, resume["step"],
                  resume["sim_seconds"], _ck.resume_note(resume))
@@ -289,8 +141,6 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         robot.close()
     m0 = json.loads((run_dirs[0] / "metrics.json").read_text())
     log.info("done: status %s", m0["status"])
-    from sims.report import plot_run
-
     plots = [plot_run(d) for d in run_dirs]
     print(f"TensorBoard logs: {run_dir}" + ("/tb" if B == 1 else "/b*/tb"))
     print(f"Plot: {plots[0]}" + (f" (and {len(plots) - 1} more)" if B > 1 else ""))
@@ -300,10 +150,6 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     return m0
 
 
-def _faults(cfg: DictConfig) -> FaultBounds:
-    return FaultBounds(**{k: float(cfg.faults[k]) for k in FAULT_KEYS})
-
-
 def _load_resume(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """The checkpoint of ``run_dir``, checked against ``cfg`` (same config but resume/progress)."""
     ck = _ck.load_newest(run_dir)  # the newest readable of checkpoint.pt, checkpoint.prev.pt
@@ -311,7 +157,7 @@ def _load_resume(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         raise _ck.ResumeError(f"gso-run: cannot resume: {ck['file']} holds no resume "
                               "data (a completed run's, or an older gso-run's); start the run again")
     old = ck.get("config") or {}
-    new = _container(cfg)
+    new = container(cfg)
     diff = _ck.config_differences(old, new)
     if diff:
         raise _ck.ResumeError(
@@ -399,65 +245,16 @@ class _NoHydraHint:
         return getattr(self._stream, name)
 
 
-_JOB_ERROR = "Error executing job with overrides: "
-
-
-class _OneLineErrors:
-    """``sys.stderr`` without Hydra's ``Error executing job with overrides: [...]`` line before
-    a message of ours (``gso-run: ...``), so that it is the one line; in a multirun the job's
-    overrides are appended to it. Before any other text the line is written as it was."""
-
-    def __init__(self, stream: Any, multirun: bool) -> None:
-        self._stream = stream
-        self._multirun = multirun
-        self._held: str | None = None
-
-    def write(self, text: str) -> int:
-        if self._held is not None:
-            held, self._held = self._held, None
-            if text.startswith("gso-run:"):
-                if self._multirun:
-                    return self._stream.write(f"{text.rstrip()} (the job with overrides {held})\n")
-                return self._stream.write(text)
-            self._stream.write(f"{_JOB_ERROR}{held}\n")
-        if text.startswith(_JOB_ERROR):
-            self._held = text[len(_JOB_ERROR):].strip()
-            return len(text)
-        return self._stream.write(text)
-
-    def release(self) -> None:
-        """Write a held line that no message followed."""
-        if self._held is not None:
-            self._stream.write(f"{_JOB_ERROR}{self._held}\n")
-            self._held = None
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._stream, name)
-
-
 def main() -> None:
-    """Console entry point ``gso-run`` (a Hydra app over ``conf/``).
-
-    The command line is checked first (:func:`sims.runner.preflight.check_command_line`): a bad
-    key, group option or value is one line on stderr, exit status 1, and no run directory.
-    """
+    """Console entry point ``gso-run`` (a Hydra app over ``conf/``)."""
     import_quietly("pybullet")
     if _cfg_part(sys.argv[1:]) in ("job", "all") and "--resolve" not in sys.argv:
         sys.argv.append("--resolve")  # (Hydra cannot resolve the hydra part on its own)
     stderr = sys.stderr
-    try:
-        _preflight.check_command_line(sys.argv[1:], config_dir())
-    except _config.ConfigError as e:
-        if os.environ.get("HYDRA_FULL_ERROR") == "1":
-            raise
-        print(e, file=stderr)
-        sys.exit(1)
-    one_line = _OneLineErrors(_NoHydraHint(stderr), multirun=bool({"-m", "--multirun"} & set(sys.argv[1:])))
-    sys.stderr = one_line
+    sys.stderr = _NoHydraHint(stderr)
     try:
         hydra.main(version_base="1.3", config_path=str(config_dir()), config_name="config")(_task)()
     finally:
-        one_line.release()
         sys.stderr = stderr
 
 

@@ -26,8 +26,9 @@ from typing import Any, cast
 import numpy as np
 import torch
 from hydra.errors import CompactHydraException
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
+from gso_torch import GuidedAgent
 from gso_torch.demonstration import DemonstrationError, DerivedCoupling, derive_coupling
 from gso_torch.teachers import (
     CrossMotorTeacher,
@@ -38,6 +39,9 @@ from gso_torch.teachers import (
 from sims.robots.base import BatchedRobot
 from sims.robots.geometry import quat_to_mats
 
+from . import checkpoint as _ck
+from .assemble import build, run_configs, run_spec
+from .loop import simulate
 from .recorder import Recorder, write_json, write_npz
 
 __all__ = ["demonstrate", "rolling_torques", "run_demonstration", "DemonstrationFailed",
@@ -156,14 +160,6 @@ def run_demonstration(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         DemonstrationFailed: Too little motion to derive a coupling (one line; phase 1's data
             are kept in ``demonstration.npz``).
     """
-    from omegaconf import OmegaConf
-
-    from gso_torch import GuidedAgent
-
-    from . import checkpoint as _ck
-    from .cli import _container, _faults, _hparams, _run_configs, build
-    from .loop import RunSpec, simulate
-
     run_dir = Path(run_dir)
     d = cfg.demonstration
     if int(cfg.batch_size) != 1:
@@ -196,20 +192,9 @@ def run_demonstration(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         teacher = _teacher(coupling, str(d.teach_space), float(d.threshold))
         guided = GuidedAgent(cast(GuidedAgent, agent).controller, teacher,
                              gamma_schedule=cast(GuidedAgent, agent).gamma_schedule)  # the controller is fresh: no step yet
-        run_cfgs = _run_configs(cfg, 1)
+        run_cfgs = run_configs(cfg, 1)
         (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(run_cfgs[0])))
-        spec = RunSpec(
-            duration=float(cfg.duration), seed=int(cfg.seed),
-            gammas=[c["guidance"]["gamma"] for c in run_cfgs], run_dirs=[run_dir],
-            checkpoint_dir=run_dir, log_every=int(cfg.log_every),
-            figure_every=float(cfg.figure_every), checkpoint_every=float(cfg.checkpoint_every),
-            timeseries_every=int(cfg.timeseries_every), progress=bool(cfg.progress),
-            tts_threshold=float(cfg.measures.tts_threshold),
-            tts_window_s=float(cfg.measures.tts_window_s),
-            coverage_boxes=int(cfg.measures.coverage_boxes),
-            hparams=[_hparams(c) for c in run_cfgs], extra_checkpoint={"config": _container(cfg)},
-            faults=_faults(cfg),
-        )
+        spec = run_spec(cfg, run_cfgs, [run_dir], checkpoint_dir=run_dir)
         simulate(robot, guided, teacher, spec)
     finally:
         robot.close()
