@@ -39,6 +39,7 @@ from sims.plots import plot_run
 
 from . import checkpoint as _ck
 from . import config as _config  # registers schemas and resolvers
+from . import preflight as _preflight
 from .assemble import build, container, run_configs, run_spec
 from .demonstration import run_demonstration
 from .loop import simulate
@@ -245,16 +246,65 @@ class _NoHydraHint:
         return getattr(self._stream, name)
 
 
+_JOB_ERROR = "Error executing job with overrides: "
+
+
+class _OneLineErrors:
+    """``sys.stderr`` without Hydra's ``Error executing job with overrides: [...]`` line before
+    a message of ours (``gso-run: ...``), so that it is the one line; in a multirun the job's
+    overrides are appended to it. Before any other text the line is written as it was."""
+
+    def __init__(self, stream: Any, multirun: bool) -> None:
+        self._stream = stream
+        self._multirun = multirun
+        self._held: str | None = None
+
+    def write(self, text: str) -> int:
+        if self._held is not None:
+            held, self._held = self._held, None
+            if text.startswith("gso-run:"):
+                if self._multirun:
+                    return self._stream.write(f"{text.rstrip()} (the job with overrides {held})\n")
+                return self._stream.write(text)
+            self._stream.write(f"{_JOB_ERROR}{held}\n")
+        if text.startswith(_JOB_ERROR):
+            self._held = text[len(_JOB_ERROR):].strip()
+            return len(text)
+        return self._stream.write(text)
+
+    def release(self) -> None:
+        """Write a held line that no message followed."""
+        if self._held is not None:
+            self._stream.write(f"{_JOB_ERROR}{self._held}\n")
+            self._held = None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
 def main() -> None:
-    """Console entry point ``gso-run`` (a Hydra app over ``conf/``)."""
+    """Console entry point ``gso-run`` (a Hydra app over ``conf/``).
+
+    The command line is checked first (:func:`sims.runner.preflight.check_command_line`): a bad
+    key, group option or value is one line on stderr, exit status 1, and no run directory.
+    """
     import_quietly("pybullet")
     if _cfg_part(sys.argv[1:]) in ("job", "all") and "--resolve" not in sys.argv:
         sys.argv.append("--resolve")  # (Hydra cannot resolve the hydra part on its own)
     stderr = sys.stderr
-    sys.stderr = _NoHydraHint(stderr)
+    try:
+        _preflight.check_command_line(sys.argv[1:], config_dir())
+    except _config.ConfigError as e:
+        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        print(e, file=stderr)
+        sys.exit(1)
+    one_line = _OneLineErrors(_NoHydraHint(stderr), multirun=bool({"-m", "--multirun"} & set(sys.argv[1:])))
+    sys.stderr = one_line
     try:
         hydra.main(version_base="1.3", config_path=str(config_dir()), config_name="config")(_task)()
     finally:
+        one_line.release()
         sys.stderr = stderr
 
 
