@@ -222,3 +222,95 @@ def test_bad_constructor_value_is_a_config_error(compose_cfg) -> None:
     cfg = compose_cfg("robot=fake_ring", "controller=semox", "controller.root_error=7")
     with pytest.raises(ConfigError, match="^gso-run: invalid controller or teacher config: "):
         build(cfg)
+
+
+# ------------------------------------------------------------------ the command line: one line each
+
+@pytest.mark.parametrize(
+    ("args", "start", "allowed"),
+    [
+        (["guidance.gama=0.01"], "unknown key guidance.gama; ",
+         "valid keys at guidance: gamma, gammas, adapt, adaptive"),
+        (["+guidance.gama=0.01"], "unknown key guidance.gama; ", "valid keys at guidance: gamma, gammas"),
+        (["teacher=cross_motor", "teacher.kk=3"], "unknown key teacher.kk; ", "valid keys at teacher: k, "),
+        (["robot=armbandd"], "unknown option robot=armbandd; ", "options of robot: armband, "),
+        (["controller=nonexisting"], "unknown option controller=nonexisting; ", "semox, sox"),
+        (["seed=1.5"], "invalid value seed=1.5; ", "allowed: an integer"),
+        (["duration=abc"], "invalid value duration=abc; ", "allowed: a number"),
+        (["guidance.gammas=[0.1,"], "invalid value guidance.gammas=[0.1,; ", "allowed: a list [a,b,...] of numbers"),
+        (["guidance.gammas=[a,b]"], "invalid value guidance.gammas=[a,b]; ", "allowed: a list [a,b,...] of numbers"),
+        (["teacher.threshold=1.5"], "invalid value teacher.threshold=1.5; ", "allowed: a number in [0, 1)"),
+        (["teacher.threshold=1"], "invalid value teacher.threshold=1", "allowed: a number in [0, 1)"),
+        (["guidance.gamma=-1"], "invalid value guidance.gamma=-1", "allowed: a finite number >= 0"),
+        (["guidance.gamma=0.001,0.002"], "guidance.gamma=0.001,0.002 is a sweep: ", "add -m"),
+        (["-m", "guidance.gamma=0.001,-1"], "invalid value guidance.gamma=-1", "allowed: a finite number >= 0"),
+    ],
+)
+def test_bad_command_line_is_one_line_of_ours(
+    monkeypatch, capsys, tmp_path, args: list[str], start: str, allowed: str
+) -> None:
+    """Each bad key, group option or value: one line on stderr that names it and what is
+    allowed, exit status 1, and no run (or sweep) directory."""
+    from sims.runner import cli
+
+    out = tmp_path / "out"
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("HYDRA_FULL_ERROR", raising=False)
+    monkeypatch.setattr("sys.argv", ["gso-run", *args, "duration=0.1", f"hydra.run.dir={out}",
+                                     f"hydra.sweep.dir={out}"])
+    with pytest.raises(SystemExit) as e:
+        cli.main()
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert e.value.code == 1
+    assert len(lines) == 1, captured.err
+    assert lines[0].startswith(f"gso-run: {start}") and allowed in lines[0], lines[0]
+    assert captured.out == "" and list(tmp_path.iterdir()) == []
+    if "unknown option" in start:  # every option of the group: its YAML files in conf/
+        group = start.split()[2].split("=")[0]
+        for option in (CONF / group).glob("*.yaml"):
+            assert f" {option.stem}," in lines[0] or lines[0].endswith(f" {option.stem}")
+
+
+def test_constructor_refusal_is_one_line_without_hydras_job_line(tmp_path) -> None:
+    """A value only the constructor refuses (in the job): our line alone, no run directory."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "sims.runner", "robot=twowheeled", "controller=semox",
+                        "controller.root_error=7", "duration=0.1", f"hydra.run.dir={out}"],
+                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 1 and len(lines) == 1, r.stderr
+    assert lines[0].startswith("gso-run: invalid controller or teacher config: root_error must be")
+    assert not out.exists()
+
+
+def test_adapt_without_gamma_starts_from_the_documented_default(compose_cfg) -> None:
+    """guidance.adapt=true alone starts γ at AdaptiveGamma's gamma0 (docs/running.md)."""
+    import inspect
+
+    from gso_torch.adaptive import AdaptiveGamma
+
+    start = inspect.signature(AdaptiveGamma).parameters["gamma0"].default
+    cfg = compose_cfg("robot=fake_ring", "controller=sox", "guidance.adapt=true")
+    validate(cfg)
+    assert cfg.guidance.gamma == start == 0.003
+    assert cfg.controller.gamma == start and cfg.controller.teaching is True
+    _, agent, _ = build(cfg)
+    assert agent.gamma_schedule.gamma.tolist() == [start]
+    assert compose_cfg("robot=fake_ring").guidance.gamma == 0.0  # without adapt: no guidance
+    given = compose_cfg("guidance.adapt=true", "guidance.gamma=0.001")
+    assert given.guidance.gamma == 0.001
+
+
+@pytest.mark.parametrize("value", ["1", "1.5", "-0.1"])
+@pytest.mark.parametrize("teacher", ["cross_motor", "pairwise", "cross_sensor"])
+def test_threshold_outside_unit_interval_is_refused(compose_cfg, teacher: str, value: str) -> None:
+    cfg = compose_cfg(f"teacher={teacher}", f"teacher.threshold={value}")
+    with pytest.raises(ConfigError, match=r"^gso-run: invalid value teacher.threshold=.*; allowed: a number in \[0, 1\)"):
+        validate(cfg)
+    validate(compose_cfg(f"teacher={teacher}", "teacher.threshold=0.99"))
