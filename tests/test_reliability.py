@@ -315,11 +315,11 @@ def test_checkpoint_with_a_foreign_object_is_refused_and_nothing_runs(tmp_path, 
         write_checkpoint(run / name, ck, keep_previous=False)  # even with a valid checksum
     with pytest.raises(ResumeError) as e:
         R.run(cfg(*BASE, "resume=true"), run)
+    assert not marker.exists()  # the planted call never ran
     msg = str(e.value)
     assert "\n" not in msg and f"{run / CHECKPOINT} is unreadable (it holds a pickled object that " \
         "is not part of a checkpoint (" in msg and f"{run / PREVIOUS} is unreadable (" in msg
     assert "refused by torch.load(weights_only=True) and not built" in msg
-    assert not marker.exists()
     (run / PREVIOUS).write_bytes(good)  # one good checkpoint left: the run resumes from it
     capsys.readouterr()
     R.run(cfg(*BASE, "resume=true"), run)
