@@ -199,8 +199,10 @@ class AdaptiveGamma(nn.Module):
             speed: The speed in the desired direction ``D v`` per robot (``"task_speed"``).
             dt: Seconds since the last update.
         """
-        y = controller.y_prev
-        target = controller.teach_target
+        # the controller may live on another device (the runner's controller.device): its two
+        # [B, m] buffers come over once per update
+        y = controller.y_prev.to(self.gamma.device)
+        target = controller.teach_target.to(self.gamma.device)
         spread = y.std(dim=-1, unbiased=False)
         amp = y.pow(2).mean(-1).sqrt()
         m = y.shape[-1]
@@ -213,7 +215,7 @@ class AdaptiveGamma(nn.Module):
         self.known[5] = True
         gamma = self.step(spread, amp, err, speed, dt, change)
         self.write_to(controller)
-        return gamma.detach().numpy().copy()
+        return gamma.detach().cpu().numpy().copy()
 
     def write_to(self, controller: Any) -> None:
         """Write γ into the controller's guidance buffer (in place: kernels keep their views)."""
@@ -235,4 +237,4 @@ class AdaptiveGamma(nn.Module):
     def mean_gamma(self) -> np.ndarray:
         """The mean of γ over the updates so far, per robot (γ0 before the first)."""
         n = int(self.updates)
-        return (self.gamma_sum / n).numpy().copy() if n else self.gamma.numpy().copy()
+        return ((self.gamma_sum / n) if n else self.gamma).cpu().numpy().copy()

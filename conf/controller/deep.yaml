@@ -15,5 +15,5 @@ damping: 1.0e-5
 causeaware: 0.01
 extended_model: true
 dtype: float64        # or float32
-device: cpu           # the runner's robots live on the CPU
+device: cpu           # the agent's torch device, e.g. cuda (docs/running.md)
 nonfinite: hold       # NaN/Inf sensor values: hold the last value and count it, or raise

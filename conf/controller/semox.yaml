@@ -10,4 +10,5 @@ eps_c: 0.1
 eps_a: 0.1
 gamma_cont: 0.005
 root_error: 3
+device: cpu       # the agent's torch device, e.g. cuda (docs/running.md)
 nonfinite: hold   # NaN/Inf sensor values: hold the last value and count it, or raise

@@ -8,4 +8,5 @@ eps_a: 0.1
 damping: 1.0e-5
 causeaware: 0.01
 extended_model: true
+device: cpu       # the agent's torch device, e.g. cuda (docs/running.md)
 nonfinite: hold   # NaN/Inf sensor values: hold the last value and count it, or raise

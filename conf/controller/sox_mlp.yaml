@@ -6,6 +6,7 @@ defaults:
 init_feedback: 1.0
 eps_c: 0.1
 eps_a: 0.1
+device: cpu       # the agent's torch device, e.g. cuda (docs/running.md)
 model:
   hidden: 32
 nonfinite: hold   # NaN/Inf sensor values: hold the last value and count it, or raise

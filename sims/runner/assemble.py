@@ -186,4 +186,5 @@ def run_spec(cfg: DictConfig, run_cfgs: Sequence[dict[str, Any]], run_dirs: Sequ
         hparams=[hparams(c) for c in run_cfgs],
         extra_checkpoint={"config": container(cfg)},
         faults=fault_bounds(cfg),
+        device=str(cfg.controller.get("device", "cpu")),
     )

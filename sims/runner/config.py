@@ -26,6 +26,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import torch
 from hydra.core.config_store import ConfigStore
 from hydra.errors import CompactHydraException
 from omegaconf import II, MISSING, DictConfig, OmegaConf
@@ -214,6 +215,8 @@ class SoxConfig:
     causeaware: float = 0.01
     extended_model: bool = True
     model: Any = None
+    device: str = "cpu"
+    """Torch device of the agent, e.g. cuda (the robots stay on the CPU; docs/running.md)."""
     nonfinite: str = "hold"
     """NaN/Inf sensor values: "hold" the last finite value and count it, or "raise" (stop)."""
 
@@ -229,6 +232,8 @@ class SeMoXConfig:
     gamma_teach: Any = "${gso_gamma:${guidance.gamma},${guidance.gammas}}"
     gamma_cont: float = 0.005
     root_error: int = 3
+    device: str = "cpu"
+    """Torch device of the agent, e.g. cuda (the robots stay on the CPU; docs/running.md)."""
     nonfinite: str = "hold"
     """NaN/Inf sensor values: "hold" the last finite value and count it, or "raise" (stop)."""
 
@@ -263,7 +268,7 @@ class DeepConfig:
     dtype: str = "float64"
     """float64 or float32."""
     device: str = "cpu"
-    """Torch device of the agent (the runner's robots are on the CPU)."""
+    """Torch device of the agent, e.g. cuda (the robots stay on the CPU; docs/running.md)."""
     nonfinite: str = "hold"
     """NaN/Inf sensor values: "hold" the last finite value and count it, or "raise" (stop)."""
 
@@ -540,8 +545,34 @@ def _check_finite(node: DictConfig, prefix: str) -> None:
             _check_finite(value, f"{prefix}.{key}")
 
 
+def _check_device(value: Any) -> None:
+    """``controller.device``: a device string torch parses, that exists and holds values."""
+    allowed = "cpu, cuda, cuda:<index> or another device this torch has (docs/running.md)"
+    try:
+        device = torch.device(value) if isinstance(value, str) else None
+    except (RuntimeError, ValueError):
+        device = None
+    if device is None or device.type == "meta":  # meta tensors hold no values to run on
+        _fail("controller.device", value, allowed)
+        return
+    if device.type == "cuda":
+        count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        if count == 0:
+            raise ConfigError(f"gso-run: invalid value controller.device={value!r}: no CUDA device "
+                              "is available on this machine; allowed: cpu")
+        if device.index is not None and device.index >= count:
+            _fail("controller.device", value, f"cpu, cuda or cuda:0 … cuda:{count - 1}")
+    elif device.type != "cpu":
+        try:
+            torch.empty(1, device=device)
+        except (RuntimeError, AssertionError):
+            _fail("controller.device", value, allowed)
+
+
 def _check_controller(ctrl: DictConfig) -> None:
     _check_finite(ctrl, "controller")
+    if "device" in ctrl:
+        _check_device(ctrl.device)
     if "nonfinite" in ctrl and ctrl.nonfinite not in NONFINITE_POLICIES:
         _fail("controller.nonfinite", ctrl.nonfinite,
               " or ".join(repr(p) for p in NONFINITE_POLICIES) + " ('hold': hold the last value, count it)")

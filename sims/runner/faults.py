@@ -85,11 +85,12 @@ class FaultChecks:
                     why[b] = text if value is None else fmt.format(float(value[b]))
 
         bad = np.zeros(B, dtype=bool)
-        for v in self.tensors:
-            bad |= ~torch.isfinite(v.reshape(B, -1)).all(1).numpy()
+        if self.tensors:  # on the agent's device; one read back per check, not one per tensor
+            nonfinite = torch.stack([~torch.isfinite(v.reshape(B, -1)).all(1) for v in self.tensors])
+            bad = nonfinite.any(0).cpu().numpy()
         flag(bad, "diverged: non-finite agent parameters")
         if self.C is not None:
-            cmax = self.C.detach().abs().reshape(B, -1).amax(1).numpy()
+            cmax = self.C.detach().abs().reshape(B, -1).amax(1).cpu().numpy()
             flag(cmax > lim.max_param, value=cmax,
                  fmt=f"diverged: max |C| = {{:.3g}} > faults.max_param = {lim.max_param:g}")
         pe = diag.get("prediction_error")
@@ -113,5 +114,5 @@ class FaultChecks:
 
 def freeze_diverged(y: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
     """Non-finite motor values set to zero; and which robots had any (``[B]`` bool)."""
-    bad = (~torch.isfinite(y).all(dim=-1)).numpy()
+    bad = (~torch.isfinite(y).all(dim=-1)).cpu().numpy()
     return torch.where(torch.isfinite(y), y, torch.zeros_like(y)), bad

@@ -8,6 +8,12 @@ figures and writes a checkpoint; :func:`_finish` writes the outputs at the end.
 
 Positions come from ``robot.state()`` in each robot's own frame (:class:`RobotLike`): the loop
 stores them as they are.
+
+The agent may live on another device than the robots (``controller.device=cuda``): each control
+step moves the whole ``[B, n]`` sensor batch to the agent's device and the ``[B, m]`` motor batch
+back, one :func:`transfer` each; the teaching targets are computed by the agent on its device; the
+diagnostics, fault checks, figures and checkpoints read the agent's tensors back once per dump.
+On CPU every :func:`transfer` returns its tensor unchanged (no copy).
 """
 
 from __future__ import annotations
@@ -48,11 +54,13 @@ from .faults import FaultBounds, FaultChecks, agent_tensor, freeze_diverged
 from .recorder import Recorder, write_json, write_npz
 from .series import SERIES_DIR, Column
 
-__all__ = ["RunSpec", "Series", "simulate", "compute_metrics", "floor_ranges"]
+__all__ = ["RunSpec", "Series", "simulate", "compute_metrics", "floor_ranges", "transfer"]
 
 log = logging.getLogger(__name__)
 
 Floor = tuple[tuple[float, float], tuple[float, float]]
+
+CPU = torch.device("cpu")
 
 
 @dataclass
@@ -75,6 +83,8 @@ class RunSpec:
     hparams: list[dict[str, Any]] = field(default_factory=list)
     extra_checkpoint: dict[str, Any] = field(default_factory=dict)
     faults: FaultBounds = field(default_factory=FaultBounds)
+    device: str | None = None
+    """The agent's torch device (``controller.device``); None: the device of its state."""
 
 
 @dataclass
@@ -228,6 +238,8 @@ class _Run:
     recs: list[Recorder]
     checks: FaultChecks
     x: torch.Tensor
+    device: torch.device = CPU
+    """The agent's device: the sensors go there, the motors come back from it."""
     st: RobotState | None = None
     dead: torch.Tensor | None = None
     """bool [B, 1] once a robot is stopped: its motors are held at zero."""
@@ -276,7 +288,8 @@ class _Run:
         r = cls(robot=robot, agent=agent, k_source=teacher if has_k else None, spec=spec, s=s,
                 T=T, floor=floor, stats=stats, alive=alive, motors=motors,
                 recs=recs,
-                checks=FaultChecks(agent, B, spec.faults), x=x, last_dump=last_dump,
+                checks=FaultChecks(agent, B, spec.faults), x=x, device=_agent_device(agent, spec.device),
+                last_dump=last_dump,
                 bar=_progress(spec.progress, spec.duration),
                 fig_steps=_steps(spec.figure_every, dt), ckpt_steps=_steps(spec.checkpoint_every, dt))
         r.mark_dead()
@@ -304,6 +317,52 @@ class _Run:
         self.s.status = [status if a else st for a, st in zip(self.alive, self.s.status, strict=True)]
 
 
+def _agent_device(agent: AgentLike, device: str | None = None) -> torch.device:
+    """``device`` if given, else the device of the agent's first state tensor (CPU if none)."""
+    if device is not None:
+        return torch.device(device)
+    for value in agent.state_dict().values():
+        if isinstance(value, torch.Tensor):
+            return value.device
+    return CPU
+
+
+def transfer(t: torch.Tensor, device: torch.device) -> torch.Tensor:
+    """``t`` on ``device``: ``t`` itself where it is there already, else one copy of the batch.
+
+    A copy to an accelerator is ``non_blocking`` (from pageable memory, as the robots' tensors
+    are, the source is read before the call returns, so the robot may overwrite it); a copy to
+    the CPU blocks, as its values are needed at once.
+    """
+    if t.device == device:
+        return t
+    return t.to(device, non_blocking=device.type != "cpu")
+
+
+def _on_host(values: dict[str, torch.Tensor]) -> dict[str, np.ndarray]:
+    """The agent's tensors as numpy ``[-1]`` arrays, read back in one :func:`transfer`."""
+    if not values:
+        return {}
+    flat = [v.detach().reshape(-1) for v in values.values()]
+    host = transfer(torch.cat([v.to(torch.float64) for v in flat]), CPU).numpy()
+    out, i = {}, 0
+    for k, v in zip(values, flat, strict=True):  # float32 values survive float64 exactly
+        out[k] = host[i:i + v.numel()].astype(str(v.dtype).removeprefix("torch."))
+        i += v.numel()
+    return out
+
+
+def _host_state(agent: AgentLike) -> Any:
+    """``agent.state_dict()`` with its tensors on the CPU (the checkpoint loads anywhere)."""
+    sd = agent.state_dict()
+    if all(v.device == CPU for v in sd.values() if isinstance(v, torch.Tensor)):
+        return sd
+    out = type(sd)((k, v.detach().cpu() if isinstance(v, torch.Tensor) else v) for k, v in sd.items())
+    if hasattr(sd, "_metadata"):
+        out._metadata = sd._metadata  # type: ignore[attr-defined]
+    return out
+
+
 def _steps(seconds: float, dt: float) -> int:
     """A period in control steps (0 stays 0: never)."""
     return int(round(seconds / dt)) if seconds > 0 else 0
@@ -317,7 +376,8 @@ def _control_step(r: _Run, t: int) -> None:
     s = r.s
     if t >= s.capacity:
         s.grow(t + 1)
-    y = r.agent.step(r.x)
+    # one transfer of the whole batch each way (no per-robot copies); y is on the CPU from here
+    y = transfer(r.agent.step(transfer(r.x, r.device)), CPU)
     yn = y.detach().numpy()
     if t % s.every == 0:
         s.x[t // s.every] = r.x.detach().numpy()
@@ -394,7 +454,7 @@ def _dump(r: _Run, a: int, b: int) -> dict[str, np.ndarray]:
     r.cap_hits = hits.copy()
     per_robot["motion/closure_gap"] = np.broadcast_to(r.gap_max, (len(r.recs),))
     r.gap_max = 0.0
-    diag = {k: val.detach().reshape(-1).numpy() for k, val in r.agent.diagnostics().items()}
+    diag = _on_host(r.agent.diagnostics())
     for key, val in diag.items():
         per_robot[f"learning/{key}"] = np.broadcast_to(val, (len(r.recs),))
     for i, rec in enumerate(r.recs):
@@ -436,11 +496,13 @@ def _check_faults(r: _Run, diag: dict[str, np.ndarray]) -> bool:
 
 def _figures(r: _Run) -> None:
     """The controller matrix as a heat map and the trajectory so far, per robot."""
-    C = agent_tensor(r.agent, "C", 3)
     s, n = r.s, r.s.steps
     if n == r.fig_at:
         return
     r.fig_at = n
+    C = agent_tensor(r.agent, "C", 3)
+    if C is not None:
+        C = transfer(C.detach(), CPU)
     stride = max(1, n // 4000)
     for i, rec in enumerate(r.recs):
         if C is not None:
@@ -462,7 +524,7 @@ def _checkpoint(r: _Run, end: np.ndarray | None = None, final: bool = False) -> 
     n, nd = s.steps, (s.steps + s.every - 1) // s.every
     done = final and all(st == "completed" for st in s.status)
     payload = {
-        "agent": r.agent.state_dict(),
+        "agent": _host_state(r.agent),
         "step": n,
         "sim_seconds": n * s.dt,
         "seed": spec.seed,
@@ -499,7 +561,8 @@ def _finish(r: _Run, signum: int | None) -> None:
     r.motors.close()
     B = r.robot.batch_size
     count = agent_tensor(r.agent, "nonfinite_count", 1)
-    nonfinite = [0] * B if count is None else [int(c) for c in np.broadcast_to(count.numpy(), (B,))]
+    nonfinite = [0] * B if count is None else \
+        [int(c) for c in np.broadcast_to(transfer(count, CPU).numpy(), (B,))]
     for b, d in enumerate(spec.run_dirs):
         m = compute_metrics(s, b, r.robot, r.k_source is not None, spec)
         m["wall_seconds"] = r.wall
