@@ -42,28 +42,135 @@ def fake_run(d: Path, exp: str, gamma: float, seed: int, *, segments: int = 13,
                         omega_z=rng.normal(size=steps))
 
 
+def by_hand(sweep: Path, key: str) -> dict[float, dict[str, tuple[float, float, int]]]:
+    """Mean, std (ddof 1) and n of each measure per swept value, from the files fake_run wrote."""
+    groups: dict[float, list[dict]] = {}
+    for d in sorted(p.parent for p in sweep.glob("*/metrics.json")):
+        cfg = yaml.safe_load((d / "config.yaml").read_text())
+        m = json.loads((d / "metrics.json").read_text())
+        with np.load(d / "timeseries.npz") as z:
+            m["mean_v_2nd_half"] = float(z["v"][z["v"].size // 2:].mean())
+        section, name = key.split(".")
+        value = cfg[section][name] if cfg[section][name] is not None else cfg["robot"]["segments"]
+        groups.setdefault(float(value), []).append(m)
+    out = {}
+    for value, ms in sorted(groups.items()):
+        out[value] = {}
+        for col in ms[0]:
+            xs = [m[col] for m in ms if isinstance(m[col], float)]
+            if xs:
+                std = float(np.std(xs, ddof=1)) if len(xs) > 1 else 0.0
+                out[value][col] = (float(np.mean(xs)), std, len(xs))
+        cov0 = next(iter(out.values()))["area_coverage"]
+        cov = out[value]["area_coverage"]
+        out[value]["coverage_rel_pct"] = (100 * cov[0] / cov0[0], 100 * cov[1] / cov0[0], cov[2])
+    return out
+
+
+def errorbars(ax) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Our mean ± std curves of a sweep panel, by label: (x, mean, std) as drawn."""
+    out = {}
+    for c in ax.containers:
+        line, _, (bars, *_) = c.lines
+        if line.get_gid() is None and c.get_label():  # ours (the reference's have a gid)
+            segs = np.array([s for s in bars.get_segments()])
+            out[c.get_label()] = (np.asarray(line.get_xdata(), float),
+                                  np.asarray(line.get_ydata(), float),
+                                  (segs[:, 1, 1] - segs[:, 0, 1]) / 2)
+    return out
+
+
+def trailing_by_hand(v: np.ndarray, w: int) -> np.ndarray:
+    """Mean of each full window of w samples, ending at sample w − 1, w, …"""
+    c = np.concatenate([[0.0], np.cumsum(v)])
+    return (c[w:] - c[:-w]) / w
+
+
+#: The panels of each sweep figure: (file, [[(label, column), ...] per axis]).
+PANELS = {
+    "fig2": ("fig2a.png", [[("area coverage (% of γ = 0)", "coverage_rel_pct")],
+                           [("⟨|ω_z|⟩ (rad/s)", "mean_abs_omega_z")]]),
+    "fig4": ("fig4a.png", [[("⟨v⟩ (m/s)", "mean_v"), ("⟨|v|⟩ (m/s)", "mean_abs_v"),
+                            ("⟨v⟩, 2nd half (m/s)", "mean_v_2nd_half")], [("tts (s)", "tts")]]),
+    "fig5": ("fig5a.png", [[("⟨|v|⟩ (m/s)", "mean_abs_v")], [("ρ(v, k)", "rho_vk")]]),
+    "fig6a": ("fig6a.png", [[("dist (segment lengths)", "dist")], [("tts (s)", "tts")]]),
+    "fig6b": ("fig6b.png", [[("dist (segment lengths)", "dist")], [("tts (s)", "tts")]]),
+}
+KEYS = {"fig2": "guidance.gamma", "fig4": "guidance.gamma", "fig5": "guidance.gamma",
+        "fig6a": "teacher.connections", "fig6b": "robot.segments"}
+
+
 @pytest.mark.parametrize("exp", ["fig2", "fig4", "fig5", "fig6a", "fig6b"])
-def test_report_draws_each_figure(tmp_path: Path, exp: str) -> None:
+def test_report_draws_each_figure(tmp_path: Path, exp: str, figures: dict) -> None:
+    """Each figure and table shows the sweep's data: the means and stds of every panel, the
+    table's rows and the panels over time, against the same numbers computed here from the
+    runs' files."""
     sweep = tmp_path / "sweep"
     n = 0
+    steps = 7000 if exp == "fig4" else 3000  # fig4b's 1-min window needs runs over 60 s
     for i, gamma in enumerate((0.0, 0.01, 0.1) if exp in ("fig2", "fig4", "fig5") else (0.003,) * 2):
         for seed in (1, 2):
             fake_run(sweep / str(n), exp, gamma, seed, segments=13 if exp != "fig6b" else 6 + 4 * i,
-                     connections=(0, 13)[i] if exp == "fig6a" else None)
+                     connections=(0, 13)[i] if exp == "fig6a" else None, steps=steps)
             n += 1
     res = report(sweep)
-    assert res["experiment"] == exp
+    assert res["experiment"] == exp and res["notes"] == []
     out = sweep / "report"
-    pngs = {p.name for p in out.glob("*.png")}
     want = {"fig2": {"fig2a.png", "fig2b.png"}, "fig4": {"fig4a.png", "fig4b.png"},
             "fig5": {"fig5a.png", "fig5b.png"}, "fig6a": {"fig6a.png"}, "fig6b": {"fig6b.png"}}[exp]
-    assert want <= pngs
-    for p in pngs:
-        assert (out / p).stat().st_size > 5000
+    assert set(figures) == want and {p.name for p in out.glob("*.png")} == want
+    expected = by_hand(sweep, KEYS[exp])
+    values = sorted(expected)
+    assert len(values) == 3 if exp in ("fig2", "fig4", "fig5") else len(values) == 2
+    name, panels = PANELS[exp]
+    axes = figures[name].axes
+    assert len(axes) == len(panels)
+    for ax, panel in zip(axes, panels, strict=True):
+        drawn = errorbars(ax)
+        assert set(drawn) == {label for label, _ in panel}, name
+        for label, col in panel:
+            x, mean, std = drawn[label]
+            np.testing.assert_allclose(x, values)
+            np.testing.assert_allclose(mean, [expected[v][col][0] for v in values], rtol=1e-9)
+            np.testing.assert_allclose(std, [expected[v][col][1] for v in values], atol=1e-9)
     rows = list(csv.DictReader(open(out / "summary.csv")))
-    assert len(rows) == len(res["rows"]) >= 2
-    assert all(int(r["n"]) == 2 for r in rows)
-    assert (out / "summary.md").read_text().startswith(f"# {exp}")
+    assert [float(r["value"]) for r in rows] == values and all(int(r["n"]) == 2 for r in rows)
+    for r in rows:
+        for col, (mean, std, count) in expected[float(r["value"])].items():
+            if col in ("sim_seconds", "wall_seconds"):
+                continue
+            assert float(r[f"{col}_mean"]) == pytest.approx(mean, rel=1e-9), col
+            assert float(r[f"{col}_std"]) == pytest.approx(std, abs=1e-9), col
+            assert int(r[f"{col}_n"]) == count, col
+    md = (out / "summary.md").read_text()
+    assert md.startswith(f"# {exp}: {KEYS[exp]}")
+    assert [line.split(" | ")[0].strip("| ") for line in md.splitlines() if line.startswith("| ")][1:] \
+        == [f"{v:g}" for v in values]
+    if exp == "fig2":  # one trajectory per γ (0, 0.01, 0.1), seed 1: com_xy as recorded
+        ax_titles = [ax.get_title() for ax in figures["fig2b.png"].axes]
+        assert ax_titles == [f"γ = {g}, seed 1" for g in (0.0, 0.01, 0.1)]
+        for ax, d in zip(figures["fig2b.png"].axes, ("0", "2", "4"), strict=True):
+            (line,) = ax.lines
+            with np.load(sweep / d / "timeseries.npz") as z:
+                np.testing.assert_array_equal(line.get_xydata(), z["com_xy"])
+    if exp in ("fig4", "fig5"):  # the runs at γ_S 0.01 (nearest 0.003): their trailing means
+        name, w = ("fig4b.png", 6000) if exp == "fig4" else ("fig5b.png", 1000)
+        (ax,) = figures[name].axes
+        assert ax.get_title() == f"Fig. {exp[3:]}b (γ_S = 0.01)"
+        curves = {line.get_label(): line for line in ax.lines if not line.get_label().startswith("_")}
+        for seed, d in ((1, "2"), (2, "3")):
+            with np.load(sweep / d / "timeseries.npz") as z:
+                tm, t = trailing_by_hand(z["v"], w), np.arange(w, z["v"].size + 1) * DT
+                k, t_k = z["k"], z["t"]
+            stride = max(1, tm.size // 3000)
+            np.testing.assert_allclose(curves[f"seed {seed}"].get_ydata(), tm[::stride], rtol=1e-9,
+                                       atol=1e-12)
+            np.testing.assert_allclose(curves[f"seed {seed}"].get_xdata(), t[::stride])
+            if exp == "fig5" and seed == 1:  # D = 2k − 1 of the first run
+                d_line = curves["D = 2k − 1"]
+                np.testing.assert_array_equal(d_line.get_ydata(), (2.0 * k - 1)[::10])
+                np.testing.assert_allclose(d_line.get_xdata(), t_k[::10])
+        assert set(curves) == {"seed 1", "seed 2"} | ({"D = 2k − 1"} if exp == "fig5" else set())
     if exp == "fig2":
         r0, r2 = res["rows"][0], res["rows"][-1]
         assert r0["coverage_rel_pct_mean"] == pytest.approx(100.0)
@@ -105,6 +212,10 @@ def test_report_from_a_real_sweep(tmp_path: Path) -> None:
     assert "Note: fig4b.png has no curve" in (sweep / "report" / "summary.md").read_text()
     rows = list(csv.DictReader(open(sweep / "report" / "summary.csv")))
     assert [float(x["value"]) for x in rows] == [0.0, 0.003]
+    for row, g in zip(rows, ("0", "0.003"), strict=True):  # the runs' own numbers
+        vs = [json.loads((sweep / f"duration=2,gamma={g},seed={s}" / "metrics.json").read_text())
+              ["mean_v"] for s in (1, 2)]
+        assert float(row["mean_v_mean"]) == pytest.approx(np.mean(vs), rel=1e-9)
 
 
 def test_summary_footnote_explains_the_columns_shown(tmp_path: Path) -> None:
@@ -323,9 +434,10 @@ def test_reference_only_inside_the_swept_range(tmp_path: Path, figures: dict) ->
 @pytest.mark.parametrize("exp", ["fig2", "fig5"])
 def test_no_reference_where_it_has_no_number(tmp_path: Path, figures: dict, exp: str) -> None:
     report(sweep(tmp_path, exp, (0.0, 0.003)))
-    assert figures
-    for name in ("fig2a.png", "fig2b.png", "fig5a.png"):
-        for ax in figures[name].axes if name in figures else ():
+    names = {"fig2": ("fig2a.png", "fig2b.png"), "fig5": ("fig5a.png",)}[exp]
+    for name in names:
+        assert figures[name].axes, name  # drawn (a KeyError if it was not)
+        for ax in figures[name].axes:
             assert ref_artists(ax) == [], name
             assert not any(t.startswith((REF, "paper")) for t in legend_texts(ax)), name
 
