@@ -1,4 +1,4 @@
-# The numbers that gso-report draws beside ours (sims/report.py, load_reference). None of them is
+# The numbers that gso-report draws beside ours (sims/report/data.py, load_reference). None of them is
 # measured by this project. Each entry names the figure it is drawn in, the summary columns it
 # stands beside (for the sweep figures), the protocol and the measure it was taken with, its
 # source, its legend text after the source's label (optional), and how it is drawn (kind):
