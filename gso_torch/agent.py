@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from types import SimpleNamespace
 from typing import Any
 
@@ -11,6 +12,7 @@ from torch import Tensor, nn
 
 from ._checks import positive_int
 from .controller import Controller
+from .kernels import NUMPY, ArrayOps
 from .models import ForwardModel
 
 __all__ = ["Agent", "NONFINITE_POLICIES"]
@@ -70,7 +72,7 @@ class Agent(nn.Module):
         self._lazy_batch = batch_size is None
         self.batch_size = batch_size or 1
         self._t = 0  # python mirror of the buffer t (no device sync per step)
-        self._view_cache: tuple[SimpleNamespace, SimpleNamespace] | None = None
+        self._view_cache: tuple[ArrayOps, Any] | None = None
         self._np_hist: SimpleNamespace | None = None
 
     # --- state shared by all agents -------------------------------------------------------
@@ -87,25 +89,66 @@ class Agent(nn.Module):
         self.register_buffer("diag_prediction_error", torch.zeros(B, dtype=dt, device=dev))
         self._unbatched = False
         self._t = 0
-        self._view_cache = None
-        self._np_hist = None
+        self._drop_caches()
 
     # --- the kernels' view of the state ------------------------------------------------------
+    #: the kernel's state class (:class:`~gso_torch.kernels.SoxArrays`, ...), filled from
+    #: :meth:`_state_arrays`
+    _kernel_state: Callable[..., Any] | None = None
+
     def _state_arrays(self) -> dict[str, Tensor]:
         """Name -> tensor of everything a learning kernel reads or updates in place."""
         return {}
 
-    def _views(self, ops: SimpleNamespace) -> SimpleNamespace:
-        """The state as arrays of ``ops``' kind: numpy views sharing memory, or the tensors."""
+    def _views(self, ops: ArrayOps) -> Any:
+        """The kernel's state as arrays of ``ops``' kind: numpy views sharing memory, or the tensors.
+
+        Cached: the cache holds views of this module's own tensors, so every operation that
+        replaces them (``.to()``/``.float()``/``.cuda()`` through :meth:`_apply`, ``deepcopy`` and
+        pickling through :meth:`__getstate__`, ``load_state_dict``, a rebuild) drops it.
+        """
         cache = self._view_cache
         if cache is None or cache[0] is not ops:
+            assert self._kernel_state is not None
             arrays = {
-                k: (v.detach().numpy() if ops.name == "numpy" else v.detach())
+                k: (v.detach().numpy() if ops is NUMPY else v.detach())
                 for k, v in self._state_arrays().items()
             }
-            cache = (ops, SimpleNamespace(**arrays))
-            self._view_cache = cache
+            cache = (ops, self._kernel_state(**arrays))
+            self.__dict__["_view_cache"] = cache
         return cache[1]
+
+    def _drop_caches(self) -> None:
+        self.__dict__["_view_cache"] = None
+        self.__dict__["_np_hist"] = None
+
+    def _apply(self, fn, recurse=True):
+        """``.to()``, ``.float()``, ``.double()``, ``.cuda()``, ...: move, then follow the move.
+
+        The agent's dtype and device are read back from its tensors (inputs are converted to
+        them), and the views of the old tensors are dropped.
+        """
+        out = super()._apply(fn, recurse)
+        ref = self._buffers.get("x_prev")
+        if ref is not None:
+            if ref.dtype not in (torch.float32, torch.float64):
+                raise ValueError(f"dtype must be torch.float32 or torch.float64, got {ref.dtype}")
+            self.__dict__["dtype"] = ref.dtype
+            self.__dict__["_device"] = ref.device
+            self._make_constants()
+        self._drop_caches()
+        return out
+
+    def _make_constants(self) -> None:
+        """(Re)create the constants that are not state (non-persistent buffers) in the agent's
+        dtype and device: after a move they are exact in the new dtype, not a cast of the old."""
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickling and ``deepcopy`` carry the tensors, never views of them (rebuilt on use)."""
+        state = dict(super().__getstate__())
+        state["_view_cache"] = None
+        state["_np_hist"] = None
+        return state
 
     def _history_arrays(self) -> SimpleNamespace | None:
         """Numpy views (sharing memory) of the history and teaching buffers on CPU, else None.
@@ -274,6 +317,5 @@ class Agent(nn.Module):
             self._build()
         result = super().load_state_dict(state_dict, strict=strict, assign=assign)
         self._t = int(self.t)
-        self._view_cache = None
-        self._np_hist = None
+        self._drop_caches()
         return result

@@ -17,8 +17,8 @@ equal to the reference trajectories.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from types import SimpleNamespace
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -27,6 +27,7 @@ from . import linalg as _tl
 from ._types import Array
 
 __all__ = [
+    "ArrayOps",
     "TORCH",
     "NUMPY",
     "ops_for",
@@ -38,6 +39,8 @@ __all__ = [
     "motor_space_metric",
     "guided_update",
     "sox_model_step",
+    "SoxArrays",
+    "SemoxArrays",
     "sox_step",
     "semox_step",
 ]
@@ -77,38 +80,71 @@ def _np_solve_pinv(M, b, lam=1e-8):
     return _np_mv(_tl.pinv(torch.from_numpy(M), lam).numpy(), b)
 
 
-NUMPY = SimpleNamespace(
-    name="numpy",
-    mv=_np_mv,
-    outer=_np_outer,
-    solve=_np_solve,
-    solve_pinv=_np_solve_pinv,
-    inv=_np_inv,
-    T=lambda M: np.swapaxes(M, -1, -2),
-    clip=lambda X, r: np.minimum(np.maximum(X, -r), r),  # np.clip's wrapper costs 3x
-    tanh=np.tanh,
-    sqrt=np.sqrt,
-    where=np.where,
-    any=lambda m: bool(np.any(m)),
+def _np_T(M):
+    return np.swapaxes(M, -1, -2)
+
+
+def _np_clip(X, r):
+    return np.minimum(np.maximum(X, -r), r)  # np.clip's wrapper costs 3x
+
+
+def _np_any(m) -> bool:
+    return bool(np.any(m))
+
+
+def _torch_T(M):
+    return M.transpose(-1, -2)
+
+
+def _torch_where(c, a, b):
+    return torch.where(c, a, b)
+
+
+def _torch_any(m) -> bool:
+    return bool(m.any())
+
+
+@dataclass(frozen=True)
+class ArrayOps:
+    """The array namespace a kernel computes with: numpy or torch, the same names and meaning.
+
+    Module-level functions only (no lambdas), so that anything holding one pickles.
+    """
+
+    name: str
+    mv: Callable
+    outer: Callable
+    solve: Callable
+    solve_pinv: Callable
+    inv: Callable
+    T: Callable
+    clip: Callable
+    tanh: Callable
+    sqrt: Callable
+    where: Callable
+    any: Callable
+
+    def __reduce__(self):  # the two namespaces are singletons: unpickle to the same object
+        return (_ops_named, (self.name,))
+
+
+NUMPY = ArrayOps(
+    name="numpy", mv=_np_mv, outer=_np_outer, solve=_np_solve, solve_pinv=_np_solve_pinv,
+    inv=_np_inv, T=_np_T, clip=_np_clip, tanh=np.tanh, sqrt=np.sqrt, where=np.where, any=_np_any,
 )
 
-TORCH = SimpleNamespace(
-    name="torch",
-    mv=_tl.mv,
-    outer=_tl.outer,
-    solve=_tl.solve,
-    solve_pinv=_tl.solve_pinv,
-    inv=_tl.inv,
-    T=lambda M: M.transpose(-1, -2),
-    clip=_tl.clip,
-    tanh=torch.tanh,
-    sqrt=torch.sqrt,
-    where=lambda c, a, b: torch.where(c, a, b),
-    any=lambda m: bool(m.any()),
+TORCH = ArrayOps(
+    name="torch", mv=_tl.mv, outer=_tl.outer, solve=_tl.solve, solve_pinv=_tl.solve_pinv,
+    inv=_tl.inv, T=_torch_T, clip=_tl.clip, tanh=torch.tanh, sqrt=torch.sqrt, where=_torch_where,
+    any=_torch_any,
 )
 
 
-def ops_for(tensor: torch.Tensor, kernel: str) -> SimpleNamespace:
+def _ops_named(name: str) -> ArrayOps:
+    return NUMPY if name == "numpy" else TORCH
+
+
+def ops_for(tensor: torch.Tensor, kernel: str) -> ArrayOps:
     """The namespace for ``kernel`` (``"auto"``, ``"numpy"``, ``"torch"``) and a tensor's device."""
     if kernel == "torch" or (kernel == "auto" and tensor.device.type != "cpu"):
         return TORCH
@@ -142,7 +178,7 @@ def tle_descent_closed_form(
     xi: Array,
     *,
     lam: float = 1e-8,
-    ops: SimpleNamespace = TORCH,
+    ops: ArrayOps = TORCH,
 ) -> dict[str, Array]:
     """``−½ ∂E_TLE/∂C`` and ``−½ ∂E_TLE/∂h`` of the sensor-space time-loop error (Eqs. 5–8).
 
@@ -187,7 +223,7 @@ def motor_tle_descent_closed_form(
     *,
     reg_eye: Array | None = None,
     clipped: bool = True,
-    ops: SimpleNamespace = TORCH,
+    ops: ArrayOps = TORCH,
 ) -> dict[str, Array]:
     """SeMoX's controller direction, the motor-space time-loop error's descent (§3 of docs/algorithm.md).
 
@@ -235,7 +271,7 @@ def motor_tle_descent_closed_form(
 # --- the metrics: Eq. 9's (LLᵀ)⁻¹ preconditioning in motor space ----------------------------
 
 
-def sensor_space_metric(A: Array, Linv: Array, *, ops: SimpleNamespace = TORCH) -> Array:
+def sensor_space_metric(A: Array, Linv: Array, *, ops: ArrayOps = TORCH) -> Array:
     """Sox's metric ``P = Aᵀ pinv(L)ᵀ pinv(L) A`` (``= Aᵀ(LLᵀ)⁻¹A``), ``[B, m, m]``.
 
     The ``(LLᵀ)⁻¹`` of Eq. 9 carried into motor space through the model (docs/algorithm.md
@@ -245,7 +281,7 @@ def sensor_space_metric(A: Array, Linv: Array, *, ops: SimpleNamespace = TORCH) 
     return ops.T(LA) @ LA
 
 
-def motor_space_gram(Lm: Array, reg_eye: Array, *, ops: SimpleNamespace = TORCH) -> Array:
+def motor_space_gram(Lm: Array, reg_eye: Array, *, ops: ArrayOps = TORCH) -> Array:
     """``Lm Lmᵀ + λ I``, the inverse of SeMoX's metric, with ``Lm = G' C A`` (docs/algorithm.md §3).
 
     SeMoX's step solves with it (``P δ = solve(Lm Lmᵀ + λ I, δ)``); :func:`motor_space_metric`
@@ -254,7 +290,7 @@ def motor_space_gram(Lm: Array, reg_eye: Array, *, ops: SimpleNamespace = TORCH)
     return Lm @ ops.T(Lm) + reg_eye
 
 
-def motor_space_metric(Lm: Array, reg: float = 1e-3, *, ops: SimpleNamespace = TORCH) -> Array:
+def motor_space_metric(Lm: Array, reg: float = 1e-3, *, ops: ArrayOps = TORCH) -> Array:
     """SeMoX's metric ``P = (Lm Lmᵀ + reg I)⁻¹``, ``[B, m, m]`` (Eq. 9 in motor space)."""
     k = Lm.shape[-1]
     eye = np.eye(k) if ops is NUMPY else torch.eye(k, dtype=Lm.dtype, device=Lm.device)
@@ -293,7 +329,7 @@ def guided_update(
     joint_clip: bool = False,
     damping: Sequence[float] | None = None,
     damping_targets: Sequence[Array | None] | None = None,
-    ops: SimpleNamespace = TORCH,
+    ops: ArrayOps = TORCH,
 ) -> None:
     """The guided homeokinetic update, paper Eq. 9, in place on ``params``.
 
@@ -367,7 +403,7 @@ def sox_model_step(
     eps_a: Array,
     damping: float,
     A0: Array,
-    ops: SimpleNamespace = TORCH,
+    ops: ArrayOps = TORCH,
 ) -> None:
     """Sox's model step, Eq. 4 with the reference's clips and damping (docs/algorithm.md §2).
 
@@ -391,7 +427,73 @@ def sox_model_step(
     b += o.clip(ea * xi - damping * b, 0.1)
 
 
-def sox_step(s: SimpleNamespace, *, ops: SimpleNamespace = TORCH) -> None:
+@dataclass(frozen=True, slots=True)
+class SoxArrays:
+    """The arrays Sox's learning step reads and updates in place (docs/algorithm.md §2).
+
+    Parameters ``C [B, m, n]``, ``h [B, m]``, ``A [B, n, m]``, ``S [B, n, n]``, ``b [B, n]``; the
+    history ``x`` (the sensors the prediction was made from) and ``y_s`` (the motor values sent);
+    the per-robot ``eps_c, eps_a, gamma`` ``[B]``; the damping targets ``C0, A0``; the teaching
+    target ``[B, m]``; the outputs ``diag_tle, diag_pe`` ``[B]``. All of one kind (numpy or
+    torch), as the ``ops`` the step runs with.
+    """
+
+    C: Array
+    h: Array
+    A: Array
+    S: Array
+    b: Array
+    x: Array
+    y_s: Array
+    eps_c: Array
+    eps_a: Array
+    gamma: Array
+    C0: Array
+    A0: Array
+    teach_target: Array
+    diag_tle: Array
+    diag_pe: Array
+
+
+@dataclass(frozen=True, slots=True)
+class SemoxArrays:
+    """The arrays SeMoX's learning step reads and updates in place (docs/algorithm.md §3).
+
+    Parameters ``C [B, m, n]``, ``h [B, m]`` (the reference's H), ``A [B, n, m]``, ``b [B, n]``
+    (the reference's B); the history ``x`` and ``y_prev``; the running mean of the prediction
+    error ``error_mean`` and the per-robot ``eps_c, eps_a, gamma_cont, gamma_teach`` ``[B]``; the
+    teaching target ``[B, m]`` and ``teach_pending [B]`` (updated); ``reg_eye`` (0.001 I); the
+    outputs ``diag_tle, diag_pe`` ``[B]``.
+    """
+
+    C: Array
+    h: Array
+    A: Array
+    b: Array
+    x: Array
+    y_prev: Array
+    error_mean: Array
+    eps_c: Array
+    eps_a: Array
+    gamma_cont: Array
+    gamma_teach: Array
+    teach_target: Array
+    teach_pending: Array
+    reg_eye: Array
+    diag_tle: Array
+    diag_pe: Array
+
+
+def sox_step(
+    s: SoxArrays,
+    x_next: Array,
+    *,
+    guide: Array | None,
+    damping: float,
+    causeaware: float,
+    extended: bool = True,
+    ops: ArrayOps = TORCH,
+) -> None:
     """Sox's learning step (docs/algorithm.md section 2), in place on the arrays of ``s``.
 
     The model step (Eq. 4, :func:`sox_model_step`), the controller's descent of the sensor-space
@@ -400,35 +502,40 @@ def sox_step(s: SimpleNamespace, *, ops: SimpleNamespace = TORCH) -> None:
     ``δ = (y^G − y_s) ⊙ g'`` (``= −½ ∂E_G/∂h``) and :func:`sensor_space_metric` from the updated
     A, all applied by :func:`guided_update`.
 
-    ``s`` holds ``C, h, A, S`` (or None), ``b`` (parameters, updated), ``x, y_s, x_next`` (the
-    sensors, the motor values sent, the next sensors), ``eps_c, eps_a, gamma`` (``[B]``),
-    ``damping, causeaware, C0, A0``, ``guide`` (``[B]`` bools: robots whose pending target
-    applies now, or None), ``teach_target``, and the outputs ``diag_tle, diag_pe``.
+    Args:
+        s: the state (:class:`SoxArrays`).
+        x_next: the sensors ``x'`` the prediction is checked against, ``[B, n]``.
+        guide: ``[B]`` bools, the robots whose pending target applies now, or None.
+        damping: d; causeaware: c_a; extended: the model's ``S x`` term (else S is unused).
+        ops: :data:`TORCH` or :data:`NUMPY`, the kind of the arrays.
     """
     o = ops
-    C, h, A, S, b = s.C, s.h, s.A, s.S, s.b
+    C, h, A, b = s.C, s.h, s.A, s.b
+    S = s.S if extended else None
     x, y_s = s.x, s.y_s
     pred = o.mv(A, y_s) + b
     if S is not None:
         pred = pred + o.mv(S, x)
-    xi = s.x_next - pred
+    xi = x_next - pred
     d = tle_descent_closed_form(C, h, A, S, x, xi, ops=o)
-    y_hat = d["y"] + s.causeaware * o.solve_pinv(A, xi)
-    sox_model_step(A, S, b, x, xi, y_hat, eps_a=s.eps_a, damping=s.damping, A0=s.A0, ops=o)
+    y_hat = d["y"] + causeaware * o.solve_pinv(A, xi) if causeaware else d["y"]
+    sox_model_step(A, S, b, x, xi, y_hat, eps_a=s.eps_a, damping=damping, A0=s.A0, ops=o)
     guidance, gamma = None, 0.0
-    if s.guide is not None:
+    if guide is not None:
         p_delta = o.mv(sensor_space_metric(A, d["Linv"], ops=o), (s.teach_target - y_s) * d["gp"])
-        guidance, gamma = ((p_delta, x), p_delta), s.gamma * s.guide
+        guidance, gamma = ((p_delta, x), p_delta), s.gamma * guide
     guided_update(
         (C, h), (d["dC"], d["dh"]), guidance, lr=s.eps_c, gamma=gamma, clips=(0.05, 0.05),
-        damping=(s.damping, 0.0), damping_targets=(s.C0, None), ops=o,
+        damping=(damping, 0.0), damping_targets=(s.C0, None), ops=o,
     )
     v = d["v"]
     s.diag_tle[...] = (v * v).sum(-1)
     s.diag_pe[...] = (xi * xi).sum(-1)
 
 
-def semox_step(s: SimpleNamespace, *, ops: SimpleNamespace = TORCH) -> None:
+def semox_step(
+    s: SemoxArrays, x_now: Array, y_now: Array, *, root_error: int, ops: ArrayOps = TORCH
+) -> None:
     """SeMoX's learning step (docs/algorithm.md section 3), in place on the arrays of ``s``.
 
     The prediction error and its running mean (pain skips the model step), the controller's
@@ -440,44 +547,47 @@ def semox_step(s: SimpleNamespace, *, ops: SimpleNamespace = TORCH) -> None:
     :func:`guided_update` with a joint clip. Then the model step (Eq. 4 with the reference's
     factor ``f_A`` and clips), which uses A from before it (the controller step read it first).
 
-    ``s`` holds ``C, H, A, B`` (parameters, updated), ``x, y_prev, x_now, y_now`` (history),
-    ``error_mean, eps_c, eps_a, gamma_cont, gamma_teach`` (``[B]``), ``teach_target`` and
-    ``teach_pending`` (updated), ``reg_eye`` (0.001 I), ``root_error`` and the outputs
-    ``diag_tle, diag_pe``.
+    Args:
+        s: the state (:class:`SemoxArrays`).
+        x_now: the sensors of this step ``x_t``; y_now: the motor values ``y_t`` just computed.
+        root_error: bit 1 scales the controller step by f, bit 2 the model step by f_A.
+        ops: :data:`TORCH` or :data:`NUMPY`, the kind of the arrays.
     """
     o = ops
-    C, H, A, B = s.C, s.H, s.A, s.B
+    C, h, A, b = s.C, s.h, s.A, s.b
     x, y_prev = s.x, s.y_prev
-    xi = s.x_now - (o.mv(A, y_prev) + B)
+    xi = x_now - (o.mv(A, y_prev) + b)
     e = abs(xi).mean(-1)
-    s.error_mean *= 0.999
-    s.error_mean += 0.001 * e
-    pain = e > 5.0 * s.error_mean
+    error_mean = s.error_mean
+    error_mean *= 0.999
+    error_mean += 0.001 * e
+    pain = e > 5.0 * error_mean
 
-    d = motor_tle_descent_closed_form(C, H, A, x, xi, reg_eye=s.reg_eye, ops=o)
+    d = motor_tle_descent_closed_form(C, h, A, x, xi, reg_eye=s.reg_eye, ops=o)
     gp = d["gp"]
-    delta = s.gamma_cont[:, None] * ((y_prev - s.y_now) * gp)
+    delta = s.gamma_cont[:, None] * ((y_prev - y_now) * gp)
     teach = s.teach_pending & (s.gamma_teach != 0)
     if o.any(teach):
         d_teach = s.gamma_teach[:, None] * ((s.teach_target - y_prev) * gp)
         delta = delta + o.where(teach[:, None], d_teach, 0.0 * d_teach)
-        s.teach_pending &= ~teach
+        pending = s.teach_pending
+        pending &= ~teach
     p_delta = o.solve(motor_space_gram(gp[..., None] * d["R"], s.reg_eye, ops=o), delta)
     v = d["v"]
     vv = (v * v).sum(-1)
-    f = 0.1 / o.sqrt(vv + 1e-6) if s.root_error & 1 else 1.0
+    f = 0.1 / o.sqrt(vv + 1e-6) if root_error & 1 else 1.0
     # the γs are inside δ, and the guidance is not scaled by f
     guided_update(
-        (C, H), (d["dC"], d["dh"]), ((p_delta, x), p_delta), lr=s.eps_c, gamma=1.0,
+        (C, h), (d["dC"], d["dh"]), ((p_delta, x), p_delta), lr=s.eps_c, gamma=1.0,
         clips=(0.01, 0.1), scale=f, joint_clip=True, ops=o,
     )
     # model, unless pain
-    if s.root_error & 2:
+    if root_error & 2:
         step_a = (s.eps_a * (0.1 / o.sqrt((xi * xi).sum(-1) + 1e-6)))[:, None]
     else:
         step_a = s.eps_a[:, None] + 0.0 * xi[:, :1]
     step_a = o.where(pain[:, None], 0.0 * step_a, step_a)
     A += o.clip(step_a[..., None] * o.outer(xi, y_prev), 0.01)
-    B += o.clip(0.2 * step_a * xi, 0.01)
+    b += o.clip(0.2 * step_a * xi, 0.01)
     s.diag_tle[...] = vv
     s.diag_pe[...] = (xi * xi).sum(-1)

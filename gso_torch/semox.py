@@ -9,7 +9,7 @@ from ._checks import batch_len, per_robot, positive_int
 from ._types import PerRobot
 from .agent import Agent
 from .controller import Controller
-from .kernels import NUMPY, ops_for, semox_step
+from .kernels import NUMPY, SemoxArrays, ops_for, semox_step
 from .models import LinearForwardModel
 
 __all__ = ["SeMoX"]
@@ -55,12 +55,15 @@ class SeMoX(Agent):
         dtype, device: as usual.
     """
 
+    _kernel_state = SemoxArrays
+
     model: LinearForwardModel
     eps_c: Tensor
     eps_a: Tensor
     gamma_teach: Tensor
     gamma_cont: Tensor
     error_mean: Tensor
+    _reg_eye: Tensor
 
     def __init__(
         self,
@@ -104,8 +107,12 @@ class SeMoX(Agent):
         for k, v in self._hyper.items():
             self.register_buffer(k, per_robot(k, v, B, dt, dev))
         self.register_buffer("error_mean", torch.full((B,), 0.2, dtype=dt, device=dev))
-        self._reg_eye = 1e-3 * torch.eye(m, dtype=dt, device=dev)
+        self._make_constants()
         self._init_history()
+
+    def _make_constants(self) -> None:
+        eye = torch.eye(self.n_motors, dtype=self.dtype, device=self._device)
+        self.register_buffer("_reg_eye", 1e-3 * eye, persistent=False)
 
     @property
     def H(self) -> Tensor:
@@ -115,7 +122,7 @@ class SeMoX(Agent):
     def _state_arrays(self) -> dict[str, Tensor]:
         K, M = self.controller, self.model
         return dict(
-            C=K.C, H=K.h, A=M.A, B=M.b, x=self.x_prev, y_prev=self.y_prev,
+            C=K.C, h=K.h, A=M.A, b=M.b, x=self.x_prev, y_prev=self.y_prev,
             error_mean=self.error_mean, eps_c=self.eps_c, eps_a=self.eps_a,
             gamma_cont=self.gamma_cont, gamma_teach=self.gamma_teach,
             teach_target=self.teach_target, teach_pending=self.teach_pending,
@@ -126,8 +133,7 @@ class SeMoX(Agent):
         o = ops_for(self.controller.C, self.kernel)
         s = self._views(o)
         xn = x_now.numpy() if o is NUMPY else x_now
-        y_now = o.tanh(o.mv(s.C, xn) + s.H)
+        y_now = o.tanh(o.mv(s.C, xn) + s.h)
         if self._t >= self.learn_from:
-            s.x_now, s.y_now, s.root_error = xn, y_now, self.root_error
-            semox_step(s, ops=o)
+            semox_step(s, xn, y_now, root_error=self.root_error, ops=o)
         return torch.from_numpy(y_now) if o is NUMPY else y_now
