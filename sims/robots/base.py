@@ -14,7 +14,7 @@ import torch
 
 from .checks import check_float, check_int
 from .description import PhysicsSpec, WiringSpec
-from .engines import Links
+from .engines import Links, World, backend_class
 from .geometry import default_yaw, quat_to_mats, view_distance
 from .io import check_motors, wire_sensors
 from .raster import rasterise_poses
@@ -130,8 +130,6 @@ class BatchedRobot:
         integrator: str | None,
         arena: ArenaSpec | None = None,
     ) -> None:
-        from .engines import World, backend_class
-
         self.batch_size = check_int("batch_size", batch_size, 1, 4096)
         if not isinstance(gui, bool):
             raise ValueError(f"gui must be a bool, got {gui!r}")
