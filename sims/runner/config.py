@@ -375,7 +375,7 @@ def _schema_of(node: DictConfig) -> type | None:
         return t
     target = node.get("_target_") if "_target_" in node else None
     for schema in (robot_configs.ArmbandConfig, robot_configs.TwoWheeledConfig):
-        if target == schema._target_:
+        if target == getattr(schema, "_target_", None):
             return schema
     return None
 

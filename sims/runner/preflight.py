@@ -58,7 +58,7 @@ def check_command_line(argv: Sequence[str], conf_dir: Path, config_name: str = "
         except OverrideParseException:
             raise _unparsable(text, conf_dir, config_name) from None
     runs = _combinations(parsed, bool(args.multirun))
-    task = [o.input_line for o in parsed if not o.key_or_group.startswith("hydra")]
+    task = [str(o.input_line) for o in parsed if not o.key_or_group.startswith("hydra")]
     with initialize_config_dir(config_dir=str(conf_dir), version_base="1.3", job_name="gso-run"):
         for overrides in runs[:MAX_COMPOSITIONS]:
             cfg = _compose(config_name, overrides)
@@ -183,7 +183,7 @@ def _type_text(node: Node) -> str:
         if isinstance(node, kind):
             return text + optional
     if isinstance(node, EnumNode):
-        return " or ".join(m.name for m in node.enum_type) + optional  # type: ignore[attr-defined]
+        return " or ".join(m.name for m in node.enum_type) + optional
     if isinstance(node, AnyNode):
         return "a number, string, true/false, null or a list [a,b,...]"
     return "a value of the key's type"
