@@ -21,13 +21,19 @@ REPO = Path(__file__).resolve().parent.parent
 PACKAGES = ("gso_torch", "sims")
 #: What the library layer never imports (docs/architecture.md: gso_torch is torch only).
 FORBIDDEN_IN_GSO_TORCH = ("sims", "hydra", "omegaconf", "pybullet", "pybullet_utils", "mujoco")
-#: Which of our modules each group may import (prefixes), bottom to top; sims.robots is below
-#: the runner, the report and the renderer, gso_torch below everything.
+#: Which of our modules each group may import (prefixes), bottom to top (docs/architecture.md):
+#: gso_torch below everything; the robots, the measures and the run picture below the runner, the
+#: report and the renderer; none of those three imports another; sims.clips and sims.gym_env on
+#: top. A package's modules may import each other.
 MAY_IMPORT = {
     "gso_torch": ("gso_torch",),
-    "sims.robots": ("gso_torch", "sims.robots", "sims._stdio"),
+    "sims._stdio": ("sims._stdio",),
     "sims.metrics": ("sims.metrics",),
+    "sims.robots": ("gso_torch", "sims.robots", "sims._stdio"),
     "sims.plots": ("sims.metrics", "sims.plots"),
+    "sims.render": ("sims.robots", "sims.render"),
+    "sims.runner": ("gso_torch", "sims._stdio", "sims.metrics", "sims.robots", "sims.plots",
+                    "sims.runner"),
     "sims.report": ("sims.report", "sims.metrics", "sims.plots", "sims.robots"),
 }
 
