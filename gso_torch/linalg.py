@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import Tensor
 
@@ -18,17 +20,22 @@ def inv(M: Tensor, lam: float = 1e-8) -> Tensor:
     """Inverse of a batch of square matrices ``[..., k, k]``.
 
     Only where the inverse is not finite (a singular or ill-posed matrix) is it recomputed as
-    ``(M + lam I)^-1``, so a singular matrix never yields NaN.
+    ``(M + lam I)^-1``, so a singular matrix never yields NaN. A matrix with a NaN or Inf entry
+    gets an all-NaN inverse (not an error, and not a finite stand-in): a robot's non-finite
+    state stays its own, for the runner's fault check to find.
     """
     Minv, info = torch.linalg.inv_ex(M)
     bad = (info != 0) | ~torch.isfinite(Minv).flatten(-2).all(-1)
     if bool(bad.any()):
-        Mreg = torch.where(bad[..., None, None], M + lam * eye_like(M), M)
+        eye = eye_like(M)
+        finite = torch.isfinite(M).flatten(-2).all(-1)[..., None, None]
+        Mreg = torch.where(finite, torch.where(bad[..., None, None], M + lam * eye, M), eye)
         Minv, info = torch.linalg.inv_ex(Mreg)
         still = (info != 0) | ~torch.isfinite(Minv).flatten(-2).all(-1)
-        if bool(still.any()):  # pathological input (e.g. NaN/inf entries): the regularised pinv
+        if bool(still.any()):  # an ill-posed finite input: the regularised pinv
             Minv = torch.where(still[..., None, None], torch.linalg.pinv(Mreg), Minv)
             Minv = torch.nan_to_num(Minv, nan=0.0, posinf=0.0, neginf=0.0)
+        Minv = torch.where(finite, Minv, torch.full_like(Minv, math.nan))
     return Minv
 
 

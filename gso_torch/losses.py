@@ -13,7 +13,7 @@ from __future__ import annotations
 from typing import Any
 
 import torch
-from torch import Tensor
+from torch import Tensor, nn
 from torch.func import jacrev
 
 from .controller import Controller
@@ -31,37 +31,39 @@ __all__ = [
 ]
 
 
-def loop_jacobian(controller: Controller, model: ForwardModel, x: Tensor) -> Tensor:
-    """``L = ∂ψ/∂x`` of the time loop ``ψ(x) = M(K(x), x)`` by autograd (torch.func), ``[B, n, n]``.
+def loop_jacobian(controller: nn.Module, model: nn.Module, x: Tensor) -> Tensor:
+    """``L = ∂ψ/∂x`` of the time loop ``ψ(x) = M(K(x), x)`` (paper Eq. 6) by ``jacrev``, ``[B, n, n]``.
 
-    Works for any forward model; the result stays differentiable with respect to the modules'
-    parameters, so ``time_loop_error`` can be differentiated through it. For the linear model it
-    equals ``A G' C + S`` (paper Eq. 7;
-    :func:`gso_torch.kernels.linear_loop_jacobian`).
+    For any controller and forward model (docs/neural.md); the result stays differentiable with
+    respect to the modules' parameters, so :func:`time_loop_error` can be differentiated through
+    it. For the paper's controller and the linear model it equals ``A G' C + S`` (paper Eq. 7;
+    :func:`gso_torch.kernels.linear_loop_jacobian`). Without a graph and faster:
+    :func:`gso_torch.autograd_rule.fast_loop_jacobian`.
     """
 
     def psi_summed(xb: Tensor) -> Tensor:
         # Robots are independent, so d(sum_b psi_b)/dx_b is robot b's own Jacobian.
         return model(controller(xb), xb).sum(0)
 
-    J = jacrev(psi_summed)(x)  # [n, B, n]
-    return J.permute(1, 0, 2)
+    return jacrev(psi_summed)(x).permute(1, 0, 2)  # [n, B, n] -> [B, n, n]
 
 
 def time_loop_error(
-    controller: Controller, model: ForwardModel, x: Tensor, xi: Tensor, lam: float = 1e-8
+    controller: nn.Module, model: nn.Module, x: Tensor, xi: Tensor, lam: float = 1e-8
 ) -> Tensor:
     """Sensor-space time-loop error ``E = ‖L⁻¹ ξ‖² ≈ ξᵀ(LLᵀ)⁻¹ξ`` (paper Eqs. 5–7), ``[B]``.
+
+    For any controller and forward model; differentiable with respect to their parameters
+    (through :func:`loop_jacobian`). A robot whose L is not finite gets NaN.
 
     Args:
         controller: the controller K (its parameters receive the gradient).
         model: the forward model M, used for the loop Jacobian L = ∂M(K(x), x)/∂x.
         x: the sensor vector the prediction was made from, ``[B, n]`` (held fixed).
         xi: the prediction error ``ξ = x' − M(y, x)``, ``[B, n]`` (held fixed).
-        lam: regulariser, used only where L is singular.
+        lam: regulariser, used only where L is singular (docs/algorithm.md section 0).
     """
-    L = loop_jacobian(controller, model, x)
-    v = mv(inv(L, lam), xi)
+    v = mv(inv(loop_jacobian(controller, model, x), lam), xi)
     return (v * v).sum(-1)
 
 

@@ -1,19 +1,10 @@
-"""Any differentiable controller in the guided homeokinetic loop (docs/neural.md).
+"""Deep controllers in the guided homeokinetic loop, and the agent that learns them (docs/neural.md).
 
 The paper's controller is ``y = tanh(C x + h)`` (Eq. 2) and its learning rules (Eqs. 8–9) are
-written for the matrix C. Here the same rules hold for any controller module
-``K_θ: x [B, n] -> y [B, m]`` and any forward model ``M_φ(y, x)``, by autograd:
-
-- the loop Jacobian ``L = ∂M(K(x), x)/∂x`` (Eq. 6) by :func:`torch.func.jacrev`;
-- the time-loop error ``E = ‖L⁻¹ ξ‖²`` (Eq. 7) and its gradient with respect to every controller
-  parameter (a second-order derivative through L);
-- the guidance step of Eq. 9: the problem-specific gradient ``δ = −½ ∂E_G/∂z`` in the space of the
-  motor preactivation z (``y = tanh(z)``), preconditioned by the metric
-  ``P = J_yᵀ (LLᵀ)⁻¹ J_y`` (``J_y = ∂M/∂y``, for the linear model A) and pulled back to the
-  parameters by the vector-Jacobian product ``(∂z/∂θ)ᵀ P δ``.
-
-For ``tanh(C x + h)`` with the linear model these are exactly the closed forms of
-docs/algorithm.md sections 1–2 (tested to 1e-10 in float64).
+written for the matrix C. :mod:`gso_torch.autograd_rule` holds the same rules for any controller
+module ``K_θ: x [B, n] -> y [B, m]`` and any forward model ``M_φ(y, x)``, by autograd;
+:mod:`gso_torch.deep_kernel` holds them in closed form for this package's MLPs (the loop
+Jacobian of tanh layers is a product of ``diag(1 − a²) W``). :class:`DeepSox` runs either.
 
 A controller is a module whose parameters all have the robot index first (``[B, ...]``: each
 robot has its own), with ``forward(x [B, n]) -> y [B, m]`` in [−1, 1] and, preferably,
@@ -31,25 +22,34 @@ from typing import Any, Protocol, cast
 
 import torch
 from torch import Tensor, nn
-from torch.func import functional_call, jacrev, stack_module_state, vmap
+from torch.func import functional_call, stack_module_state, vmap
 
 from ._checks import batch_len, non_negative, per_robot, positive_int
 from ._types import PerRobot
 from .agent import Agent
+from .autograd_rule import (
+    controller_parameters,
+    fast_loop_jacobian,
+    guidance_direction,
+    motor_jacobian,
+    preactivation_pullback,
+    sox_step_autograd,
+    tle_gradients,
+)
 from .controller import Controller
-from .linalg import clip, inv, mv, outer, pinv
+from .deep_kernel import DeepArrays, deep_sox_step, mlp_act
+from .kernels import NUMPY, ops_for
+from .linalg import mv
 from .models import ForwardModel, LinearForwardModel, MLPForwardModel
-from .optim import sensor_space_metric
+from .sox import Sox
 
 __all__ = [
     "ControllerModule",
     "MLPController",
     "VmapController",
     "controller_parameters",
-    "general_loop_jacobian",
     "fast_loop_jacobian",
     "motor_jacobian",
-    "general_time_loop_error",
     "tle_gradients",
     "preactivation_pullback",
     "guidance_direction",
@@ -57,6 +57,8 @@ __all__ = [
 ]
 
 DTYPES = {"float32": torch.float32, "float64": torch.float64}
+BACKENDS = ("auto", "autograd")
+KERNELS = ("auto", "numpy", "torch")
 
 
 class ControllerModule(Protocol):
@@ -129,6 +131,10 @@ class MLPController(nn.Module):
 
     Shapes: ``forward(x: [B, n]) -> y: [B, m]``; :meth:`gain` ``-> [B, m, n]``.
     """
+
+    #: the forward broadcasts over extra leading dimensions (``[k, B, n]``): its Jacobians are
+    #: one replicated backward pass (:mod:`gso_torch.autograd_rule`)
+    broadcasts = True
 
     def __init__(
         self,
@@ -301,173 +307,6 @@ class VmapController(nn.Module):
         return torch.tanh(self.preactivation(x))
 
 
-# ----------------------------------------------------------------------------- general math
-
-
-def controller_parameters(controller: nn.Module) -> list[Tensor]:
-    """The learned parameters of a controller (those with ``requires_grad``), in module order."""
-    return [p for p in controller.parameters() if p.requires_grad]
-
-
-def general_loop_jacobian(controller: nn.Module, model: nn.Module, x: Tensor) -> Tensor:
-    """``L = ∂ψ/∂x`` of the loop ``ψ(x) = M(K(x), x)`` (paper Eq. 6) by ``jacrev``, ``[B, n, n]``.
-
-    The result stays differentiable with respect to the modules' parameters. Robots are
-    independent, so the Jacobian of ``Σ_b ψ_b`` with respect to ``x_b`` is robot b's own.
-    """
-
-    def psi_summed(xb: Tensor) -> Tensor:
-        return model(controller(xb), xb).sum(0)
-
-    return jacrev(psi_summed)(x).permute(1, 0, 2)
-
-
-#: Modules whose forward broadcasts over extra leading dimensions (``[k, B, n]`` inputs with
-#: ``[B, ...]`` parameters): their Jacobians are taken by one replicated backward pass.
-_BROADCASTING = (Controller, MLPController, LinearForwardModel, MLPForwardModel)
-
-
-def _replicated_jacobian(f: Callable[[Tensor], Tensor], u: Tensor, k: int) -> Tensor:
-    """``∂f(u)/∂u`` ``[B, k, d]`` for a batched ``f: [..., B, d] -> [..., B, k]``.
-
-    ``u`` is replicated k times (``[k, B, d]``); copy i is pulled back with the i-th unit
-    vector, so a single backward pass of the k-fold batch gives all k rows: no ``vmap``.
-    """
-    with torch.enable_grad():
-        U = u.detach().expand(k, *u.shape).clone().requires_grad_(True)
-        out = f(U)  # [k, B, k]
-        eye = torch.eye(k, dtype=out.dtype, device=out.device)
-        (G,) = torch.autograd.grad(out, U, grad_outputs=eye[:, None, :].expand_as(out))
-    return G.transpose(0, 1)
-
-
-def fast_loop_jacobian(controller: nn.Module, model: nn.Module, x: Tensor) -> Tensor:
-    """``L`` as :func:`general_loop_jacobian`, without a graph, by one replicated backward pass
-    where both modules broadcast (the modules of this package), else by ``jacrev``."""
-    if isinstance(controller, _BROADCASTING) and isinstance(model, _BROADCASTING):
-        return _replicated_jacobian(lambda u: model(controller(u), u), x, x.shape[-1])
-    with torch.no_grad():
-        return general_loop_jacobian(controller, model, x)
-
-
-def motor_jacobian(model: nn.Module, y: Tensor, x: Tensor) -> Tensor:
-    """``J_y = ∂M(y, x)/∂y``, ``[B, n, m]``: A for the linear model, else by autograd."""
-    response = getattr(model, "motor_response", None)
-    A = response() if response is not None else None
-    if A is not None:
-        return A
-    n = x.shape[-1]
-    if isinstance(model, _BROADCASTING):
-        return _replicated_jacobian(lambda u: model(u, x.expand(n, *x.shape)), y, n)
-    return jacrev(lambda yb: model(yb, x).sum(0))(y).permute(1, 0, 2)
-
-
-def _inv(L: Tensor, lam: float) -> Tensor:
-    """``L⁻¹`` (:func:`gso_torch.linalg.inv`); a robot whose L is not finite gets NaN, not an error.
-
-    A non-finite parameter thus stays that robot's own (the runner's fault check stops it).
-    """
-    finite = torch.isfinite(L).flatten(-2).all(-1)
-    if bool(finite.all()):
-        return inv(L, lam)
-    eye = torch.eye(L.shape[-1], dtype=L.dtype, device=L.device)
-    Linv = inv(torch.where(finite[..., None, None], L, eye), lam)
-    return torch.where(finite[..., None, None], Linv, torch.full_like(Linv, math.nan))
-
-
-def general_time_loop_error(
-    controller: nn.Module, model: nn.Module, x: Tensor, xi: Tensor, lam: float = 1e-8
-) -> tuple[Tensor, Tensor]:
-    """The sensor-space time-loop error ``E = ‖L⁻¹ ξ‖²`` (Eq. 7) for any controller and model.
-
-    Args:
-        controller, model: the modules (their parameters receive the gradient).
-        x: the sensors the prediction was made from, ``[B, n]`` (held fixed).
-        xi: the prediction error ``ξ = x' − M(y, x)``, ``[B, n]`` (held fixed).
-        lam: regulariser, used only where L is singular (docs/algorithm.md section 0).
-
-    Returns:
-        ``(E [B], L⁻¹ [B, n, n])``; both differentiable with respect to the parameters.
-    """
-    Linv = _inv(general_loop_jacobian(controller, model, x), lam)
-    v = mv(Linv, xi)
-    return (v * v).sum(-1), Linv
-
-
-def tle_gradients(
-    controller: nn.Module, model: nn.Module, x: Tensor, xi: Tensor, lam: float = 1e-8
-) -> tuple[list[Tensor], Tensor, Tensor]:
-    """``∂E_TLE/∂θ`` for every learned controller parameter θ (per robot, ``[B, ...]``).
-
-    The same gradient as differentiating :func:`general_time_loop_error`, computed the cheap
-    way: with ``v = L⁻¹ξ`` and ``χ = L⁻ᵀv`` held fixed, ``dE = −2 χᵀ (dL) v``, and
-    ``χᵀ L v = vᵀ ∇_x (χᵀ ψ(x))`` is one vector-Jacobian product, so
-    ``∂E/∂θ = −2 ∂/∂θ [vᵀ ∇_x (χᵀ ψ)]``: one double backward instead of one through all n rows
-    of L. L itself is taken without a graph (:func:`fast_loop_jacobian`).
-
-    Returns:
-        ``(grads, E [B], L⁻¹ [B, n, n])``, all detached. For ``tanh(C x + h)`` and the linear
-        model, ``−½ grads`` are docs/algorithm.md's ``μ vᵀ − 2 (μ ⊙ y ⊙ ζ) xᵀ`` and
-        ``−2 μ ⊙ y ⊙ ζ`` (section 1).
-    """
-    params = controller_parameters(controller)
-    x = x.detach()
-    with torch.no_grad():
-        Linv = _inv(fast_loop_jacobian(controller, model, x), lam)
-        v = mv(Linv, xi.detach())
-        chi = mv(Linv.transpose(-1, -2), v)
-    with torch.enable_grad():
-        xg = x.requires_grad_(True)
-        psi = model(controller(xg), xg)
-        (gx,) = torch.autograd.grad((psi * chi).sum(), xg, create_graph=True)
-        grads = torch.autograd.grad((gx * v).sum(), params, allow_unused=True)
-    out = [torch.zeros_like(p) if g is None else -2.0 * g for p, g in zip(params, grads, strict=True)]
-    return out, (v * v).sum(-1), Linv
-
-
-def preactivation_pullback(controller: nn.Module, x: Tensor, w: Tensor) -> list[Tensor]:
-    """The vector-Jacobian product ``(∂z/∂θ)ᵀ w`` per robot, for every learned parameter θ.
-
-    ``z`` is the controller's ``preactivation(x)`` (``y = tanh(z)``). A controller without one is
-    pulled back through its output: ``(∂z/∂θ)ᵀ w = (∂y/∂θ)ᵀ (w / g')`` with ``g' = 1 − y²``, the
-    same for any module whose output is a tanh (and the definition of z = atanh(y) otherwise).
-    """
-    params = controller_parameters(controller)
-    pre = getattr(controller, "preactivation", None)
-    with torch.enable_grad():
-        if pre is not None:
-            out, vec = pre(x), w
-        else:
-            out = controller(x)
-            vec = w / (1.0 - out.detach() ** 2).clamp_min(1e-12)
-        grads = torch.autograd.grad(out, params, grad_outputs=vec, allow_unused=True)
-    return [torch.zeros_like(p) if g is None else g for p, g in zip(params, grads, strict=True)]
-
-
-def guidance_direction(
-    controller: nn.Module, x: Tensor, y_sent: Tensor, target: Tensor, metric: Tensor
-) -> list[Tensor]:
-    """The preconditioned problem-specific step of Eq. 9, pulled back to every parameter.
-
-    ``δ = (y^G − y_s) ⊙ g'`` is ``−½ ∂E_G/∂z`` of ``E_G = ‖y^G − y‖²`` (Eq. 10) at the motor
-    values sent ``y_s``, with ``g' = 1 − K(x)²`` of the current controller; the step direction is
-    ``(∂z/∂θ)ᵀ P δ``. For ``tanh(C x + h)`` that is ``(P δ) xᵀ`` for C and ``P δ`` for h: Eq. 9 as
-    docs/algorithm.md section 2 writes it.
-
-    Args:
-        controller: the controller.
-        x: ``[B, n]``, the sensors of the learning step.
-        y_sent: ``[B, m]``, the motor values sent at x.
-        target: ``[B, m]``, the teaching target y^G.
-        metric: P ``[B, m, m]`` (e.g. ``gso_torch.optim.sensor_space_metric(J_y, L⁻¹)``).
-    """
-    with torch.no_grad():
-        y = controller(x)
-        delta = (target - y_sent) * (1.0 - y * y)
-        w = mv(metric, delta)
-    return preactivation_pullback(controller, x, w)
-
-
 # ----------------------------------------------------------------------------- the agent
 
 
@@ -479,18 +318,13 @@ def _dtype(value: torch.dtype | str) -> torch.dtype:
     return value
 
 
-def _per_param(v: Tensor, p: Tensor) -> Tensor:
-    """A ``[B]`` tensor shaped to broadcast against ``p [B, ...]``."""
-    return v.reshape((-1,) + (1,) * (p.dim() - 1))
-
-
 class DeepSox(Agent):
     """Sox (docs/algorithm.md section 2) for any differentiable controller and forward model.
 
     Call t with ``x_t`` returns ``y_t = K(x_t)`` computed before learning. Learning, from call 10
     on, with ``x = x_{t−1}``, the motor values sent ``y_s = y_{t−1}`` and ``x' = x_t``:
 
-    1. ``ξ = x' − M(y_s, x)``; ``L = ∂M(K(x), x)/∂x`` by ``jacrev``; ``E = ‖L⁻¹ξ‖²`` (Eq. 7).
+    1. ``ξ = x' − M(y_s, x)``; ``L = ∂M(K(x), x)/∂x``; ``E = ‖L⁻¹ξ‖²`` (Eq. 7).
     2. model: for :class:`~gso_torch.LinearForwardModel` Sox's rule (causeaware ``ŷ``, cubic
        damping, ``clip_0.1``); for any other model ``φ += clip_0.1(ε_A (−½ ∂‖ξ‖²/∂φ))``.
     3. controller (Eq. 8), every parameter θ: ``θ += clip_0.05(ε_C (−½ ∂E/∂θ))``, then the cubic
@@ -503,6 +337,11 @@ class DeepSox(Agent):
     With ``controller=Controller`` (``tanh(Cx + h)``) and the linear model this is the Sox preset
     exactly (tested to 1e-10 in float64); with the defaults it is an :class:`MLPController` and
     the :class:`~gso_torch.MLPForwardModel`.
+
+    The step is :func:`gso_torch.autograd_rule.sox_step_autograd` (the one ``Sox(backend=
+    "autograd")`` runs) for any modules, and for the package's MLPs (an :class:`MLPController`
+    and an :class:`~gso_torch.MLPForwardModel`) by default the same rule in closed form,
+    :func:`gso_torch.deep_kernel.deep_sox_step` (equal to 1e-10, tested; ~10x faster at B = 1).
 
     The buffer ``C`` ``[B, m, n]`` is the controller's linear gain (``gain()``, for the paper's
     controller its C), refreshed every learning step: what a runner draws as the controller
@@ -528,6 +367,10 @@ class DeepSox(Agent):
         causeaware: c_a for the linear model (None: 0.01 with the extended model, 0 without).
         extended_model: the default models' ``S x`` term.
         batch_size: B robots (None: set by the first call).
+        backend: ``"auto"`` (the closed form for the package's MLPs, else autograd) or
+            ``"autograd"``.
+        kernel: for the closed form, ``"auto"`` (numpy views on CPU, torch elsewhere),
+            ``"numpy"`` or ``"torch"``.
         nonfinite: ``"raise"`` or ``"hold"`` for NaN/Inf sensor values.
         dtype: ``torch.float32``/``torch.float64`` or ``"float32"``/``"float64"``.
         device: as usual.
@@ -547,6 +390,7 @@ class DeepSox(Agent):
     teach_pending: Tensor
     diag_tle: Tensor
     diag_prediction_error: Tensor
+    _kernel_state = DeepArrays
 
     def __init__(
         self,
@@ -567,6 +411,8 @@ class DeepSox(Agent):
         damping: float = 1e-5,
         causeaware: float | None = None,
         extended_model: bool = True,
+        backend: str = "auto",
+        kernel: str = "auto",
         batch_size: int | None = None,
         nonfinite: str = "raise",
         dtype: torch.dtype | str = torch.float64,
@@ -574,6 +420,11 @@ class DeepSox(Agent):
     ) -> None:
         dt = _dtype(dtype)
         super().__init__(n_sensors, n_motors, batch_size, nonfinite=nonfinite, dtype=dt, device=device)
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        if kernel not in KERNELS:
+            raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
+        self.backend, self.kernel = backend, kernel
         self.teaching = bool(teaching)
         self.init_feedback = float(init_feedback)
         self.hidden = tuple(int(w) for w in hidden)
@@ -624,7 +475,16 @@ class DeepSox(Agent):
             if p.requires_grad and (p.dim() == 0 or p.shape[0] != B):
                 raise ValueError("controller: every learned parameter needs the robot index first "
                                  f"([B={B}, ...]), got shape {list(p.shape)}")
-        self._targets = self._damping_targets()
+        # damping targets as (non-persistent) buffers: moved by .to(), copied by deepcopy
+        self._target_names: list[str | None] = []
+        targets = self._damping_targets()
+        for i, target in enumerate(targets):
+            name = None if target is None else f"damping_target_{i}"
+            if name is not None:
+                self.register_buffer(name, target, persistent=False)
+            self._target_names.append(name)
+        if isinstance(self.model, LinearForwardModel):
+            self.register_buffer("A0", torch.eye(n, m, dtype=dt, device=dev), persistent=False)
         gain = self._gain()
         self.register_buffer("C", gain if gain is not None else torch.zeros(B, m, n, dtype=dt, device=dev))
         self._init_history()
@@ -635,7 +495,7 @@ class DeepSox(Agent):
                             extended=self.extended_model, dtype=self.dtype, device=self._device)
         with torch.no_grad():
             for p in M.parameters():
-                p.copy_(p[:1].expand_as(p))
+                p.copy_(p[:1].expand_as(p).clone())
         return M
 
     def _damping_targets(self) -> list[Tensor | None]:
@@ -650,6 +510,9 @@ class DeepSox(Agent):
         by_id = {id(named[k]): v for k, v in targets.items() if k in named}
         return [by_id.get(id(p)) for p in controller_parameters(K)]
 
+    def _targets(self) -> list[Tensor | None]:
+        return [None if k is None else self._buffers[k] for k in self._target_names]
+
     def _gain(self) -> Tensor | None:
         K = self.controller
         if isinstance(K, Controller):
@@ -658,65 +521,71 @@ class DeepSox(Agent):
         return fn().detach().clone() if fn is not None else None
 
     # ------------------------------------------------------------------------------------
-    def _guidance_mask(self) -> Tensor | None:
-        if not self.teaching:
-            return None
-        mask = self.teach_pending & (self.gamma > 0)
-        return mask if bool(mask.any()) else None
+    #: the robots whose pending target applies now (teaching, pending and γ > 0): Sox's rule
+    _guidance_mask = cast(Callable[["DeepSox"], "Tensor | None"], Sox._guidance_mask)
+
+    def _closed_form(self) -> bool:
+        """The closed form applies to the package's MLPs (exactly those types), all learned."""
+        K, M = self.controller, self.model
+        return (self.backend == "auto" and type(K) is MLPController and type(M) is MLPForwardModel
+                and all(p.requires_grad for p in K.parameters())
+                and all(p.requires_grad for k, p in M.named_parameters() if k != "linear.S"))
+
+    def _state_arrays(self) -> dict[str, Tensor]:
+        K, M = cast(MLPController, self.controller), cast(MLPForwardModel, self.model)
+        out: dict[str, Tensor] = {}
+        for k, layer in enumerate(K.layers):
+            lin = cast(_StackedLinear, layer)
+            out[f"layer{k}_W"], out[f"layer{k}_b"] = lin.weight, lin.bias
+        if K.skip:
+            out["C"] = K.C
+            target = self._targets()[controller_parameters(K).index(K.C)]
+            if target is not None:
+                out["C0"] = target
+        out.update(W_out=K.W_out, h=K.h, A=M.linear.A, b=M.linear.b, W1=M.inner.weight,
+                   b1=M.inner.bias, W2=M.outer.weight, b2=M.outer.bias)
+        if M.linear.extended:
+            out["S"] = M.linear.S
+        out.update(x=self.x_prev, y_s=self.y_prev, eps_c=self.eps_c, eps_a=self.eps_a,
+                   gamma=self.gamma, teach_target=self.teach_target, diag_tle=self.diag_tle,
+                   diag_pe=self.diag_prediction_error, gain=self.C)
+        return out
 
     def _learn_and_act(self, x_now: Tensor) -> Tensor:
-        y_now = self.controller(x_now)
+        if self._closed_form():
+            o = ops_for(self.x_prev, self.kernel)
+            y = mlp_act(self._views(o), x_now.detach().numpy() if o is NUMPY else x_now, ops=o)
+            y_now = torch.from_numpy(y) if o is NUMPY else y
+        else:
+            y_now = self.controller(x_now)
         if self._t >= self.learn_from:
             self._learn(self.x_prev, self.y_prev, x_now)
         return y_now
 
     def _learn(self, x: Tensor, y_s: Tensor, x_next: Tensor) -> None:
-        K, M = self.controller, self.model
-        xi = (x_next - M(y_s, x)).detach()
-        grads, tle, Linv = tle_gradients(K, M, x, xi)
-        y = K(x)
-        self._model_step(x, y_s, x_next, xi, y)
+        """One learning step: :func:`gso_torch.deep_kernel.deep_sox_step` for the package's MLPs
+        (``x``, ``y_s`` are the history buffers its views read), else the general step by
+        autograd (:func:`gso_torch.autograd_rule.sox_step_autograd`)."""
         mask = self._guidance_mask()
-        dirs = None
-        if mask is not None:  # at the parameters before this step, J_y after the model step
-            metric = sensor_space_metric(motor_jacobian(M, y, x), Linv)
-            dirs = guidance_direction(K, x, y_s, self.teach_target, metric)
-        params = controller_parameters(K)
-        eps_c, d = self.eps_c, self.damping
-        for p, g, target in zip(params, grads, self._targets, strict=True):
-            p.add_(clip(_per_param(eps_c, p) * (-0.5 * g), 0.05))
-            if d and target is not None:
-                p.add_(clip(d * (target - p) ** 3, 0.05))
-        if mask is not None and dirs is not None:
-            g = self.gamma * mask * eps_c
-            for p, dp in zip(params, dirs, strict=True):
-                p.add_(clip(_per_param(g, p) * dp, 0.05))
+        if self._closed_form():
+            o = ops_for(self.x_prev, self.kernel)
+            guide = None if mask is None else (mask.numpy() if o is NUMPY else mask)
+            deep_sox_step(self._views(o), x_next.detach().numpy() if o is NUMPY else x_next, guide=guide,
+                          damping=self.damping, ops=o)
+        else:
+            tle, pe = sox_step_autograd(
+                self.controller, self.model, x, y_s, x_next, eps_c=self.eps_c, eps_a=self.eps_a,
+                gamma=self.gamma, guide=mask, teach_target=self.teach_target,
+                damping=self.damping, causeaware=self.causeaware,
+                damping_targets=self._targets(), A0=self._buffers.get("A0"),
+            )
+            self.diag_tle.copy_(tle)
+            self.diag_prediction_error.copy_(pe)
+            gain = self._gain()
+            if gain is not None:
+                self.C.copy_(gain)
+        if mask is not None:
             self.teach_pending.logical_and_(~mask)
-        self.diag_tle.copy_(tle)
-        self.diag_prediction_error.copy_((xi * xi).sum(-1))
-        gain = self._gain()
-        if gain is not None:
-            self.C.copy_(gain)
-
-    def _model_step(self, x: Tensor, y_s: Tensor, x_next: Tensor, xi: Tensor, y: Tensor) -> None:
-        M, eps_a = self.model, self.eps_a
-        if isinstance(M, LinearForwardModel):  # Sox's rule (docs/algorithm.md section 2)
-            d, e = self.damping, eps_a[:, None]
-            y_hat = y + self.causeaware * mv(pinv(torch.nan_to_num(M.A)), xi)
-            A0 = torch.eye(self.n_sensors, self.n_motors, dtype=self.dtype, device=self._device)
-            M.A.add_(clip(e[..., None] * outer(xi, y_hat), 0.1))
-            M.A.add_(clip(d * (A0 - M.A) ** 3, 0.1))
-            if M.extended:
-                M.S.add_(clip(e[..., None] * outer(xi, x) - 10.0 * d * M.S, 0.1))
-            M.b.add_(clip(e * xi - d * M.b, 0.1))
-            return
-        params = [p for p in M.parameters() if p.requires_grad]
-        with torch.enable_grad():
-            pe = ((x_next - M(y_s, x)) ** 2).sum(-1)
-            grads = torch.autograd.grad(pe.sum(), params, allow_unused=True)
-        for p, g in zip(params, grads, strict=True):
-            if g is not None:
-                p.add_(clip(_per_param(eps_a, p) * (-0.5 * g), 0.1))
 
     # ------------------------------------------------------------------------------------
     def set_sensor_teaching(self, target: Tensor | Any) -> None:

@@ -10,12 +10,10 @@ from torch import Tensor
 from ._checks import batch_len, non_negative, per_robot
 from ._types import PerRobot
 from .agent import Agent
+from .autograd_rule import sox_step_autograd
 from .controller import Controller
-from .kernels import NUMPY, ops_for, sensor_space_metric, sox_model_step, sox_step
-from .linalg import clip, inv, mv, pinv
-from .losses import loop_jacobian, time_loop_error
+from .kernels import NUMPY, ops_for, sox_step
 from .models import ForwardModel, LinearForwardModel
-from .optim import guided_step
 
 __all__ = ["Sox"]
 
@@ -175,76 +173,15 @@ class Sox(Agent):
         return torch.from_numpy(y_now) if o is NUMPY else y_now
 
     def _learn_autograd(self, x: Tensor, y_s: Tensor, x_next: Tensor) -> None:
-        K, M = self.controller, self.model
-        params = [K.C, K.h]
-        with torch.enable_grad():
-            xi = (x_next - M(y_s, x)).detach()
-            tle = time_loop_error(K, M, x, xi)
-            tle_grads = torch.autograd.grad(tle.sum(), params)
-            with torch.no_grad():
-                L = loop_jacobian(K, M, x)
-                Linv = inv(L)
-                y = K(x)
-        # model step
-        J_y: Tensor
-        if isinstance(M, LinearForwardModel):
-            y_hat = y + self.causeaware * mv(pinv(M.A), xi)
-            S = M.S if self.extended_model else None
-            sox_model_step(M.A, S, M.b, x, xi, y_hat, eps_a=self.eps_a, damping=self.damping, A0=self.A0)
-            J_y = M.A
-        else:
-            self._model_step_autograd(y_s, x, x_next)
-            J_y = self._motor_jacobian(y, x)
+        """The learning step by autograd: the general rule DeepSox runs
+        (:func:`gso_torch.autograd_rule.sox_step_autograd`) with the paper's controller."""
         mask = self._guidance_mask()
-        guide, metric = None, None
-        if mask is not None:
-            metric = sensor_space_metric(J_y, Linv)
-            with torch.enable_grad():
-                # The teaching error is evaluated at the motor values actually sent (y_s), its
-                # derivative taken through the current controller: δ = (y^G − y_s) ⊙ g'(C x + h).
-                y_k = K(x)
-                y_eval = y_k + (y_s - y_k).detach()
-                e_g = ((self.teach_target - y_eval) ** 2).sum(-1)
-                guide = list(torch.autograd.grad(e_g.sum(), params))
-        self._controller_step(list(tle_grads), guide, metric, mask)
-        self.diag_tle.copy_(tle.detach())
-        self.diag_prediction_error.copy_((xi * xi).sum(-1))
-
-    def _model_step_autograd(self, y_s: Tensor, x: Tensor, x_next: Tensor) -> None:
-        M = self.model
-        params = [p for p in M.parameters() if p.requires_grad]
-        with torch.enable_grad():
-            pe = ((x_next - M(y_s, x)) ** 2).sum(-1)
-            grads = torch.autograd.grad(pe.sum(), params)
-        eps_a = self.eps_a
-        for p, g in zip(params, grads, strict=True):
-            p.add_(clip(eps_a.reshape((-1,) + (1,) * (p.dim() - 1)) * (-0.5 * g), 0.1))
-
-    def _motor_jacobian(self, y: Tensor, x: Tensor) -> Tensor:
-        from torch.func import jacrev
-
-        J = jacrev(lambda yb: self.model(yb, x).sum(0))(y)  # [n, B, m]
-        return J.permute(1, 0, 2)
-
-    def _controller_step(
-        self,
-        tle_grads: list[Tensor],
-        guide: list[Tensor] | None,
-        metric: Tensor | None,
-        mask: Tensor | None,
-    ) -> None:
-        K = self.controller
-        guided_step(
-            [K.C, K.h],
-            tle_grads,
-            guide,
-            lr=self.eps_c,
-            gamma=self.gamma,
-            clips=[0.05, 0.05],
-            metric=metric,
-            damping=[self.damping, 0.0],
-            damping_targets=[self.C0, None],
-            guidance_mask=mask,
+        tle, pe = sox_step_autograd(
+            self.controller, self.model, x, y_s, x_next, eps_c=self.eps_c, eps_a=self.eps_a,
+            gamma=self.gamma, guide=mask, teach_target=self.teach_target, damping=self.damping,
+            causeaware=self.causeaware, damping_targets=[self.C0, None], A0=self.A0,
         )
         if mask is not None:
             self.teach_pending.logical_and_(~mask)
+        self.diag_tle.copy_(tle)
+        self.diag_prediction_error.copy_(pe)

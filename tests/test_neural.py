@@ -30,16 +30,15 @@ from gso_torch import (
     Sox,
     VmapController,
 )
-from gso_torch.kernels import tle_descent_closed_form
-from gso_torch.linalg import mv, outer
-from gso_torch.neural import (
+from gso_torch.autograd_rule import (
     controller_parameters,
-    general_loop_jacobian,
-    general_time_loop_error,
     guidance_direction,
     preactivation_pullback,
     tle_gradients,
 )
+from gso_torch.kernels import tle_descent_closed_form
+from gso_torch.linalg import mv, outer
+from gso_torch.losses import loop_jacobian, time_loop_error
 from gso_torch.optim import motor_space_metric, sensor_space_metric
 from gso_torch.protocols import AgentLike
 
@@ -100,7 +99,7 @@ def test_loop_jacobian_of_the_paper_controller_is_AGC_plus_S(B, n, m):
     K, M, x, _ = paper_modules(B, n, m)
     y = K(x).detach()
     expected = M.A.detach() @ ((1 - y * y).unsqueeze(-1) * K.C.detach()) + M.S.detach()
-    torch.testing.assert_close(general_loop_jacobian(K, M, x).detach(), expected, atol=1e-13, rtol=0)
+    torch.testing.assert_close(loop_jacobian(K, M, x).detach(), expected, atol=1e-13, rtol=0)
 
 
 @pytest.mark.parametrize("B,n,m", SHAPES)
@@ -117,7 +116,7 @@ def test_general_tle_gradient_is_the_closed_form(B, n, m, extended):
     torch.testing.assert_close(E, (cf["v"] ** 2).sum(-1), atol=1e-10, rtol=0)
     torch.testing.assert_close(Linv, cf["Linv"], atol=1e-10, rtol=0)
     # and the same as differentiating the time-loop error through jacrev's L
-    E2, _ = general_time_loop_error(K, M, x, xi)
+    E2 = time_loop_error(K, M, x, xi)
     gC2, gh2 = torch.autograd.grad(E2.sum(), [K.C, K.h])
     torch.testing.assert_close(gC, gC2, atol=1e-10, rtol=0)
     torch.testing.assert_close(gh, gh2, atol=1e-10, rtol=0)
@@ -239,9 +238,9 @@ def test_tle_gradient_of_an_mlp_matches_finite_differences(skip):
         for i in range(0, flat.numel(), max(1, flat.numel() // 7)):
             old = flat[i].item()
             flat[i] = old + h
-            ep = general_time_loop_error(K, M, x, xi)[0].detach().sum()
+            ep = time_loop_error(K, M, x, xi).detach().sum()
             flat[i] = old - h
-            em = general_time_loop_error(K, M, x, xi)[0].detach().sum()
+            em = time_loop_error(K, M, x, xi).detach().sum()
             flat[i] = old
             fd = (ep - em).item() / (2 * h)
             assert g.reshape(-1)[i].item() == pytest.approx(fd, rel=1e-5, abs=1e-7)
@@ -250,7 +249,7 @@ def test_tle_gradient_of_an_mlp_matches_finite_differences(skip):
 def test_cheap_tle_gradient_equals_autograd_through_the_loop_jacobian():
     K, M, x, xi = perturbed_mlp(3, 5, 4)
     grads, E, _ = tle_gradients(K, M, x, xi)
-    E2, _ = general_time_loop_error(K, M, x, xi)
+    E2 = time_loop_error(K, M, x, xi)
     ref = torch.autograd.grad(E2.sum(), controller_parameters(K))
     torch.testing.assert_close(E, E2.detach(), atol=1e-12, rtol=0)
     for a, b in zip(grads, ref, strict=True):
@@ -468,16 +467,16 @@ def test_controller_deep_run_interrupted_and_resumed_is_bitwise(tmp_path, monkey
 
 
 def test_fast_jacobians_equal_jacrev():
-    from gso_torch.neural import fast_loop_jacobian, motor_jacobian
+    from gso_torch.autograd_rule import fast_loop_jacobian, motor_jacobian
 
     K, M, x, _ = perturbed_mlp(3, 5, 4)
-    torch.testing.assert_close(fast_loop_jacobian(K, M, x), general_loop_jacobian(K, M, x).detach(),
+    torch.testing.assert_close(fast_loop_jacobian(K, M, x), loop_jacobian(K, M, x).detach(),
                                atol=1e-13, rtol=0)
     y = K(x).detach()
     ref = torch.func.jacrev(lambda yb: M(yb, x).sum(0))(y).permute(1, 0, 2)
     torch.testing.assert_close(motor_jacobian(M, y, x), ref, atol=1e-13, rtol=0)
     V = VmapController(nn.Sequential(nn.Linear(5, 6), nn.Tanh(), nn.Linear(6, 4)), 5, 4, 3)
-    torch.testing.assert_close(fast_loop_jacobian(V, M, x), general_loop_jacobian(V, M, x).detach(),
+    torch.testing.assert_close(fast_loop_jacobian(V, M, x), loop_jacobian(V, M, x).detach(),
                                atol=1e-13, rtol=0)
 
 
@@ -492,3 +491,148 @@ def test_the_examples_of_docs_neural_md_run():
         exec(compile(code, "docs/neural.md", "exec"), scope)
         y = scope["custom"].step(torch.zeros(13, dtype=F64))
         assert y.shape == (13,)
+
+
+# ------------------------------------------------------------------ the closed form of the MLPs
+
+MLP_CASES = [
+    dict(hidden=(6,)),
+    dict(hidden=(6, 5), skip=False),
+    dict(hidden=(3, 7), extended_model=False),
+]
+
+
+def _perturbed_agents(kw, B=2, n=5, m=4, kernel="auto"):
+    """A closed-form and an autograd DeepSox in the same, perturbed, state after 30 steps."""
+    gam = [0.3 * (b + 1) for b in range(B)]
+    cf = DeepSox(n, m, teaching=True, gamma=gam, batch_size=B, kernel=kernel, **kw)
+    ag = DeepSox(n, m, teaching=True, gamma=gam, batch_size=B, backend="autograd", **kw)
+    assert cf._closed_form() and not ag._closed_form()
+    drive(cf, 30, B, n, m, seed=4)
+    g = torch.Generator().manual_seed(8)
+    with torch.no_grad():
+        for p in list(cf.controller.parameters()) + list(cf.model.parameters()):
+            if p.requires_grad:
+                p.add_(0.2 * torch.randn(p.shape, generator=g, dtype=F64))
+    ag.load_state_dict(cf.state_dict())
+    return cf, ag, g
+
+
+@pytest.mark.parametrize("kernel", ["numpy", "torch"])
+@pytest.mark.parametrize("kw", MLP_CASES)
+def test_closed_form_step_of_the_mlps_is_the_autograd_step(kw, kernel):
+    """One learning step (model, Eq. 8, damping, Eq. 9) from the same state: the closed form of
+    gso_torch.deep_kernel equals the general autograd step to rounding, every parameter."""
+    B, n, m = 2, 5, 4
+    cf, ag, g = _perturbed_agents(kw, B, n, m, kernel)
+    x = 0.5 * torch.randn(B, n, generator=g, dtype=F64)
+    target = torch.rand(B, m, generator=g, dtype=F64) * 2 - 1
+    for a in (cf, ag):
+        a.set_motor_teaching(target)
+        a.step(x)
+    before = dict(_perturbed_agents(kw, B, n, m, kernel)[0].state_dict())
+    sc, sa = cf.state_dict(), ag.state_dict()
+    moved = 0
+    for k, v in sa.items():
+        if k in ("diag_tle", "diag_prediction_error"):
+            torch.testing.assert_close(sc[k], v, atol=0, rtol=1e-10, msg=k)
+        elif v.is_floating_point():
+            torch.testing.assert_close(sc[k], v, atol=1e-12, rtol=0, msg=k)
+            moved += int(not torch.equal(before[k], v))
+    assert moved >= 8  # the step changed the parameters (and C, the gain)
+
+
+@pytest.mark.parametrize("kw", MLP_CASES[:1])
+def test_closed_form_deep_agent_follows_the_autograd_one_over_steps(kw):
+    B, n, m = 2, 5, 4
+    gam = [0.3, 0.6]
+    cf = DeepSox(n, m, teaching=True, gamma=gam, batch_size=B, **kw)
+    ag = DeepSox(n, m, teaching=True, gamma=gam, batch_size=B, backend="autograd", **kw)
+    torch.testing.assert_close(drive(cf, 40, B, n, m), drive(ag, 40, B, n, m), atol=1e-10, rtol=0)
+    torch.testing.assert_close(cf.C, ag.C, atol=1e-10, rtol=0)
+
+
+def test_deep_backend_and_kernel_are_checked():
+    with pytest.raises(ValueError, match="backend must be one of"):
+        DeepSox(3, 3, backend="closed_form")
+    with pytest.raises(ValueError, match="kernel must be one of"):
+        DeepSox(3, 3, kernel="jax")
+    assert not DeepSox(3, 3, controller=paper_factory)._closed_form()
+
+
+# ------------------------------------------------------------------ torch's contract
+
+DEEP_KINDS = ["closed_form", "autograd"]
+
+
+def _deep(kind, dtype=F64):
+    backend = "auto" if kind == "closed_form" else "autograd"
+    return DeepSox(4, 3, teaching=True, gamma=0.2, batch_size=2, hidden=(6,), backend=backend,
+                   dtype=dtype)
+
+
+def _twin_ops():
+    import copy
+    import io
+    import pickle
+
+    def saved(a):
+        buf = io.BytesIO()
+        torch.save(a, buf)
+        buf.seek(0)
+        return torch.load(buf, weights_only=False)
+
+    return {"deepcopy": copy.deepcopy, "pickle": lambda a: pickle.loads(pickle.dumps(a)),
+            "torch.save": saved}
+
+
+@pytest.mark.parametrize("op", ["deepcopy", "pickle", "torch.save"])
+@pytest.mark.parametrize("kind", DEEP_KINDS)
+def test_a_copied_deep_agent_learns_as_the_original(kind, op):
+    """deepcopy, pickle and torch.save of the whole agent: the copy and the original each go on
+    exactly as an untouched twin (the copy shares no memory with the original)."""
+    a, twin = _deep(kind), _deep(kind)
+    drive(a, 12, 2, 4, 3)
+    drive(twin, 12, 2, 4, 3)
+    b = _twin_ops()[op](a)
+    ya, yb, yt = (drive(u, 25, 2, 4, 3, seed=5) for u in (a, b, twin))
+    assert torch.equal(ya, yt) and torch.equal(yb, yt)
+    for (k, u), (_, v) in zip(b.state_dict().items(), twin.state_dict().items(), strict=True):
+        assert torch.equal(u, v), k
+
+
+@pytest.mark.parametrize("kind", DEEP_KINDS)
+def test_a_deep_agent_moved_to_float32_learns_as_one_made_in_float32(kind):
+    """``.to(float32)`` after some steps: the agent goes on like a twin created in float32 from
+    the same state (to float32's precision), its damping targets moved with it; and back."""
+    a = _deep(kind)
+    drive(a, 12, 2, 4, 3)
+    twin = _deep(kind, torch.float32)
+    twin.load_state_dict({k: v.float() if v.is_floating_point() else v
+                          for k, v in a.state_dict().items()})
+    a.to(torch.float32)
+    assert a.dtype == torch.float32
+    assert all(b.dtype == torch.float32 for b in a.buffers() if b.is_floating_point())
+    ya, yt = drive(a, 25, 2, 4, 3, seed=5), drive(twin, 25, 2, 4, 3, seed=5)
+    assert ya.dtype == torch.float32
+    torch.testing.assert_close(ya, yt, atol=1e-5, rtol=0)
+    a.to(torch.float64)
+    assert drive(a, 5, 2, 4, 3, seed=6).dtype == F64 and a.controller.h.dtype == F64
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device here")
+@pytest.mark.parametrize("kind", DEEP_KINDS)
+def test_a_deep_agent_moved_to_cuda_learns_as_on_cpu(kind):
+    a, twin = _deep(kind), _deep(kind)
+    drive(a, 12, 2, 4, 3)
+    drive(twin, 12, 2, 4, 3)
+    a.to("cuda")
+    assert all(b.is_cuda for b in a.buffers())
+    ya = torch.stack([a.step(x.cuda()).cpu() for x in drive_inputs(25, 2, 4, 3, 5)])
+    yt = torch.stack([twin.step(x) for x in drive_inputs(25, 2, 4, 3, 5)])
+    torch.testing.assert_close(ya, yt, atol=1e-10, rtol=0)
+
+
+def drive_inputs(steps, B, n, m, seed):
+    g = torch.Generator().manual_seed(seed)
+    return [0.5 * torch.randn(B, n, generator=g, dtype=F64) for _ in range(steps)]
