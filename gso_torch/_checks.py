@@ -1,25 +1,98 @@
-"""Argument checks that raise ``ValueError`` naming the argument (never ``assert``)."""
+"""Argument checks that raise ``ValueError`` naming the argument (never ``assert``).
+
+The one home of the argument checks of the library and of the simulator (``sims.robots.checks``
+delegates here; ``sims`` may import ``gso_torch``, never the reverse). Every refusal reads
+``NAME must be ALLOWED, got VALUE`` and is an :class:`ArgumentError` carrying the three, so a
+caller that knows the argument under another name (the runner's ``controller.eps_c``) can say it
+in its own words (:func:`refusal` reads the same from a plain ``ValueError`` of that form).
+"""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import re
+from collections.abc import Collection, Sequence
+from typing import Any
 
+import numpy as np
 import torch
 from torch import Tensor
 
 from ._types import PerRobot
 
 
-def positive_int(name: str, value: int, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+class ArgumentError(ValueError):
+    """A refused argument: ``name``, what is ``allowed`` and the ``value`` given."""
+
+    def __init__(self, name: str, allowed: str, value: Any, message: str | None = None) -> None:
+        super().__init__(message or f"{name} must be {allowed}, got {value!r}")
+        self.name, self.allowed, self.value = name, allowed, value
+
+
+_REFUSAL = re.compile(r"^(?P<name>[A-Za-z_]\w*) must (?:be )?(?P<allowed>.+), got (?P<value>.*)$", re.S)
+
+
+def refusal(error: BaseException) -> tuple[str, str] | None:
+    """``(name, allowed)`` of a refused argument (an :class:`ArgumentError`, or a ``ValueError``
+    reading ``NAME must be ALLOWED, got VALUE``); None for any other error."""
+    if isinstance(error, ArgumentError):
+        return error.name, error.allowed
+    m = _REFUSAL.match(str(error)) if isinstance(error, ValueError) else None
+    return (m["name"], m["allowed"]) if m else None
+
+
+def is_number(value: Any) -> bool:
+    """A finite real number (not a bool)."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_)) \
+        and math.isfinite(value)
+
+
+def is_integer(value: Any) -> bool:
+    """An integer (Python or numpy, not a bool)."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def check_int(name: str, value: Any, low: int, high: int | None = None) -> int:
+    """``value`` as int in ``[low, high]`` (high None: unbounded), or an :class:`ArgumentError`."""
+    span = f"[{low}, {high or 'inf'}]"
+    if not is_integer(value):
+        raise ArgumentError(name, f"an integer in {span}", value)
+    if value < low or (high is not None and value > high):
+        raise ArgumentError(name, f"in {span}", value, f"{name} must be in {span}, got {value}")
+    return int(value)
+
+
+def check_float(
+    name: str, value: Any, low: float, high: float = math.inf, *, low_open: bool = False
+) -> float:
+    """``value`` as a finite float in ``[low, high]`` (``(low, high]`` with ``low_open``), or an
+    :class:`ArgumentError`."""
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        raise ArgumentError(name, f"a number in [{low}, {high}]", value) from None
+    bad_low = f <= low if low_open else f < low
+    if not math.isfinite(f) or bad_low or f > high:
+        raise ArgumentError(name, f"in {'(' if low_open else '['}{low}, {high}]", value)
+    return f
+
+
+def check_choice(name: str, value: Any, choices: Collection[Any]) -> Any:
+    """``value`` if it is one of ``choices``, or an :class:`ArgumentError` listing them."""
+    if value not in choices:
+        raise ArgumentError(name, f"one of {tuple(choices)}", value)
     return value
 
 
+def positive_int(name: str, value: int, minimum: int = 1) -> int:
+    if not is_integer(value) or value < minimum:
+        raise ArgumentError(name, f"an integer >= {minimum}", value)
+    return int(value)
+
+
 def non_negative(name: str, value: float) -> float:
-    if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    if not is_number(value) or value < 0:
+        raise ArgumentError(name, "a finite number >= 0", value)
     return float(value)
 
 
@@ -34,13 +107,13 @@ def per_robot(
     elif isinstance(value, (int, float)) and not isinstance(value, bool):
         t = torch.full((batch_size,), float(value), dtype=dtype, device=device)
     else:
-        raise ValueError(f"{name} must be a number or a sequence of numbers, got {value!r}")
+        raise ArgumentError(name, "a number or a sequence of numbers", value)
     if t.numel() == 1 and batch_size != 1:
         t = t.expand(batch_size).clone()
     if t.numel() != batch_size:
         raise ValueError(f"{name} has {t.numel()} values but the batch has {batch_size} robots")
     if not bool(torch.isfinite(t).all()) or bool((t < 0).any()):
-        raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+        raise ArgumentError(name, "finite and >= 0", value)
     return t
 
 
