@@ -314,3 +314,73 @@ def test_threshold_outside_unit_interval_is_refused(compose_cfg, teacher: str, v
     with pytest.raises(ConfigError, match=r"^gso-run: invalid value teacher.threshold=.*; allowed: a number in \[0, 1\)"):
         validate(cfg)
     validate(compose_cfg(f"teacher={teacher}", "teacher.threshold=0.99"))
+
+
+# ------------------------------------------------------------------ one place for the checks
+
+
+@pytest.mark.parametrize(
+    ("override", "key", "kwargs"),
+    [
+        ("guidance.adaptive.tau=0", "guidance.adaptive.tau", {"tau": 0.0}),
+        ("guidance.adaptive.rate_up=-1", "guidance.adaptive.rate_up", {"rate_up": -1.0}),
+        ("guidance.adaptive.signal=x", "guidance.adaptive.signal", {"signal": "x"}),
+        ("guidance.adaptive.direction=2", "guidance.adaptive.direction", {"direction": 2}),
+        ("guidance.adaptive.gamma_max=0.0001", "guidance.adaptive.gamma_max", {"gamma_max": 0.0001}),
+        ("guidance.gamma=0.5", "guidance.gamma", {"gamma0": 0.5}),
+    ],
+)
+def test_adaptive_values_are_checked_by_adaptive_gamma(compose_cfg, override: str, key: str, kwargs: dict) -> None:
+    """The config names the key; what is allowed is AdaptiveGamma's own refusal, word for word."""
+    from gso_torch._checks import refusal
+    from gso_torch.adaptive import AdaptiveGamma
+
+    with pytest.raises(ValueError) as own:
+        AdaptiveGamma(1, **kwargs)
+    found = refusal(own.value)
+    assert found is not None and found[0] == next(iter(kwargs))
+    with pytest.raises(ConfigError) as e:
+        validate(compose_cfg("guidance.adapt=true", override))
+    assert str(e.value).startswith(f"gso-run: invalid value {key}=")
+    assert str(e.value).endswith(f"; allowed: {found[1]}")
+
+
+def test_robot_checks_are_the_librarys() -> None:
+    """sims.robots.checks delegates to gso_torch._checks: one implementation, one error type."""
+    from gso_torch._checks import ArgumentError
+    from sims.robots.checks import check_float, check_int
+
+    with pytest.raises(ArgumentError) as e:
+        check_int("segments", 2, 3, 128)
+    assert (e.value.name, e.value.allowed, str(e.value)) == ("segments", "in [3, 128]", "segments must be in [3, 128], got 2")
+    with pytest.raises(ArgumentError, match=r"^servo_kp must be in \(0.0, 10.0\], got 0.0$"):
+        check_float("servo_kp", 0.0, 0.0, 10.0, low_open=True)
+
+
+def test_robot_schema_is_the_constructors_signature() -> None:
+    """The robot schemas are read from the constructors (no hand copy): a new argument, type or
+    default is a config key with that type and default."""
+    import dataclasses
+
+    from sims.robots.configs import schema_of
+
+    class Robot:
+        def __init__(self, size: int = 3, gain: float | None = None, mode: str = "a",
+                     table: dict | None = None, engine: str = "pybullet", **extra: object) -> None:
+            pass
+
+    schema = schema_of(Robot, "x.Robot")
+    fields = {f.name: (f.type, f.default) for f in dataclasses.fields(schema)}
+    assert list(fields) == ["_target_", "engine", "size", "gain", "mode", "table"]
+    assert fields["size"] == (int, 3) and fields["gain"] == (float | None, None)
+    assert fields["table"][0] is object or str(fields["table"][0]) == "typing.Any"
+    cfg = OmegaConf.structured(schema)
+    with pytest.raises(ValidationError):
+        cfg.size = "big"
+
+    class NoDefault:
+        def __init__(self, size: int) -> None:
+            pass
+
+    with pytest.raises(TypeError, match="size"):
+        schema_of(NoDefault, "x.NoDefault")

@@ -22,8 +22,9 @@ import inspect
 import math
 import os
 import shutil
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 import torch
@@ -31,6 +32,14 @@ from hydra.core.config_store import ConfigStore
 from hydra.errors import CompactHydraException
 from omegaconf import II, MISSING, DictConfig, OmegaConf
 
+from gso_torch._checks import (
+    ArgumentError,
+    is_integer,
+    is_number,
+    non_negative,
+    positive_int,
+    refusal,
+)
 from gso_torch.adaptive import AdaptiveGamma
 from gso_torch.agent import NONFINITE_POLICIES
 from gso_torch.teachers import K_VALUES
@@ -359,12 +368,16 @@ def _fail(key: str, value: Any, allowed: str) -> None:
     raise ConfigError(f"gso-run: invalid value {key}={value!r}; allowed: {allowed}")
 
 
-def _number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+_number = is_number
+_integer = is_integer
 
 
-def _integer(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
+def _checked(key: str, check: Callable[..., Any], value: Any, *args: Any) -> None:
+    """One of ``gso_torch._checks``' rules on ``value``, its refusal naming ``key``."""
+    try:
+        check(key, value, *args)
+    except ArgumentError as e:
+        _fail(key, value, e.allowed)
 
 
 def _schema_of(node: DictConfig) -> type | None:
@@ -440,16 +453,14 @@ def validate(cfg: DictConfig) -> None:
     """
     check_keys(cfg)
     for key in ("batch_size", "log_every", "timeseries_every"):
-        if not _integer(cfg[key]) or cfg[key] < 1:
-            _fail(key, cfg[key], "an integer >= 1")
+        _checked(key, positive_int, cfg[key])
     if not _integer(cfg.seed) or not 0 <= cfg.seed <= 2**32 - cfg.batch_size:
         _fail("seed", cfg.seed, f"an integer in 0 … 2**32 - batch_size = {2**32 - cfg.batch_size}")
     for key in ("figure_every", "checkpoint_every"):
         if not _number(cfg[key]) or cfg[key] < 0:
             _fail(key, cfg[key], "simulated seconds >= 0 (0 = only at the end)")
     g = cfg.guidance
-    if not _number(g.gamma) or g.gamma < 0:
-        _fail("guidance.gamma", g.gamma, "a finite number >= 0")
+    _checked("guidance.gamma", non_negative, g.gamma)
     if g.gammas is not None:
         if len(g.gammas) != cfg.batch_size:
             _fail("guidance.gammas", list(g.gammas), f"a list of batch_size={cfg.batch_size} numbers")
@@ -489,27 +500,29 @@ def validate(cfg: DictConfig) -> None:
     _check_teacher(cfg.teacher, segments)
 
 
+def _constructed(prefix: str, node: DictConfig, build: Callable[[], Any],
+                 names: dict[str, tuple[str, Any]] | None = None) -> None:
+    """Leave the value checks of ``node`` to the constructor that ``build`` calls: its refusal
+    (``gso_torch._checks``: ``NAME must be ALLOWED, got VALUE``) names ``prefix.NAME``, or the
+    key ``names`` gives for an argument under another name."""
+    try:
+        build()
+    except (ValueError, TypeError) as e:
+        found = refusal(e)
+        if found is None:
+            raise ConfigError(f"gso-run: invalid {prefix} config: {e}") from None
+        name, allowed = found
+        key, value = (names or {}).get(name, (f"{prefix}.{name}", node.get(name)))
+        _fail(key, value, allowed)
+
+
 def _check_adaptive(g: DictConfig) -> None:
-    a = g.adaptive
-    for key in ("gamma_min", "gamma_max", "error_max", "tau"):
-        if not _number(a[key]) or a[key] <= 0:
-            _fail(f"guidance.adaptive.{key}", a[key], "a finite number > 0")
-    for key in ("rate_up", "rate_down", "spread_min", "amp_min", "change_min"):
-        if not _number(a[key]) or a[key] < 0:
-            _fail(f"guidance.adaptive.{key}", a[key], "a finite number >= 0")
-    if not _number(a.speed_min):
-        _fail("guidance.adaptive.speed_min", a.speed_min, "a finite speed in m/s")
-    if a.gamma_max < a.gamma_min:
-        _fail("guidance.adaptive.gamma_max", a.gamma_max, f"a number >= gamma_min={a.gamma_min}")
-    if a.signal not in ("teaching_error", "task_speed"):
-        _fail("guidance.adaptive.signal", a.signal, "teaching_error or task_speed")
-    if a.direction not in (-1, 1):
-        _fail("guidance.adaptive.direction", a.direction, "1 or -1")
-    starts = list(g.gammas) if g.gammas is not None else [g.gamma]
-    for x in starts:
-        if not a.gamma_min <= x <= a.gamma_max:
-            _fail("guidance.gamma", x, f"a start value in [gamma_min, gamma_max] = [{a.gamma_min}, {a.gamma_max}] "
-                  "with guidance.adapt=true")
+    """``guidance.adaptive`` and γ's start: the checks of :class:`AdaptiveGamma` itself."""
+    kwargs = {str(k): g.adaptive[k] for k in g.adaptive}
+    key = "guidance.gamma" if g.gammas is None else "guidance.gammas"
+    for x in [g.gamma] if g.gammas is None else list(g.gammas):
+        _constructed("guidance.adaptive", g.adaptive, partial(AdaptiveGamma, 1, gamma0=x, **kwargs),
+                     {"gamma0": (key, x)})
 
 
 def _check_demonstration(d: DictConfig, batch_size: int) -> None:
@@ -577,12 +590,11 @@ def _check_controller(ctrl: DictConfig) -> None:
         _fail("controller.nonfinite", ctrl.nonfinite,
               " or ".join(repr(p) for p in NONFINITE_POLICIES) + " ('hold': hold the last value, count it)")
     for key in ("eps_c", "eps_a", "gamma_cont", "c_init", "init_feedback", "damping", "causeaware"):
-        if key in ctrl and (not _number(ctrl[key]) or ctrl[key] < 0):
-            _fail(f"controller.{key}", ctrl[key], "a finite number >= 0")
+        if key in ctrl:
+            _checked(f"controller.{key}", non_negative, ctrl[key])
     model = ctrl.get("model")
     if isinstance(model, DictConfig) and "hidden" in model:
-        if not _integer(model.hidden) or model.hidden < 1:
-            _fail("controller.model.hidden", model.hidden, "an integer >= 1")
+        _checked("controller.model.hidden", positive_int, model.hidden)
 
 
 def _check_teacher(t: DictConfig, segments: int | None) -> None:
