@@ -5,6 +5,8 @@ and the goals, each printed met or not met.
    TWOWHEELED at B = 64, and their ratios (:mod:`benchmarks.bench_closed_loop`).
 2. µs per robot-step of the agent (SeMoX + cross-motor coupling, n = m = 13) at B = 1, 16, 256
    against plain numpy (:mod:`benchmarks.numpy_reference`, :mod:`benchmarks.bench_agents`).
+   The deep agent (DeepSox with its default MLPs) against that SeMoX at B = 1 and 64
+   (:func:`benchmarks.bench_neural.deep_vs_semox`).
 3. The extrapolated wall time of the full reproduction at the paper's sizes on 2 cores, per
    engine, and with the fastest faithful engine (MuJoCo: the engine whose ring rolls under
    guidance as configured, docs/fidelity.md).
@@ -21,7 +23,7 @@ import time
 
 import torch
 
-from benchmarks import bench_agents, bench_closed_loop
+from benchmarks import bench_agents, bench_closed_loop, bench_neural
 
 #: The engine the reproduction is extrapolated with (docs/fidelity.md: faithful as configured).
 FAITHFUL = "mujoco"
@@ -57,6 +59,16 @@ def main(argv: list[str] | None = None) -> None:
         agent[B] = (tt, tn)
         print(f"{B:4d} {tt:10.1f} {tn:8.1f} {tt / tn:6.2f}")
 
+    print("\n# deep agent: DeepSox (MLPController [32], MLPForwardModel 32) vs SeMoX + coupling, "
+          "n = m = 13, µs per robot-step")
+    print(f"{'B':>4s} {'DeepSox':>10s} {'SeMoX':>8s} {'ratio':>6s}")
+    deep = {}
+    for B in (1, 64):
+        td, ts = bench_neural.deep_vs_semox(B, (10 if quick else 40) if B == 1 else (3 if quick else 10),
+                                            rounds=2 if quick else 5)
+        deep[B] = td / ts
+        print(f"{B:4d} {td:10.1f} {ts:8.1f} {td / ts:6.2f}")
+
     Bs = max(batches)
     print(f"\n# full reproduction at the paper's sizes, 2 cores (one process each), B = {Bs}")
     totals = {}
@@ -87,6 +99,9 @@ def main(argv: list[str] | None = None) -> None:
     Ba = max(agent_batches)
     print(_goal(agent[Ba][0] <= 5.0, f"agent at B={Ba}: {agent[Ba][0]:.1f} µs per robot-step "
                                      "(goal <= 5 at B=256)"))
+    print(_goal(deep[1] <= 4.0, f"deep agent at B=1: {deep[1]:.2f}x SeMoX per robot-step (goal <= 4x)"))
+    print(_goal(deep[64] <= 2.0, f"deep agent at B=64: {deep[64]:.2f}x SeMoX per robot-step "
+                                 "(goal <= 2x)"))
     print(_goal(totals[FAITHFUL] <= 1.5, f"full reproduction with {FAITHFUL}: "
                                          f"{totals[FAITHFUL]:.2f} h on 2 cores (goal <= 1.5 h)"))
     print("  [tests  ] nothing slower / same results: tests/test_reference.py, test_reliability.py, "

@@ -82,13 +82,14 @@ def mlp_act(s: DeepArrays, x: Any, *, ops: ArrayOps = TORCH) -> Any:
 
 
 def _pullback(s: DeepArrays, us: list[Any], w: Any, o: ArrayOps) -> list[Any]:
-    """``(∂z/∂θ)ᵀ w`` for every controller parameter (order of ``controller_params``)."""
-    head = [o.outer(w, us[-1]), w] if s.C is None else [o.outer(w, us[0]), o.outer(w, us[-1]), w]
+    """``(∂z/∂θ)ᵀ w`` for every controller parameter (order of ``controller_params``); a weight
+    matrix's is the rank-one pair ``(a, u)`` for ``a uᵀ``, formed by the update."""
+    head = [(w, us[-1]), w] if s.C is None else [(w, us[0]), (w, us[-1]), w]
     ubar = o.mv(o.T(s.W_out), w)
     tail: list[Any] = []
     for k in range(len(s.W) - 1, -1, -1):
         abar = (1.0 - us[k + 1] * us[k + 1]) * ubar
-        tail[:0] = [o.outer(abar, us[k]), abar]
+        tail[:0] = [(abar, us[k]), abar]
         if k:
             ubar = o.mv(o.T(s.W[k]), abar)
     return head + tail

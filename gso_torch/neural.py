@@ -38,7 +38,7 @@ from .autograd_rule import (
 )
 from .controller import Controller
 from .deep_kernel import DeepArrays, deep_sox_step, mlp_act
-from .kernels import NUMPY, ops_for
+from .kernels import NUMPY
 from .linalg import mv
 from .models import ForwardModel, LinearForwardModel, MLPForwardModel
 from .sox import Sox
@@ -487,6 +487,8 @@ class DeepSox(Agent):
             self.register_buffer("A0", torch.eye(n, m, dtype=dt, device=dev), persistent=False)
         gain = self._gain()
         self.register_buffer("C", gain if gain is not None else torch.zeros(B, m, n, dtype=dt, device=dev))
+        self._all_learned = self.backend == "auto" and all(
+            p.requires_grad for k, p in self.named_parameters() if k != "model.linear.S")
         self._init_history()
 
     def _default_model(self) -> nn.Module:
@@ -525,11 +527,10 @@ class DeepSox(Agent):
     _guidance_mask = cast(Callable[["DeepSox"], "Tensor | None"], Sox._guidance_mask)
 
     def _closed_form(self) -> bool:
-        """The closed form applies to the package's MLPs (exactly those types), all learned."""
+        """The closed form applies to the package's MLPs (exactly those types) with every
+        parameter learned (checked when built: freeze one, and the agent must be rebuilt)."""
         K, M = self.controller, self.model
-        return (self.backend == "auto" and type(K) is MLPController and type(M) is MLPForwardModel
-                and all(p.requires_grad for p in K.parameters())
-                and all(p.requires_grad for k, p in M.named_parameters() if k != "linear.S"))
+        return self._all_learned and type(K) is MLPController and type(M) is MLPForwardModel
 
     def _state_arrays(self) -> dict[str, Tensor]:
         K, M = cast(MLPController, self.controller), cast(MLPForwardModel, self.model)
@@ -553,8 +554,8 @@ class DeepSox(Agent):
 
     def _learn_and_act(self, x_now: Tensor) -> Tensor:
         if self._closed_form():
-            o = ops_for(self.x_prev, self.kernel)
-            y = mlp_act(self._views(o), x_now.detach().numpy() if o is NUMPY else x_now, ops=o)
+            o, s = self._kernel_views()
+            y = mlp_act(s, x_now.detach().numpy() if o is NUMPY else x_now, ops=o)
             y_now = torch.from_numpy(y) if o is NUMPY else y
         else:
             y_now = self.controller(x_now)
@@ -568,9 +569,9 @@ class DeepSox(Agent):
         autograd (:func:`gso_torch.autograd_rule.sox_step_autograd`)."""
         mask = self._guidance_mask()
         if self._closed_form():
-            o = ops_for(self.x_prev, self.kernel)
+            o, s = self._kernel_views()
             guide = None if mask is None else (mask.numpy() if o is NUMPY else mask)
-            deep_sox_step(self._views(o), x_next.detach().numpy() if o is NUMPY else x_next, guide=guide,
+            deep_sox_step(s, x_next.detach().numpy() if o is NUMPY else x_next, guide=guide,
                           damping=self.damping, ops=o)
         else:
             tle, pe = sox_step_autograd(
