@@ -77,7 +77,8 @@ def test_one_transfer_in_and_one_out_per_control_step(compose_cfg, monkeypatch, 
             seen["robot"] += 1
             return robot_step(y)
 
-        agent.step, robot.step = checked_agent_step, checked_robot_step
+        monkeypatch.setattr(agent, "step", checked_agent_step)
+        monkeypatch.setattr(robot, "step", checked_robot_step)
         return robot, agent, teacher
 
     monkeypatch.setattr(cli, "build", build)
@@ -89,7 +90,9 @@ def test_one_transfer_in_and_one_out_per_control_step(compose_cfg, monkeypatch, 
     assert step_calls[0::2] == [((B, n), torch.device("cpu"))] * STEPS  # in: the agent's device
     assert step_calls[1::2] == [((B, m), torch.device("cpu"))] * STEPS  # out: the robots' CPU
     assert counted.per_site()["_on_host"] == STEPS // LOG_EVERY  # once per dump, all diagnostics
-    assert set(counted.per_site()) <= {"_control_step", "_on_host", "_figures", "_finish"}
+    # and nothing else but the figure's C and the count of held values, once each at the end
+    assert counted.per_site() == {"_control_step": 2 * STEPS, "_on_host": STEPS // LOG_EVERY,
+                                  "_figures": 1, "_finish": 1}
     assert json.loads((tmp_path / "b0" / "metrics.json").read_text())["steps"] == STEPS
 
 

@@ -25,6 +25,7 @@ import signal
 import sys
 import threading
 import time
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -357,9 +358,10 @@ def _host_state(agent: AgentLike) -> Any:
     sd = agent.state_dict()
     if all(v.device == CPU for v in sd.values() if isinstance(v, torch.Tensor)):
         return sd
-    out = type(sd)((k, v.detach().cpu() if isinstance(v, torch.Tensor) else v) for k, v in sd.items())
-    if hasattr(sd, "_metadata"):
-        out._metadata = sd._metadata  # type: ignore[attr-defined]
+    out = OrderedDict((k, v.detach().cpu() if isinstance(v, torch.Tensor) else v) for k, v in sd.items())
+    meta = getattr(sd, "_metadata", None)  # nn.Module's per-module versions, read by load_state_dict
+    if meta is not None:
+        out._metadata = meta  # type: ignore[attr-defined]
     return out
 
 
