@@ -2,7 +2,7 @@
 wiring arguments, and :class:`BatchedRobot` (reset, step, state, snapshot, wiring, seeding, frames)
 over an engine backend (:mod:`sims.robots.engines`). The generic checks are in
 :mod:`sims.robots.checks`, the quaternion and camera geometry in :mod:`sims.robots.geometry`
-(``check_int``, ``check_float`` and ``quat_to_mats`` are importable from here too)."""
+(``quat_to_mats`` is importable from here too)."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ if TYPE_CHECKING:
     from .arena import ArenaSpec
     from .engines import Description, EngineBackend
 
-__all__ = ["RobotState", "BatchedRobot", "CONTROL_DT", "check_int", "check_float", "quat_to_mats"]
+__all__ = ["RobotState", "BatchedRobot", "CONTROL_DT", "quat_to_mats"]
 
 #: The control step, s (100 Hz control as in the paper).
 CONTROL_DT = 0.01
