@@ -3,16 +3,22 @@
 The YAML files in ``conf/`` name their schema first in their defaults list (e.g.
 ``conf/controller/semox.yaml`` starts with ``defaults: [/schema/controller@_here_: semox]``), so
 a misspelt key or a value of the wrong type fails at composition, before Hydra creates a run
-directory. :func:`validate`, which the runner calls first thing in each job, checks what
-composition lets through: keys added with ``+`` that no schema has (:func:`check_keys`) and the
-range of every value (γ >= 0, m >= 3, k in ``K_VALUES``, 0 < duration with series that fit on
-the disk, seed >= 0, ...). If it fails, the runner removes the run directory Hydra has just
-created (it holds only .hydra/), so no half-written run is left. (A Hydra callback cannot do it
-earlier: Hydra turns exceptions in callbacks into warnings.)
+directory. :func:`validate` checks what composition lets through: keys added with ``+`` that
+no schema has (:func:`check_keys`) and the range of every value (γ >= 0, m >= 3, k in
+``K_VALUES``, 0 < duration with series that fit on the disk, seed >= 0, θ in [0, 1), ...).
+``gso-run`` calls it on the command line before Hydra runs (:mod:`sims.runner.preflight`) and
+the runner again first thing in each job; if it fails there, the runner removes the run
+directory Hydra has just created (it holds only .hydra/), so no half-written run is left. (A
+Hydra callback cannot do it earlier: Hydra turns exceptions in callbacks into warnings.)
+
+The rules (an integer >= 1, a finite number >= 0, ...) are ``gso_torch._checks``'; the values
+of ``guidance.adaptive`` and γ's start are checked by :class:`~gso_torch.adaptive.AdaptiveGamma`
+itself (:func:`_constructed`), and the robot schemas are the robots' signatures
+(:mod:`sims.robots.configs`).
 
 Importing this module registers the schemas and the resolvers (``gso_gamma``,
-``gso_any_positive``, ``gso_hydra_subdir``) that map ``guidance.gamma`` / ``guidance.gammas``
-onto the controllers' arguments.
+``gso_any_positive``, ``gso_gamma_start``, ``gso_hydra_subdir``) that map ``guidance.gamma`` /
+``guidance.gammas`` onto the controllers' arguments.
 """
 
 from __future__ import annotations
