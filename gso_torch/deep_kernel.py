@@ -26,6 +26,9 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+import torch
+
 from .kernels import TORCH, ArrayOps, guided_update, sensor_space_metric
 
 __all__ = ["DeepArrays", "mlp_act", "deep_sox_step"]
@@ -93,6 +96,20 @@ def _pullback(s: DeepArrays, us: list[Any], w: Any, o: ArrayOps) -> list[Any]:
         if k:
             ubar = o.mv(o.T(s.W[k]), abar)
     return head + tail
+
+
+def _outer2(a1: Any, b1: Any, a2: Any, b2: Any) -> Any:
+    """``a1 b1ᵀ + a2 b2ᵀ`` as one product of rank two (one temporary instead of three)."""
+    stack = np.stack if isinstance(a1, np.ndarray) else torch.stack
+    return stack((a1, a2), -1) @ stack((b1, b2), -2)
+
+
+def _clip_(t: Any, r: float) -> Any:
+    """``clip_r`` of a fresh temporary, in place (no second large array)."""
+    if isinstance(t, np.ndarray):
+        np.maximum(t, -r, out=t)
+        return np.minimum(t, r, out=t)
+    return t.clamp_(-r, r)
 
 
 def _gain(s: DeepArrays) -> Any:
@@ -168,9 +185,9 @@ def deep_sox_step(
     y_bar = o.mv(o.T(W1y), dq * (-2.0 * q * dp * dq_bar))
     dz_bar = gp * dy_bar
     z_bar = gp * (y_bar - 2.0 * y * dz * dy_bar)
-    head = [o.outer(dz_bar, dus[-1]) + o.outer(z_bar, us[-1]), z_bar]
+    head = [_outer2(dz_bar, dus[-1], z_bar, us[-1]), z_bar]
     if s.C is not None:
-        head.insert(0, o.outer(dz_bar, v) + o.outer(z_bar, x))
+        head.insert(0, _outer2(dz_bar, v, z_bar, x))
     du_bar = o.mv(o.T(s.W_out), dz_bar)
     u_bar = o.mv(o.T(s.W_out), z_bar)
     tail: list[Any] = []
@@ -179,7 +196,7 @@ def deep_sox_step(
         d = 1.0 - u * u
         da_bar = d * du_bar
         a_bar = d * (u_bar - 2.0 * u * das[k] * du_bar)
-        tail[:0] = [o.outer(da_bar, dus[k]) + o.outer(a_bar, us[k]), a_bar]
+        tail[:0] = [_outer2(da_bar, dus[k], a_bar, us[k]), a_bar]
         if k:
             du_bar = o.mv(o.T(s.W[k]), da_bar)
             u_bar = o.mv(o.T(s.W[k]), a_bar)
@@ -193,7 +210,7 @@ def deep_sox_step(
         steps.append((s.S, o.outer(xi, x)))
     ea2, ea3 = s.eps_a[:, None], s.eps_a[:, None, None]
     for p, step in steps:  # every step from the model before it
-        p += o.clip((ea3 if step.ndim == 3 else ea2) * step, 0.1)
+        p += _clip_((ea3 if step.ndim == 3 else ea2) * step, 0.1)
 
     # the guidance: at the controller before its step, J_y after the model step
     guidances, gamma = None, 0.0
