@@ -27,15 +27,7 @@ from torch.func import functional_call, stack_module_state, vmap
 from ._checks import batch_len, non_negative, per_robot, positive_int
 from ._types import PerRobot
 from .agent import Agent
-from .autograd_rule import (
-    controller_parameters,
-    fast_loop_jacobian,
-    guidance_direction,
-    motor_jacobian,
-    preactivation_pullback,
-    sox_step_autograd,
-    tle_gradients,
-)
+from .autograd_rule import controller_parameters, sox_step_autograd
 from .controller import Controller
 from .deep_kernel import DeepArrays, deep_sox_step, mlp_act
 from .kernels import NUMPY
@@ -47,12 +39,6 @@ __all__ = [
     "ControllerModule",
     "MLPController",
     "VmapController",
-    "controller_parameters",
-    "fast_loop_jacobian",
-    "motor_jacobian",
-    "tle_gradients",
-    "preactivation_pullback",
-    "guidance_direction",
     "DeepSox",
 ]
 
