@@ -613,6 +613,7 @@ def test_a_deep_agent_moved_to_float32_learns_as_one_made_in_float32(kind):
     a.to(torch.float32)
     assert a.dtype == torch.float32
     assert all(b.dtype == torch.float32 for b in a.buffers() if b.is_floating_point())
+    assert all(t is None or t.dtype == torch.float32 for t in a._targets())  # C toward 1.2 I
     ya, yt = drive(a, 25, 2, 4, 3, seed=5), drive(twin, 25, 2, 4, 3, seed=5)
     assert ya.dtype == torch.float32
     torch.testing.assert_close(ya, yt, atol=1e-5, rtol=0)
@@ -636,3 +637,22 @@ def test_a_deep_agent_moved_to_cuda_learns_as_on_cpu(kind):
 def drive_inputs(steps, B, n, m, seed):
     g = torch.Generator().manual_seed(seed)
     return [0.5 * torch.randn(B, n, generator=g, dtype=F64) for _ in range(steps)]
+
+
+def test_sox_autograd_backend_is_the_general_step_with_guidance():
+    """Sox(backend="autograd") runs DeepSox's general step: with teaching targets it equals the
+    closed-form Sox (and so the deep agent with the paper's modules) to 1e-10."""
+    B, n, m = 2, 6, 4
+    kw = dict(teaching=True, gamma=[0.2, 0.5], batch_size=B)
+    closed, auto = Sox(n, m, **kw), Sox(n, m, backend="autograd", **kw)
+    g = torch.Generator().manual_seed(11)
+    for t in range(30):
+        x = 0.5 * torch.randn(B, n, generator=g, dtype=F64)
+        if t % 2 == 0:
+            target = torch.rand(B, m, generator=g, dtype=F64) * 2 - 1
+            closed.set_motor_teaching(target)
+            auto.set_motor_teaching(target)
+        torch.testing.assert_close(auto.step(x), closed.step(x), atol=1e-10, rtol=0)
+    torch.testing.assert_close(auto.controller.C.detach(), closed.controller.C.detach(),
+                               atol=1e-10, rtol=0)
+    assert not bool(auto.teach_pending.any())
