@@ -12,7 +12,7 @@ from torch import Tensor, nn
 
 from ._checks import positive_int
 from .controller import Controller
-from .kernels import NUMPY, ArrayOps
+from .kernels import NUMPY, ArrayOps, ops_for
 from .models import ForwardModel
 
 __all__ = ["Agent", "NONFINITE_POLICIES"]
@@ -100,23 +100,36 @@ class Agent(nn.Module):
         """Name -> tensor of everything a learning kernel reads or updates in place."""
         return {}
 
-    def _views(self, ops: ArrayOps) -> Any:
-        """The kernel's state as arrays of ``ops``' kind: numpy views sharing memory, or the tensors.
+    #: the kernel's array library: ``"auto"`` (numpy views on CPU, torch elsewhere), ``"numpy"``
+    #: or ``"torch"`` (the presets take it as an argument)
+    kernel: str = "auto"
+
+    def _kernel_views(self) -> tuple[ArrayOps, Any]:
+        """The kernel's namespace and its state: numpy views sharing memory with this module's
+        tensors, or the tensors themselves (:func:`~gso_torch.kernels.ops_for`).
 
         Cached: the cache holds views of this module's own tensors, so every operation that
         replaces them (``.to()``/``.float()``/``.cuda()`` through :meth:`_apply`, ``deepcopy`` and
         pickling through :meth:`__getstate__`, ``load_state_dict``, a rebuild) drops it.
         """
         cache = self._view_cache
-        if cache is None or cache[0] is not ops:
+        if cache is None:
             assert self._kernel_state is not None
+            ops = ops_for(self.x_prev, self.kernel)
             arrays = {
                 k: (v.detach().numpy() if ops is NUMPY else v.detach())
                 for k, v in self._state_arrays().items()
             }
             cache = (ops, self._kernel_state(**arrays))
             self.__dict__["_view_cache"] = cache
-        return cache[1]
+        return cache
+
+    def _views(self, ops: ArrayOps) -> Any:
+        """The kernel's state as arrays of ``ops``' kind (see :meth:`_kernel_views`)."""
+        cached, state = self._kernel_views()
+        if cached is not ops:
+            raise ValueError(f"the agent's kernel arrays are {cached.name}, not {ops.name}")
+        return state
 
     def _drop_caches(self) -> None:
         self.__dict__["_view_cache"] = None
@@ -243,7 +256,7 @@ class Agent(nn.Module):
                 self.y_prev.copy_(y)
                 self.t.add_(1)
             self.__dict__["_t"] = self._t + 1
-        return self._out(y.clone())
+        return self._out(y)  # every kernel returns a new tensor: no alias of the history
 
     def _learn_and_act(self, x: Tensor) -> Tensor:
         raise NotImplementedError
@@ -261,8 +274,16 @@ class Agent(nn.Module):
 
         The target is clipped to [−0.95, 0.95]; it is consumed by the learning step that uses it.
         """
-        tb = self._as_batch(target, "target", self.n_motors)
-        if not bool(torch.isfinite(tb).all()):
+        if (
+            type(target) is Tensor and target.dtype is self.dtype and target.is_cpu
+            and target.shape == self.y_prev.shape and not target.requires_grad
+        ):  # the common case of a control loop: a [B, m] batch as built, checked in numpy
+            tb = target
+            finite = bool(np.isfinite(target.numpy()).all())
+        else:
+            tb = self._as_batch(target, "target", self.n_motors)
+            finite = bool(torch.isfinite(tb).all())
+        if not finite:
             raise ValueError("target contains NaN or Inf")
         if tb.shape[0] != self.batch_size:
             self._resize(tb.shape[0])

@@ -85,7 +85,9 @@ def _np_T(M):
 
 
 def _np_clip(X, r):
-    return np.minimum(np.maximum(X, -r), r)  # np.clip's wrapper costs 3x
+    # np.clip's wrapper costs 3x; one temporary, not two (a fresh large array is page faults)
+    out = np.maximum(X, -r)
+    return np.minimum(out, r, out=out)
 
 
 def _np_any(m) -> bool:
@@ -434,7 +436,7 @@ class SoxArrays:
     Parameters ``C [B, m, n]``, ``h [B, m]``, ``A [B, n, m]``, ``S [B, n, n]``, ``b [B, n]``; the
     history ``x`` (the sensors the prediction was made from) and ``y_s`` (the motor values sent);
     the per-robot ``eps_c, eps_a, gamma`` ``[B]``; the damping targets ``C0, A0``; the teaching
-    target ``[B, m]``; the outputs ``diag_tle, diag_pe`` ``[B]``. All of one kind (numpy or
+    target ``[B, m]`` and ``teach_pending [B]`` (updated); the outputs ``diag_tle, diag_pe`` ``[B]``. All of one kind (numpy or
     torch), as the ``ops`` the step runs with.
     """
 
@@ -451,6 +453,7 @@ class SoxArrays:
     C0: Array
     A0: Array
     teach_target: Array
+    teach_pending: Array
     diag_tle: Array
     diag_pe: Array
 
@@ -488,7 +491,7 @@ def sox_step(
     s: SoxArrays,
     x_next: Array,
     *,
-    guide: Array | None,
+    teaching: bool,
     damping: float,
     causeaware: float,
     extended: bool = True,
@@ -498,14 +501,14 @@ def sox_step(
 
     The model step (Eq. 4, :func:`sox_model_step`), the controller's descent of the sensor-space
     time-loop error (Eqs. 5–8, :func:`tle_descent_closed_form`) and, for the robots with a
-    pending teaching target (the teaching variant), the guidance of Eqs. 9–10 with
+    pending teaching target and γ > 0 (the teaching variant; the target is then consumed), the guidance of Eqs. 9–10 with
     ``δ = (y^G − y_s) ⊙ g'`` (``= −½ ∂E_G/∂h``) and :func:`sensor_space_metric` from the updated
     A, all applied by :func:`guided_update`.
 
     Args:
         s: the state (:class:`SoxArrays`).
         x_next: the sensors ``x'`` the prediction is checked against, ``[B, n]``.
-        guide: ``[B]`` bools, the robots whose pending target applies now, or None.
+        teaching: the teaching variant (else pending targets are ignored).
         damping: d; causeaware: c_a; extended: the model's ``S x`` term (else S is unused).
         ops: :data:`TORCH` or :data:`NUMPY`, the kind of the arrays.
     """
@@ -521,9 +524,12 @@ def sox_step(
     y_hat = d["y"] + causeaware * o.solve_pinv(A, xi) if causeaware else d["y"]
     sox_model_step(A, S, b, x, xi, y_hat, eps_a=s.eps_a, damping=damping, A0=s.A0, ops=o)
     guidance, gamma = None, 0.0
-    if guide is not None:
+    guide = (s.teach_pending & (s.gamma > 0)) if teaching else None
+    if guide is not None and o.any(guide):
         p_delta = o.mv(sensor_space_metric(A, d["Linv"], ops=o), (s.teach_target - y_s) * d["gp"])
         guidance, gamma = ((p_delta, x), p_delta), s.gamma * guide
+        pending = s.teach_pending
+        pending &= ~guide
     guided_update(
         (C, h), (d["dC"], d["dh"]), guidance, lr=s.eps_c, gamma=gamma, clips=(0.05, 0.05),
         damping=(damping, 0.0), damping_targets=(s.C0, None), ops=o,

@@ -9,7 +9,7 @@ from ._checks import batch_len, per_robot, positive_int
 from ._types import PerRobot
 from .agent import Agent
 from .controller import Controller
-from .kernels import NUMPY, SemoxArrays, ops_for, semox_step
+from .kernels import NUMPY, SemoxArrays, semox_step
 from .models import LinearForwardModel
 
 __all__ = ["SeMoX"]
@@ -130,8 +130,7 @@ class SeMoX(Agent):
         )
 
     def _learn_and_act(self, x_now: Tensor) -> Tensor:
-        o = ops_for(self.controller.C, self.kernel)
-        s = self._views(o)
+        o, s = self._kernel_views()
         xn = x_now.numpy() if o is NUMPY else x_now
         y_now = o.tanh(o.mv(s.C, xn) + s.h)
         if self._t >= self.learn_from:

@@ -12,7 +12,7 @@ from ._types import PerRobot
 from .agent import Agent
 from .autograd_rule import sox_step_autograd
 from .controller import Controller
-from .kernels import NUMPY, ops_for, sox_step
+from .kernels import NUMPY, SoxArrays, sox_step
 from .models import ForwardModel, LinearForwardModel
 
 __all__ = ["Sox"]
@@ -57,6 +57,7 @@ class Sox(Agent):
     """
 
     learn_from = 10
+    _kernel_state = SoxArrays
 
     _model_factory: ForwardModel | Callable[..., ForwardModel] | None
     gamma: Tensor
@@ -146,8 +147,8 @@ class Sox(Agent):
         return dict(
             C=K.C, h=K.h, A=M.A, S=M.S, b=M.b, x=self.x_prev, y_s=self.y_prev,
             eps_c=self.eps_c, eps_a=self.eps_a, gamma=self.gamma, C0=self.C0, A0=self.A0,
-            teach_target=self.teach_target, diag_tle=self.diag_tle,
-            diag_pe=self.diag_prediction_error,
+            teach_target=self.teach_target, teach_pending=self.teach_pending,
+            diag_tle=self.diag_tle, diag_pe=self.diag_prediction_error,
         )
 
     def _learn_and_act(self, x_now: Tensor) -> Tensor:
@@ -156,20 +157,12 @@ class Sox(Agent):
             if self._t >= self.learn_from:
                 self._learn_autograd(self.x_prev, self.y_prev, x_now)
             return y_now
-        o = ops_for(self.controller.C, self.kernel)
-        s = self._views(o)
+        o, s = self._kernel_views()
         xn = x_now.numpy() if o is NUMPY else x_now
         y_now = o.tanh(o.mv(s.C, xn) + s.h)
         if self._t >= self.learn_from:
-            mask = self._guidance_mask()
-            s.guide = None if mask is None else (mask.numpy() if o is NUMPY else mask)
-            s.x_next = xn
-            s.damping, s.causeaware = self.damping, self.causeaware
-            if not self.extended_model:
-                s.S = None
-            sox_step(s, ops=o)
-            if mask is not None:
-                self.teach_pending.logical_and_(~mask)
+            sox_step(s, xn, teaching=self.teaching, damping=self.damping,
+                     causeaware=self.causeaware, extended=self.extended_model, ops=o)
         return torch.from_numpy(y_now) if o is NUMPY else y_now
 
     def _learn_autograd(self, x: Tensor, y_s: Tensor, x_next: Tensor) -> None:
