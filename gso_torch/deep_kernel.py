@@ -98,6 +98,11 @@ def _pullback(s: DeepArrays, us: list[Any], w: Any, o: ArrayOps) -> list[Any]:
     return head + tail
 
 
+def _cat(a: Any, b: Any) -> Any:
+    """``[a; b]`` along the last axis."""
+    return np.concatenate((a, b), -1) if isinstance(a, np.ndarray) else torch.cat((a, b), -1)
+
+
 def _outer2(a1: Any, b1: Any, a2: Any, b2: Any) -> Any:
     """``a1 b1ᵀ + a2 b2ᵀ`` as one product of rank two (one temporary instead of three)."""
     stack = np.stack if isinstance(a1, np.ndarray) else torch.stack
@@ -134,10 +139,10 @@ def deep_sox_step(
     o = ops
     x, y_s = s.x, s.y_s
     m = y_s.shape[-1]
-    W1y, W1x = s.W1[..., :m], s.W1[..., m:]
+    W1 = s.W1  # [B, hidden, m + n], acting on [y; x]; whole (contiguous) in every product
 
     def hidden(y: Any) -> Any:  # the model's hidden layer q at (y, x)
-        return o.tanh(o.mv(W1y, y) + o.mv(W1x, x) + s.b1)
+        return o.tanh(o.mv(W1, _cat(y, x)) + s.b1)
 
     def psi(y: Any, q: Any) -> Any:
         out = o.mv(s.A, y) + s.b + o.mv(s.W2, q) + s.b2
@@ -157,10 +162,11 @@ def deep_sox_step(
     q = hidden(y)
     dq = 1.0 - q * q
     W2Q = s.W2 * dq[..., None, :]
-    Jx = W2Q @ W1x
+    J = W2Q @ W1  # [J_y − A, J_x − S]
+    Jx = J[..., m:]
     if s.S is not None:
         Jx = Jx + s.S
-    L = (s.A + W2Q @ W1y) @ Kp + Jx
+    L = (s.A + J[..., :m]) @ Kp + Jx
 
     q_s = hidden(y_s)
     xi = x_next - psi(y_s, q_s)
@@ -177,12 +183,12 @@ def deep_sox_step(
     if s.C is not None:
         dz = dz + o.mv(s.C, v)
     dy = gp * dz
-    dp = o.mv(W1y, dy) + o.mv(W1x, v)
+    dp = o.mv(W1, _cat(dy, v))
     # ... and the reverse pass of chi^T (L v): the descent -1/2 dE/dθ of every parameter
     dq_bar = o.mv(o.T(s.W2), chi)
     dp_bar = dq * dq_bar
-    dy_bar = o.mv(o.T(s.A), chi) + o.mv(o.T(W1y), dp_bar)
-    y_bar = o.mv(o.T(W1y), dq * (-2.0 * q * dp * dq_bar))
+    dy_bar = o.mv(o.T(s.A), chi) + o.mv(o.T(W1), dp_bar)[..., :m]
+    y_bar = o.mv(o.T(W1), dq * (-2.0 * q * dp * dq_bar))[..., :m]
     dz_bar = gp * dy_bar
     z_bar = gp * (y_bar - 2.0 * y * dz * dy_bar)
     head = [_outer2(dz_bar, dus[-1], z_bar, us[-1]), z_bar]
@@ -204,8 +210,8 @@ def deep_sox_step(
 
     # the model's descent of |xi|^2 at (y_s, x), Eq. 4
     e = (1.0 - q_s * q_s) * o.mv(o.T(s.W2), xi)
-    steps = [(s.A, o.outer(xi, y_s)), (s.b, xi), (W1y, o.outer(e, y_s)), (W1x, o.outer(e, x)),
-             (s.b1, e), (s.W2, o.outer(xi, q_s)), (s.b2, xi)]  # W1y, W1x: views of W1's blocks
+    steps = [(s.A, o.outer(xi, y_s)), (s.b, xi), (W1, o.outer(e, _cat(y_s, x))), (s.b1, e),
+             (s.W2, o.outer(xi, q_s)), (s.b2, xi)]
     if s.S is not None:
         steps.append((s.S, o.outer(xi, x)))
     ea2, ea3 = s.eps_a[:, None], s.eps_a[:, None, None]
@@ -216,7 +222,7 @@ def deep_sox_step(
     guidances, gamma = None, 0.0
     if guide is not None:
         q2 = hidden(y)
-        Jy = s.A + (s.W2 * (1.0 - q2 * q2)[..., None, :]) @ W1y
+        Jy = s.A + ((s.W2 * (1.0 - q2 * q2)[..., None, :]) @ W1)[..., :m]
         w = o.mv(sensor_space_metric(Jy, Linv, ops=o), (s.teach_target - y_s) * gp)
         guidances, gamma = _pullback(s, us, w, o), s.gamma * guide
     params = s.controller_params()
