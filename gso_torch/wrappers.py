@@ -1,4 +1,4 @@
-"""Agents that wrap a controller with a teacher (paper section 4)."""
+"""Agents that wrap an agent with a teacher (paper section 4)."""
 
 from __future__ import annotations
 
@@ -16,54 +16,60 @@ __all__ = ["GuidedAgent", "CrossMotorCoupling"]
 
 
 class GuidedAgent(nn.Module):
-    """A controller plus a teacher, with the reference's timing (docs/algorithm.md section 4).
+    """An agent plus a teacher, with the reference's timing (docs/algorithm.md section 4).
 
-    At call t: read the last motor values ``y_{t−1}``, run the controller's step on ``x_t``,
+    At call t: read the last motor values ``y_{t−1}``, run the wrapped agent's step on ``x_t``,
     then ask the teacher for the target of the next learning step. ``teacher=None`` gives the
-    plain controller.
+    plain agent.
+
+    Names: ``guided.agent`` is the wrapped :class:`~gso_torch.agent.Agent` (a preset), and
+    ``guided.agent.controller`` its :class:`~gso_torch.Controller` (``C``, ``h``: Eq. 2); the
+    ``state_dict`` keys follow (``agent.controller.C``). ``load_state_dict`` also reads the keys
+    of checkpoints written before this naming (``controller.controller.C``).
 
     Args:
-        controller: a preset (:class:`~gso_torch.Sox`, :class:`~gso_torch.SeMoX`).
+        agent: a preset (:class:`~gso_torch.Sox`, :class:`~gso_torch.SeMoX`,
+            :class:`~gso_torch.DeepSox`).
         teacher: a :class:`~gso_torch.teachers.Teacher` or None.
-        gamma_schedule: an :class:`~gso_torch.adaptive.AdaptiveGamma` that sets the controller's
+        gamma_schedule: an :class:`~gso_torch.adaptive.AdaptiveGamma` that sets the agent's
             γ (its state is part of this agent's ``state_dict``), or None (γ fixed). The runner
             calls its ``update`` every ``log_every`` steps.
     """
 
     t: Tensor
 
-    def __init__(self, controller: Agent, teacher: Teacher | None = None,
+    def __init__(self, agent: Agent, teacher: Teacher | None = None,
                  gamma_schedule: AdaptiveGamma | None = None) -> None:
         super().__init__()
-        if not isinstance(controller, Agent):
-            raise ValueError(f"controller must be a gso_torch agent, got {type(controller).__name__}")
+        if not isinstance(agent, Agent):
+            raise ValueError(f"agent must be a gso_torch agent (Sox, SeMoX, DeepSox), got {type(agent).__name__}")
         if teacher is not None and not isinstance(teacher, Teacher):
             raise ValueError(f"teacher must be a gso_torch Teacher or None, got {type(teacher).__name__}")
-        self.controller = controller
+        self.agent = agent
         self.teacher = teacher
         if gamma_schedule is not None and not isinstance(gamma_schedule, AdaptiveGamma):
             raise ValueError(f"gamma_schedule must be an AdaptiveGamma or None, got {type(gamma_schedule).__name__}")
         self.gamma_schedule = gamma_schedule
         if gamma_schedule is not None:
-            gamma_schedule.write_to(controller)
+            gamma_schedule.write_to(agent)
         self.register_buffer("t", torch.zeros((), dtype=torch.int64))
         self._t = 0  # python mirror of the buffer t (no tensor read per step)
 
     @property
     def n_sensors(self) -> int:
-        return self.controller.n_sensors
+        return self.agent.n_sensors
 
     @property
     def n_motors(self) -> int:
-        return self.controller.n_motors
+        return self.agent.n_motors
 
     @property
     def batch_size(self) -> int:
-        return self.controller.batch_size
+        return self.agent.batch_size
 
     def step(self, x: Tensor | np.ndarray) -> Tensor:
         """One control step; returns ``y`` (``[m]`` or ``[B, m]``, as ``x``)."""
-        ctrl, teacher = self.controller, self.teacher
+        ctrl, teacher = self.agent, self.teacher
         h = ctrl._history_arrays()
         if h is not None and isinstance(teacher, CrossMotorTeacher) and ctrl._t > 0:
             return self._step_numpy(ctrl, teacher, h, x)
@@ -87,7 +93,7 @@ class GuidedAgent(nn.Module):
 
     def _step_numpy(self, ctrl: Agent, teacher: CrossMotorTeacher, h, x: Tensor | np.ndarray) -> Tensor:
         """:meth:`step` with a cross-motor teacher on CPU: the same values, the teacher and the
-        history on numpy views of the controller's buffers (no torch op per step)."""
+        history on numpy views of the agent's buffers (no torch op per step)."""
         last_y = h.y_prev.copy()
         y = ctrl.step(x)
         target = teacher.numpy_target(self._t, last_y)
@@ -103,16 +109,16 @@ class GuidedAgent(nn.Module):
         return None if self.teacher is None else self.teacher.k_at(t)
 
     def set_motor_teaching(self, target: Tensor | np.ndarray) -> None:
-        self.controller.set_motor_teaching(target)
+        self.agent.set_motor_teaching(target)
 
     def set_sensor_teaching(self, target: Tensor | np.ndarray) -> None:
-        self.controller.set_sensor_teaching(target)
+        self.agent.set_sensor_teaching(target)
 
     def last_motor_values(self) -> Tensor:
-        return self.controller.last_motor_values()
+        return self.agent.last_motor_values()
 
     def diagnostics(self) -> dict[str, Tensor]:
-        return self.controller.diagnostics()
+        return self.agent.diagnostics()
 
     def state_dict(self, *args, **kwargs):
         sd = super().state_dict(*args, **kwargs)
@@ -125,8 +131,9 @@ class GuidedAgent(nn.Module):
     def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):
         sd = dict(state_dict)
         teacher_sd = {k[len("teacher."):]: sd.pop(k) for k in list(sd) if k.startswith("teacher.")}
-        ctrl_sd = {k[len("controller."):]: sd.pop(k) for k in list(sd) if k.startswith("controller.")}
-        self.controller.load_state_dict(ctrl_sd, strict=strict)
+        agent_sd = {k.split(".", 1)[1]: sd.pop(k) for k in list(sd)
+                    if k.startswith(("agent.", "controller."))}  # controller.: the earlier name
+        self.agent.load_state_dict(agent_sd, strict=strict)
         sched_sd = {k[len("gamma_schedule."):]: sd.pop(k) for k in list(sd) if k.startswith("gamma_schedule.")}
         if self.gamma_schedule is not None:
             self.gamma_schedule.load_state_dict(sched_sd, strict=strict)
@@ -140,10 +147,10 @@ class GuidedAgent(nn.Module):
 
 
 class CrossMotorCoupling(GuidedAgent):
-    """Cross-motor coupling (paper section 4): a controller taught by its own motors.
+    """Cross-motor coupling (paper section 4): an agent taught by its own motors.
 
     Args:
-        controller: the preset to wrap (its ``gamma_teach``/``gamma`` is the guidance factor).
+        agent: the preset to wrap (its ``gamma_teach``/``gamma`` is the guidance factor).
         perm: ``perm[i]`` is the source of motor i; None: ``π(i) = (i + k + ⌊m/2⌋) mod m``.
         threshold: θ; a source's value teaches only if its magnitude is at least θ.
         k, connections, switch_every, k_sequence: see :class:`~gso_torch.teachers.CrossMotorTeacher`.
@@ -151,7 +158,7 @@ class CrossMotorCoupling(GuidedAgent):
 
     def __init__(
         self,
-        controller: Agent,
+        agent: Agent,
         perm: Sequence[int] | None = None,
         threshold: float = 0.4,
         *,
@@ -161,7 +168,7 @@ class CrossMotorCoupling(GuidedAgent):
         k_sequence: Sequence[int] = (0, 1),
     ) -> None:
         teacher = CrossMotorTeacher(
-            controller.n_motors, k=k, perm=perm, connections=connections,
+            agent.n_motors, k=k, perm=perm, connections=connections,
             switch_every=switch_every, k_sequence=k_sequence, threshold=threshold,
         )
-        super().__init__(controller, teacher)
+        super().__init__(agent, teacher)

@@ -369,7 +369,7 @@ RUN = ("controller=deep", "controller.hidden=[6]", "controller.model_hidden=4", 
 def test_controller_deep_builds_from_the_config():
     robot, agent, teacher = R.build(cfg("robot=fake_ring", *RUN, "controller.dtype=float32",
                                         "controller.hidden=[7,5]", "guidance.gamma=0.01"))
-    inner = agent.controller
+    inner = agent.agent
     assert isinstance(inner, DeepSox) and inner.dtype == torch.float32 and inner.teaching
     assert inner.controller.hidden == (7, 5) and inner.model.hidden == 4
 
@@ -397,7 +397,7 @@ def poisoning_build(step: int, value: float, param: str = "layers.0.weight"):
 
     def build(c):
         robot, agent, teacher = orig(c)
-        inner, calls = agent.controller, [0]
+        inner, calls = agent.agent, [0]
         learn = inner._learn
 
         def poisoned(*args):

@@ -40,7 +40,7 @@ def test_preset_reproduces_reference_trajectory(name, kernel):
         if name == "soxteach_closed":
             agent.set_motor_teaching(torch.roll(y, -1))
         np.testing.assert_allclose(y.numpy(), Y[t], rtol=0, atol=TOL, err_msg=f"step {t}")
-    ctrl = agent.controller if isinstance(agent, CrossMotorCoupling) else agent
+    ctrl = agent.agent if isinstance(agent, CrossMotorCoupling) else agent
     # final matrices are printed with 11 significant digits
     np.testing.assert_allclose(ctrl.controller.C[0].detach().numpy(), mats["C"], atol=1e-9)
     h = mats.get("h", mats.get("H"))

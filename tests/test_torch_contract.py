@@ -66,16 +66,14 @@ def _loop(agent, steps: range, x0: torch.Tensor) -> tuple[torch.Tensor, torch.Te
         x = x.to(y.dtype)
         schedule = getattr(agent, "gamma_schedule", None)
         if schedule is not None and t % 10 == 9:
-            schedule.update(agent.controller, None, 0.1)
+            schedule.update(agent.agent, None, 0.1)
     return torch.stack(ys), x
 
 
 def _gain(agent) -> torch.Tensor:
-    inner = getattr(agent, "controller", agent)
-    inner = getattr(inner, "controller", inner) if isinstance(agent, GuidedAgent) else inner
-    C = getattr(agent, "C", None) if isinstance(agent, DeepSox) else None
-    if C is None:
-        C = getattr(inner, "C", None)
+    """The controller's gain C ``[B, m, n]`` (DeepSox: its linear gain buffer)."""
+    inner = agent.agent if isinstance(agent, GuidedAgent) else agent
+    C = inner.C if isinstance(inner, DeepSox) else inner.controller.C
     return C.detach().to(torch.float64).clone()
 
 
@@ -146,3 +144,15 @@ def test_load_state_dict_after_steps_continues_like_the_source(kind: str) -> Non
     y_a, _ = _loop(agent, range(WARM, WARM + MORE), x)
     y_o, _ = _loop(other, range(WARM, WARM + MORE), x.clone())
     assert torch.equal(y_a, y_o)
+
+
+def test_guided_agent_names_its_wrapped_agent_and_reads_the_earlier_keys() -> None:
+    guided, x = _warm("guided_semox")
+    sd = guided.state_dict()
+    assert "agent.controller.C" in sd and not any(k.startswith("controller.") for k in sd)
+    earlier = {("controller." + k[len("agent."):] if k.startswith("agent.") else k): v for k, v in sd.items()}
+    fresh = _make("guided_semox")
+    fresh.load_state_dict(earlier)
+    y_a, _ = _loop(guided, range(WARM, WARM + MORE), x)
+    y_f, _ = _loop(fresh, range(WARM, WARM + MORE), x.clone())
+    assert torch.equal(y_a, y_f)

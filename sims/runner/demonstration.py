@@ -190,8 +190,8 @@ def run_demonstration(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         arrays.update(corr=coupling.corr, perm=np.asarray(coupling.perm))
         write_npz(run_dir / DEMONSTRATION_FILE, arrays)
         teacher = _teacher(coupling, str(d.teach_space), float(d.threshold))
-        guided = GuidedAgent(cast(GuidedAgent, agent).controller, teacher,
-                             gamma_schedule=cast(GuidedAgent, agent).gamma_schedule)  # the controller is fresh: no step yet
+        guided = GuidedAgent(cast(GuidedAgent, agent).agent, teacher,
+                             gamma_schedule=cast(GuidedAgent, agent).gamma_schedule)  # the agent is fresh: no step yet
         run_cfgs = run_configs(cfg, 1)
         (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(run_cfgs[0])))
         spec = run_spec(cfg, run_cfgs, [run_dir], checkpoint_dir=run_dir)
