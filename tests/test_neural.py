@@ -174,6 +174,7 @@ def test_deep_agent_with_the_paper_controller_is_sox(B, n, m, extended):
               extended_model=extended)
     sox = Sox(n, m, **kw)
     deep = DeepSox(n, m, controller=paper_factory, model=linear_factory(extended), **kw)
+    auto = Sox(n, m, backend="autograd", **kw)  # Sox's autograd backend: DeepSox's general step
     g = torch.Generator().manual_seed(1)
     for t in range(25):
         x = 0.5 * torch.randn(B, n, generator=g, dtype=F64)
@@ -181,8 +182,11 @@ def test_deep_agent_with_the_paper_controller_is_sox(B, n, m, extended):
             target = torch.rand(B, m, generator=g, dtype=F64) * 2 - 1
             sox.set_motor_teaching(target)
             deep.set_motor_teaching(target)
+            auto.set_motor_teaching(target)
         y1, y2 = sox.step(x), deep.step(x)
         torch.testing.assert_close(y2, y1, atol=1e-10, rtol=0)
+        torch.testing.assert_close(auto.step(x), y1, atol=1e-10, rtol=0)
+    assert not bool(auto.teach_pending.any())
     for a, b in ((deep.controller.C, sox.controller.C), (deep.controller.h, sox.controller.h),
                  (deep.model.A, sox.model.A), (deep.model.b, sox.model.b)):
         torch.testing.assert_close(a.detach(), b.detach(), atol=1e-10, rtol=0)
@@ -638,21 +642,3 @@ def drive_inputs(steps, B, n, m, seed):
     g = torch.Generator().manual_seed(seed)
     return [0.5 * torch.randn(B, n, generator=g, dtype=F64) for _ in range(steps)]
 
-
-def test_sox_autograd_backend_is_the_general_step_with_guidance():
-    """Sox(backend="autograd") runs DeepSox's general step: with teaching targets it equals the
-    closed-form Sox (and so the deep agent with the paper's modules) to 1e-10."""
-    B, n, m = 2, 6, 4
-    kw = dict(teaching=True, gamma=[0.2, 0.5], batch_size=B)
-    closed, auto = Sox(n, m, **kw), Sox(n, m, backend="autograd", **kw)
-    g = torch.Generator().manual_seed(11)
-    for t in range(30):
-        x = 0.5 * torch.randn(B, n, generator=g, dtype=F64)
-        if t % 2 == 0:
-            target = torch.rand(B, m, generator=g, dtype=F64) * 2 - 1
-            closed.set_motor_teaching(target)
-            auto.set_motor_teaching(target)
-        torch.testing.assert_close(auto.step(x), closed.step(x), atol=1e-10, rtol=0)
-    torch.testing.assert_close(auto.controller.C.detach(), closed.controller.C.detach(),
-                               atol=1e-10, rtol=0)
-    assert not bool(auto.teach_pending.any())
