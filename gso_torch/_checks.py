@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Collection, Sequence
+from collections.abc import Callable, Collection, Sequence
 from typing import Any
 
 import numpy as np
@@ -63,18 +63,48 @@ def check_int(name: str, value: Any, low: int, high: int | None = None) -> int:
 
 
 def check_float(
-    name: str, value: Any, low: float, high: float = math.inf, *, low_open: bool = False
+    name: str, value: Any, low: float, high: float = math.inf, *, low_open: bool = False,
+    high_open: bool = False,
 ) -> float:
-    """``value`` as a finite float in ``[low, high]`` (``(low, high]`` with ``low_open``), or an
-    :class:`ArgumentError`."""
+    """``value`` as a finite float in ``[low, high]`` (``(low, …`` with ``low_open``, ``…, high)``
+    with ``high_open``), or an :class:`ArgumentError`."""
+    span = f"{'(' if low_open else '['}{low}, {high}{')' if high_open else ']'}"
+    if isinstance(value, (bool, np.bool_, str)):
+        raise ArgumentError(name, f"a number in {span}", value)
     try:
         f = float(value)
     except (TypeError, ValueError):
-        raise ArgumentError(name, f"a number in [{low}, {high}]", value) from None
+        raise ArgumentError(name, f"a number in {span}", value) from None
     bad_low = f <= low if low_open else f < low
-    if not math.isfinite(f) or bad_low or f > high:
-        raise ArgumentError(name, f"in {'(' if low_open else '['}{low}, {high}]", value)
+    bad_high = f >= high if high_open else f > high
+    if not math.isfinite(f) or bad_low or bad_high:
+        raise ArgumentError(name, f"in {span}", value)
     return f
+
+
+def finite(name: str, value: Any) -> float:
+    """``value`` as a finite float (any sign), or an :class:`ArgumentError`."""
+    if not is_number(value):
+        raise ArgumentError(name, "a finite number", value)
+    return float(value)
+
+
+def check_bool(name: str, value: Any) -> bool:
+    """``value`` if it is a bool (Python or numpy), or an :class:`ArgumentError`."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ArgumentError(name, "true or false", value)
+    return bool(value)
+
+
+def check_items(name: str, value: Any, ok: Callable[[Any], bool], allowed: str) -> list[Any]:
+    """``value`` as a list: a non-empty sequence (not a string) whose every item is ``ok``, or an
+    :class:`ArgumentError` saying ``allowed``."""
+    if isinstance(value, (np.ndarray, Tensor)) and value.ndim == 1:
+        value = value.tolist()
+    items = list(value) if isinstance(value, Sequence) and not isinstance(value, str) else None
+    if not items or not all(ok(v) for v in items):
+        raise ArgumentError(name, allowed, items if items is not None else value)
+    return items
 
 
 def check_choice(name: str, value: Any, choices: Collection[Any]) -> Any:
@@ -113,7 +143,7 @@ def per_robot(
     if t.numel() != batch_size:
         raise ValueError(f"{name} has {t.numel()} values but the batch has {batch_size} robots")
     if not bool(torch.isfinite(t).all()) or bool((t < 0).any()):
-        raise ArgumentError(name, "finite and >= 0", value)
+        raise ArgumentError(name, "a finite number >= 0 (or one per robot)", value)
     return t
 
 

@@ -24,7 +24,16 @@ import torch
 from torch import Tensor, nn
 from torch.func import functional_call, stack_module_state, vmap
 
-from ._checks import batch_len, non_negative, per_robot, positive_int
+from ._checks import (
+    batch_len,
+    check_bool,
+    check_choice,
+    check_items,
+    is_integer,
+    non_negative,
+    per_robot,
+    positive_int,
+)
 from ._types import PerRobot
 from .agent import Agent
 from .autograd_rule import controller_parameters, sox_step_autograd
@@ -406,21 +415,20 @@ class DeepSox(Agent):
     ) -> None:
         dt = _dtype(dtype)
         super().__init__(n_sensors, n_motors, batch_size, nonfinite=nonfinite, dtype=dt, device=device)
-        if backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-        if kernel not in KERNELS:
-            raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
-        self.backend, self.kernel = backend, kernel
-        self.teaching = bool(teaching)
-        self.init_feedback = float(init_feedback)
-        self.hidden = tuple(int(w) for w in hidden)
-        self.skip = bool(skip)
-        self.seed = int(seed)
+        self.backend = check_choice("backend", backend, BACKENDS)
+        self.kernel = check_choice("kernel", kernel, KERNELS)
+        self.teaching = check_bool("teaching", teaching)
+        self.init_feedback = non_negative("init_feedback", init_feedback)
+        widths = check_items("hidden", hidden, lambda w: is_integer(w) and w >= 1,
+                             "a non-empty list of layer widths (integers >= 1)")
+        self.hidden = tuple(int(w) for w in widths)
+        self.skip = check_bool("skip", skip)
+        self.seed = positive_int("seed", seed, minimum=0)
         self.model_hidden = positive_int("model_hidden", model_hidden)
         self.damping = non_negative("damping", damping)
+        self.extended_model = check_bool("extended_model", extended_model)
         ca = (0.01 if extended_model else 0.0) if causeaware is None else causeaware
         self.causeaware = non_negative("causeaware", ca)
-        self.extended_model = bool(extended_model)
         self.__dict__["_controller_factory"] = controller  # not submodules: built in _build
         self.__dict__["_model_factory"] = model
         self._hyper = dict(gamma=gamma, eps_c=eps_c, eps_a=eps_a)

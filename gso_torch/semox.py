@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from ._checks import batch_len, per_robot, positive_int
+from ._checks import batch_len, check_choice, non_negative, per_robot, positive_int
 from ._types import PerRobot
 from .agent import Agent
 from .controller import Controller
@@ -84,13 +84,9 @@ class SeMoX(Agent):
         device: torch.device | str | None = None,
     ) -> None:
         super().__init__(n_sensors, n_motors, batch_size, nonfinite=nonfinite, dtype=dtype, device=device)
-        if root_error not in (0, 1, 2, 3):
-            raise ValueError(f"root_error must be one of 0, 1, 2, 3, got {root_error!r}")
-        if kernel not in KERNELS:
-            raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
-        self.kernel = kernel
-        self.c_init = float(c_init)
-        self.root_error = root_error
+        self.root_error = check_choice("root_error", root_error, (0, 1, 2, 3))
+        self.kernel = check_choice("kernel", kernel, KERNELS)
+        self.c_init = non_negative("c_init", c_init)
         self.buffer_size = positive_int("buffer_size", buffer_size, minimum=0)
         self.learn_from = self.buffer_size + 1
         self._hyper = dict(eps_c=eps_c, eps_a=eps_a, gamma_teach=gamma_teach, gamma_cont=gamma_cont)

@@ -7,7 +7,7 @@ from collections.abc import Callable
 import torch
 from torch import Tensor
 
-from ._checks import batch_len, non_negative, per_robot
+from ._checks import batch_len, check_bool, check_choice, non_negative, per_robot
 from ._types import PerRobot
 from .agent import Agent
 from .autograd_rule import sox_step_autograd
@@ -88,22 +88,19 @@ class Sox(Agent):
         device: torch.device | str | None = None,
     ) -> None:
         super().__init__(n_sensors, n_motors, batch_size, nonfinite=nonfinite, dtype=dtype, device=device)
-        if backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-        self.teaching = bool(teaching)
-        self.init_feedback = float(init_feedback)
+        check_choice("backend", backend, BACKENDS)
+        self.teaching = check_bool("teaching", teaching)
+        self.init_feedback = non_negative("init_feedback", init_feedback)
         self.damping = non_negative("damping", damping)
+        self.extended_model = check_bool("extended_model", extended_model)
         ca = (0.01 if extended_model else 0.0) if causeaware is None else causeaware
         self.causeaware = non_negative("causeaware", ca)
-        self.extended_model = bool(extended_model)
         self.__dict__["_model_factory"] = model  # not a submodule: self.model is built from it
         self._hyper = dict(gamma=gamma, eps_c=eps_c, eps_a=eps_a)
         longest = max(batch_len(v) for v in self._hyper.values())
         if self._lazy_batch and longest > 1:  # per-robot values fix the batch size
             self.batch_size, self._lazy_batch = longest, False
-        if kernel not in KERNELS:
-            raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
-        self.kernel = kernel
+        self.kernel = check_choice("kernel", kernel, KERNELS)
         self.backend = backend
         self._build()
         if not isinstance(self.model, LinearForwardModel):

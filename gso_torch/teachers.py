@@ -16,7 +16,18 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from ._checks import non_negative, positive_int
+from ._checks import (
+    ArgumentError,
+    check_choice,
+    check_float,
+    check_int,
+    check_items,
+    finite,
+    is_integer,
+    is_number,
+    non_negative,
+    positive_int,
+)
 
 __all__ = [
     "Teacher",
@@ -30,6 +41,31 @@ __all__ = [
 ]
 
 K_VALUES = (-1, 0, 1)
+
+#: θ of the coupling teachers: a source engages where ``|value| >= θ``; the values lie in (−1, 1)
+#: (the motors always, the sensors of the robots here), so from 1 on it (almost) never would.
+THRESHOLD_ALLOWED = "a number in [0, 1) (|value| >= θ engages the coupling; from 1 on it never does)"
+
+
+def check_threshold(value: float) -> float:
+    """θ in ``[0, 1)``, or an :class:`~gso_torch._checks.ArgumentError` naming ``threshold``."""
+    try:
+        return check_float("threshold", value, 0.0, 1.0, high_open=True)
+    except ArgumentError:
+        raise ArgumentError("threshold", THRESHOLD_ALLOWED, value) from None
+
+
+def check_k(name: str, value: int) -> int:
+    """A cross-motor shift k, one of :data:`K_VALUES`."""
+    if not is_integer(value):
+        raise ArgumentError(name, f"one of {K_VALUES}", value)
+    return int(check_choice(name, value, K_VALUES))
+
+
+def _indices(name: str, value: Sequence[int], n: int, what: str) -> list[int]:
+    """A non-empty list of indices in ``[0, n)``."""
+    allowed = f"a non-empty list of {what} indices in [0, {n})"
+    return [int(j) for j in check_items(name, value, lambda j: is_integer(j) and 0 <= j < n, allowed)]
 
 
 class Teacher:
@@ -71,12 +107,20 @@ class MotorSignalTeacher(Teacher):
         phase: float | Sequence[float] = 0.0,
         dt: float = 0.01,
     ) -> None:
+        amplitude = finite("amplitude", amplitude)
+        frequency = non_negative("frequency", frequency)
+        dt = check_float("dt", dt, 0.0, low_open=True)
+        if signal is not None and not callable(signal):
+            raise ArgumentError("signal", "a callable t -> values, or None (the sine)", signal)
         if signal is None:
             if n_motors is None:
-                raise ValueError("n_motors is required for the sine signal")
-            positive_int("n_motors", n_motors)
-            non_negative("frequency", frequency)
-            ph = np.broadcast_to(np.asarray(phase, dtype=np.float64), (n_motors,)).copy()
+                raise ArgumentError("n_motors", "an integer >= 1 (required for the sine)", n_motors)
+            m = positive_int("n_motors", n_motors)
+            phases = [phase] if is_number(phase) else phase
+            ok = check_items("phase", phases, is_number, f"a finite number or {m} of them (rad)")
+            if len(ok) not in (1, m):
+                raise ArgumentError("phase", f"a finite number or {m} of them (rad)", phase)
+            ph = np.broadcast_to(np.asarray(ok, dtype=np.float64), (m,)).copy()
 
             def signal(t: int) -> np.ndarray:
                 return amplitude * np.sin(2 * math.pi * frequency * t * dt + ph)
@@ -91,15 +135,13 @@ class MotorSignalTeacher(Teacher):
 def cross_motor_permutation(n_motors: int, k: int) -> list[int]:
     """``π(i) = (i + k + ⌊m/2⌋) mod m`` (paper Eqs. 12–13): motor i is taught by motor π(i)."""
     positive_int("n_motors", n_motors)
-    if k not in K_VALUES:
-        raise ValueError(f"k must be one of {K_VALUES}, got {k!r}")
+    check_k("k", k)
     return [(i + k + n_motors // 2) % n_motors for i in range(n_motors)]
 
 
 def coupled_motors(n_motors: int, connections: int) -> list[int]:
     """The l of m motors, equally spaced, that get a cross-motor source (Fig. 6a)."""
-    if isinstance(connections, bool) or not isinstance(connections, int) or not 0 <= connections <= n_motors:
-        raise ValueError(f"connections must be an integer in [0, {n_motors}], got {connections!r}")
+    check_int("connections", connections, 0, n_motors)
     return sorted({(j * n_motors) // connections for j in range(connections)}) if connections else []
 
 
@@ -135,28 +177,26 @@ class CrossMotorTeacher(Teacher):
         threshold: float = 0.4,
     ) -> None:
         self.n_motors = positive_int("n_motors", n_motors)
-        self.threshold = non_negative("threshold", threshold)
+        self.threshold = check_threshold(threshold)
         self.connections = n_motors if connections is None else connections
         self._coupled = coupled_motors(n_motors, self.connections)
         if switch_every is not None:
             positive_int("switch_every", switch_every)
-            if not k_sequence:
-                raise ValueError("k_sequence must not be empty")
-            for kk in k_sequence:
-                if kk not in K_VALUES:
-                    raise ValueError(f"k_sequence values must be in {K_VALUES}, got {kk!r}")
-        elif perm is None and k not in K_VALUES:
-            raise ValueError(f"k must be one of {K_VALUES}, got {k!r}")
-        self.k = k
+        self.k = k if perm is not None else check_k("k", k)
         self.switch_every = switch_every
-        self.k_sequence = tuple(k_sequence)
-        self.perm = None if perm is None else [list(p) if isinstance(p, Sequence) else [int(p)] for p in perm]
-        if self.perm is not None:
-            if len(self.perm) != n_motors:
-                raise ValueError(f"perm must have {n_motors} entries, got {len(self.perm)}")
-            for srcs in self.perm:
-                if not srcs or any(not 0 <= j < n_motors for j in srcs):
-                    raise ValueError(f"perm entries must be motor indices in [0, {n_motors}), got {perm!r}")
+        self.k_sequence = tuple(check_items("k_sequence", k_sequence, lambda kk: is_integer(kk) and kk in K_VALUES,
+                                            f"a non-empty list of {', '.join(map(str, K_VALUES))}"))
+        self.perm = None
+        if perm is not None:
+            allowed = f"{n_motors} entries, each a motor index in [0, {n_motors}) or a non-empty list of them"
+            entries = check_items("perm", perm, lambda p: True, allowed)
+            self.perm = [[p] if is_integer(p) else p for p in entries]
+            if len(self.perm) != n_motors or not all(
+                isinstance(s, Sequence) and s and all(is_integer(j) and 0 <= j < n_motors for j in s)
+                for s in self.perm
+            ):
+                raise ArgumentError("perm", allowed, perm)
+            self.perm = [[int(j) for j in s] for s in self.perm]
         self._cache: dict[int, tuple[Tensor, Tensor, bool]] = {}
         self._np_index: dict[int, np.ndarray] = {}
 
@@ -224,12 +264,33 @@ class SensorTeacher(Teacher):
     """A target in sensor space ``x^G`` (mapped by the agent as ``pinv(A)(x^G − b)``).
 
     Args:
-        target: the sensor target (``[n]`` or ``[B, n]``), or a callable ``t -> target``.
+        target: the sensor target (``[n]`` or ``[B, n]``), or a callable ``t -> target``; None:
+            zeros (needs ``n_sensors``).
+        n_sensors: n, if known: a given target must have n values per robot.
     """
 
     space = "sensor"
 
-    def __init__(self, target: Tensor | Sequence[float] | Callable[[int], Tensor]) -> None:
+    def __init__(
+        self,
+        target: Tensor | Sequence[float] | Callable[[int], Tensor] | None = None,
+        *,
+        n_sensors: int | None = None,
+    ) -> None:
+        if n_sensors is not None:
+            positive_int("n_sensors", n_sensors)
+        if target is None:
+            if n_sensors is None:
+                raise ArgumentError("target", "a sensor target, or None with n_sensors given", target)
+            target = [0.0] * n_sensors
+        if not callable(target):
+            values = np.asarray(target.detach().cpu() if isinstance(target, Tensor) else target, dtype=object)
+            allowed = f"finite numbers, {n_sensors or 'n'} per robot ([n] or [B, n]), or a callable t -> target"
+            flat = values.reshape(-1).tolist()
+            if values.ndim not in (1, 2) or not flat or not all(is_number(v) for v in flat) or (
+                n_sensors is not None and values.shape[-1] != n_sensors
+            ):
+                raise ArgumentError("target", allowed, target)
         self.target = target
 
     def __call__(self, t, last_y, x, last_x=None):
@@ -244,20 +305,34 @@ class CrossSensorTeacher(Teacher):
     ``x_i(t−1)``; the agent maps it into motor space as sensor teaching.
 
     Args:
-        perm: ``perm[i]`` is the source sensor of sensor i.
-        threshold: θ.
+        perm: ``perm[i]`` is the source sensor of sensor i; None: the cross-motor permutation
+            ``π(i) = (i + k + ⌊n/2⌋) mod n`` (needs ``n_sensors``).
+        threshold: θ, in [0, 1).
+        k: the shift of that permutation (only with ``perm`` None).
+        n_sensors: n, if known: a given ``perm`` must have n entries.
     """
 
     space = "sensor"
 
-    def __init__(self, perm: Sequence[int], threshold: float = 0.0) -> None:
-        if len(perm) == 0:
-            raise ValueError("perm must not be empty")
-        n = len(perm)
-        if any(not 0 <= int(j) < n for j in perm):
-            raise ValueError(f"perm entries must be sensor indices in [0, {n}), got {list(perm)!r}")
-        self.perm = [int(j) for j in perm]
-        self.threshold = non_negative("threshold", threshold)
+    def __init__(
+        self,
+        perm: Sequence[int] | None = None,
+        threshold: float = 0.0,
+        *,
+        k: int = 1,
+        n_sensors: int | None = None,
+    ) -> None:
+        if n_sensors is not None:
+            positive_int("n_sensors", n_sensors)
+        if perm is None:
+            if n_sensors is None:
+                raise ArgumentError("perm", "a list of sensor indices, or None with n_sensors given", perm)
+            perm = cross_motor_permutation(n_sensors, k)
+        n = n_sensors if n_sensors is not None else len(perm) if isinstance(perm, Sequence) else 0
+        self.perm = _indices("perm", perm, n, "sensor")
+        if len(self.perm) != n:
+            raise ArgumentError("perm", f"a list of {n} sensor indices in [0, {n})", perm)
+        self.threshold = check_threshold(threshold)
 
     @classmethod
     def from_demonstration(cls, sensors: Tensor | np.ndarray, lag: int = 1, threshold: float = 0.0):

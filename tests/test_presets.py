@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from gso_torch import CrossMotorCoupling, GuidedAgent, MLPForwardModel, SeMoX, Sox
+from gso_torch import CrossMotorCoupling, DeepSox, GuidedAgent, MLPForwardModel, SeMoX, Sox
 from gso_torch.teachers import CrossMotorTeacher
 
 
@@ -133,6 +133,45 @@ def test_bad_input_raises_value_error_naming_argument():
         Sox(2, 2, nonfinite="ignore")
     with pytest.raises(ValueError, match="threshold"):
         CrossMotorCoupling(SeMoX(3, 3), threshold=-0.1)
+
+
+NAN = float("nan")
+
+
+@pytest.mark.parametrize(
+    ("build", "name", "allowed"),
+    [
+        (lambda: Sox(2, 2, init_feedback=NAN), "init_feedback", "a finite number >= 0"),
+        (lambda: Sox(2, 2, init_feedback=-1.0), "init_feedback", "a finite number >= 0"),
+        (lambda: Sox(2, 2, teaching="yes"), "teaching", "true or false"),
+        (lambda: Sox(2, 2, extended_model=None), "extended_model", "true or false"),
+        (lambda: Sox(2, 2, causeaware=NAN), "causeaware", "a finite number >= 0"),
+        (lambda: Sox(2, 2, eps_a=[0.1, NAN]), "eps_a", "a finite number >= 0"),
+        (lambda: Sox(2, 2, backend="jax"), "backend", "one of ('closed_form', 'autograd')"),
+        (lambda: Sox(2, 2, kernel="cuda"), "kernel", "one of ('auto', 'numpy', 'torch')"),
+        (lambda: SeMoX(2, 2, c_init=NAN), "c_init", "a finite number >= 0"),
+        (lambda: SeMoX(2, 2, c_init=-0.5), "c_init", "a finite number >= 0"),
+        (lambda: SeMoX(2, 2, root_error=7), "root_error", "one of (0, 1, 2, 3)"),
+        (lambda: SeMoX(2, 2, gamma_cont=-1.0), "gamma_cont", "a finite number >= 0"),
+        (lambda: SeMoX(2, 2, buffer_size=-1), "buffer_size", "an integer >= 0"),
+        (lambda: DeepSox(2, 2, init_feedback=NAN), "init_feedback", "a finite number >= 0"),
+        (lambda: DeepSox(2, 2, hidden=[]), "hidden", "a non-empty list of layer widths"),
+        (lambda: DeepSox(2, 2, hidden=[32, 0]), "hidden", "a non-empty list of layer widths"),
+        (lambda: DeepSox(2, 2, seed=-1), "seed", "an integer >= 0"),
+        (lambda: DeepSox(2, 2, skip="no"), "skip", "true or false"),
+        (lambda: DeepSox(2, 2, model_hidden=0), "model_hidden", "an integer >= 1"),
+        (lambda: DeepSox(2, 2, backend="closed_form"), "backend", "one of ('auto', 'autograd')"),
+    ],
+)
+def test_agents_refuse_every_bad_argument(build, name, allowed):
+    """Each agent's constructor checks its arguments (gso_torch._checks): NAME must be ALLOWED,
+    got VALUE; sims.runner.config relies on it instead of a copy."""
+    from gso_torch._checks import ArgumentError
+
+    with pytest.raises(ArgumentError) as e:
+        build()
+    assert e.value.name == name and e.value.allowed.startswith(allowed), e.value
+    assert str(e.value).startswith(f"{name} must ") and ", got " in str(e.value)
 
 
 def test_nonfinite_hold_policy_holds_and_counts():

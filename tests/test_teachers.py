@@ -139,6 +139,52 @@ def test_teacher_bad_input():
         CrossMotorTeacher(3, switch_every=10, k_sequence=(0, 3))
 
 
+NAN = float("nan")
+
+
+@pytest.mark.parametrize(
+    ("build", "name", "allowed"),
+    [
+        (lambda: CrossMotorTeacher(13, k_sequence=[]), "k_sequence", "a non-empty list of -1, 0, 1"),
+        (lambda: CrossMotorTeacher(13, k_sequence=[5]), "k_sequence", "a non-empty list of -1, 0, 1"),
+        (lambda: CrossMotorTeacher(13, k_sequence="01"), "k_sequence", "a non-empty list of -1, 0, 1"),
+        (lambda: CrossMotorTeacher(13, threshold=1.0), "threshold", "a number in [0, 1)"),
+        (lambda: CrossMotorTeacher(13, threshold=NAN), "threshold", "a number in [0, 1)"),
+        (lambda: CrossMotorTeacher(13, k=2), "k", "one of (-1, 0, 1)"),
+        (lambda: CrossMotorTeacher(13, switch_every=0), "switch_every", "an integer >= 1"),
+        (lambda: CrossMotorTeacher(13, connections=14), "connections", "in [0, 13]"),
+        (lambda: CrossMotorTeacher(3, perm=[0, 1, 3]), "perm", "3 entries, each a motor index in [0, 3)"),
+        (lambda: PairwiseTeacher(threshold=1.5), "threshold", "a number in [0, 1)"),
+        (lambda: MotorSignalTeacher(n_motors=2, amplitude=NAN), "amplitude", "a finite number"),
+        (lambda: MotorSignalTeacher(n_motors=2, frequency=-1.0), "frequency", "a finite number >= 0"),
+        (lambda: MotorSignalTeacher(n_motors=2, dt=0.0), "dt", "in (0.0, inf]"),
+        (lambda: MotorSignalTeacher(n_motors=2, phase=[0.0, 1.0, 2.0]), "phase", "a finite number or 2 of them"),
+        (lambda: MotorSignalTeacher(), "n_motors", "an integer >= 1 (required for the sine)"),
+        (lambda: SensorTeacher([0.1, NAN]), "target", "finite numbers"),
+        (lambda: SensorTeacher([0.1, 0.2], n_sensors=3), "target", "finite numbers, 3 per robot"),
+        (lambda: CrossSensorTeacher([]), "perm", "a non-empty list of sensor indices in [0, 0)"),
+        (lambda: CrossSensorTeacher([0, 5]), "perm", "a non-empty list of sensor indices in [0, 2)"),
+        (lambda: CrossSensorTeacher([1, 0], n_sensors=3), "perm", "a list of 3 sensor indices in [0, 3)"),
+        (lambda: CrossSensorTeacher([1, 0], threshold=1.0), "threshold", "a number in [0, 1)"),
+        (lambda: CrossSensorTeacher(k=2, n_sensors=4), "k", "one of (-1, 0, 1)"),
+    ],
+)
+def test_teachers_refuse_every_bad_argument(build, name, allowed):
+    """Each constructor checks its arguments (gso_torch._checks): NAME must be ALLOWED, got VALUE."""
+    from gso_torch._checks import ArgumentError
+
+    with pytest.raises(ArgumentError) as e:
+        build()
+    assert e.value.name == name and e.value.allowed.startswith(allowed), e.value
+    assert str(e.value).startswith(f"{name} must ") and ", got " in str(e.value)
+
+
+def test_sensor_teachers_fill_their_defaults_from_n_sensors():
+    assert CrossSensorTeacher(k=1, n_sensors=4).perm == cross_motor_permutation(4, 1)
+    assert SensorTeacher(n_sensors=3).target == [0.0, 0.0, 0.0]
+    assert CrossMotorTeacher(13, k_sequence=(1, -1), switch_every=5).k_sequence == (1, -1)
+
+
 def test_teachers_satisfy_teacher_like():
     from gso_torch.protocols import TeacherLike
 
