@@ -10,6 +10,9 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError, ValidationError
 
+import gso_torch
+from gso_torch import teachers
+from sims.robots.armband import Armband
 from sims.runner.cli import build, config_dir
 from sims.runner.config import ConfigError, validate
 
@@ -242,6 +245,21 @@ def test_bad_constructor_value_is_a_config_error(compose_cfg) -> None:
         (["teacher.threshold=1.5"], "invalid value teacher.threshold=1.5; ", "allowed: a number in [0, 1)"),
         (["teacher.threshold=1"], "invalid value teacher.threshold=1", "allowed: a number in [0, 1)"),
         (["guidance.gamma=-1"], "invalid value guidance.gamma=-1", "allowed: a finite number >= 0"),
+        (["controller=sox", "controller.init_feedback=nan"], "invalid value controller.init_feedback=nan; ",
+         "allowed: a finite number >= 0"),
+        (["controller=semox", "controller.c_init=nan"], "invalid value controller.c_init=nan; ",
+         "allowed: a finite number >= 0"),
+        (["controller=semox", "controller.root_error=7"], "invalid value controller.root_error=7; ",
+         "allowed: one of (0, 1, 2, 3)"),
+        (["controller=deep", "controller.hidden=[]"], "invalid value controller.hidden=[]; ",
+         "allowed: a non-empty list of layer widths"),
+        (["teacher=cross_motor", "teacher.k_sequence=[]"], "invalid value teacher.k_sequence=[]; ",
+         "allowed: a non-empty list of -1, 0, 1"),
+        (["teacher=cross_motor", "teacher.k_sequence=[5]"], "invalid value teacher.k_sequence=[5]; ",
+         "allowed: a non-empty list of -1, 0, 1"),
+        (["teacher=cross_motor", "teacher.threshold=1.0"], "invalid value teacher.threshold=1.0; ",
+         "allowed: a number in [0, 1)"),
+        (["robot=armband", "robot.segments=200"], "invalid value robot.segments=200; ", "allowed: in [3, 128]"),
         (["guidance.gamma=0.001,0.002"], "guidance.gamma=0.001,0.002 is a sweep: ", "add -m"),
         (["-m", "guidance.gamma=0.001,-1"], "invalid value guidance.gamma=-1", "allowed: a finite number >= 0"),
     ],
@@ -280,12 +298,12 @@ def test_constructor_refusal_is_one_line_without_hydras_job_line(tmp_path) -> No
 
     env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
     out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "-m", "sims.runner", "robot=twowheeled", "controller=semox",
-                        "controller.root_error=7", "duration=0.1", f"hydra.run.dir={out}"],
+    r = subprocess.run([sys.executable, "-m", "sims.runner", "robot=armband", "robot.servo_kd=-1",
+                        "duration=0.1", f"hydra.run.dir={out}"],
                        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 1 and len(lines) == 1, r.stderr
-    assert lines[0].startswith("gso-run: invalid controller or teacher config: root_error must be")
+    assert lines[0] == "gso-run: invalid robot config: servo_kd must be in [0.0, 10.0], got -1"
     assert not out.exists()
 
 
@@ -317,6 +335,62 @@ def test_threshold_outside_unit_interval_is_refused(compose_cfg, teacher: str, v
 
 
 # ------------------------------------------------------------------ one place for the checks
+
+
+@pytest.mark.parametrize(
+    ("overrides", "key", "build"),
+    [
+        (["controller=sox", "controller.init_feedback=nan"], "controller.init_feedback",
+         lambda: gso_torch.Sox(2, 2, init_feedback=float("nan"))),
+        (["controller=sox", "controller.init_feedback=-1"], "controller.init_feedback",
+         lambda: gso_torch.Sox(2, 2, init_feedback=-1.0)),
+        (["controller=semox", "controller.c_init=nan"], "controller.c_init",
+         lambda: gso_torch.SeMoX(2, 2, c_init=float("nan"))),
+        (["controller=deep", "controller.init_feedback=-1"], "controller.init_feedback",
+         lambda: gso_torch.DeepSox(2, 2, init_feedback=-1.0)),
+        (["controller=deep", "controller.hidden=[0]"], "controller.hidden",
+         lambda: gso_torch.DeepSox(2, 2, hidden=[0])),
+        (["controller=deep", "controller.seed=-1"], "controller.seed", lambda: gso_torch.DeepSox(2, 2, seed=-1)),
+        (["controller=sox_mlp", "controller.model.hidden=0"], "controller.model.hidden",
+         lambda: gso_torch.MLPForwardModel(2, 2, hidden=0)),
+        (["teacher=cross_motor", "teacher.k_sequence=[]"], "teacher.k_sequence",
+         lambda: teachers.CrossMotorTeacher(13, k_sequence=[])),
+        (["teacher=cross_motor", "teacher.k_sequence=[5]"], "teacher.k_sequence",
+         lambda: teachers.CrossMotorTeacher(13, k_sequence=[5])),
+        (["teacher=cross_motor", "teacher.threshold=1.0"], "teacher.threshold",
+         lambda: teachers.CrossMotorTeacher(13, threshold=1.0)),
+        (["teacher=cross_motor", "teacher.connections=14"], "teacher.connections",
+         lambda: teachers.CrossMotorTeacher(13, connections=14)),
+        (["teacher=motor_signal", "teacher.amplitude=nan"], "teacher.amplitude",
+         lambda: teachers.MotorSignalTeacher(n_motors=13, amplitude=float("nan"))),
+        (["teacher=cross_sensor", "teacher.k=2"], "teacher.k",
+         lambda: teachers.CrossSensorTeacher(k=2, n_sensors=13)),
+        (["teacher=cross_sensor", "teacher.perm=[0,1]"], "teacher.perm",
+         lambda: teachers.CrossSensorTeacher([0, 1], n_sensors=13)),
+        (["teacher=sensor", "teacher.target=[0.1,0.2]"], "teacher.target",
+         lambda: teachers.SensorTeacher([0.1, 0.2], n_sensors=13)),
+        (["robot=armband", "robot.segments=200"], "robot.segments",
+         lambda: Armband(segments=200)),
+    ],
+)
+def test_controller_teacher_and_robot_values_are_the_constructors_checks(
+    compose_cfg, overrides: list[str], key: str, build
+) -> None:
+    """validate keeps no copy of the constructors' checks: a value the constructor refuses is
+    refused with the key named and what is allowed in the constructor's own words."""
+    from gso_torch._checks import refusal
+
+    with pytest.raises(ValueError) as own:
+        build()
+    found = refusal(own.value)
+    assert found is not None and found[0] == key.rsplit(".", 1)[-1], own.value
+    cfg = compose_cfg("robot=armband", "robot.segments=13", *overrides)
+    with pytest.raises(ConfigError) as e:
+        validate(cfg)
+    msg = str(e.value)
+    assert msg.startswith(f"gso-run: invalid value {key}=") and msg.endswith(f"; allowed: {found[1]}"), msg
+    assert "\n" not in msg
+
 
 
 @pytest.mark.parametrize(

@@ -17,7 +17,10 @@ from .description import ArmbandDescription, armband_description
 from .engines import Links, check_engine
 from .geometry import quat_to_mats
 
-__all__ = ["Armband", "auto_physics_dt", "STIFFNESS_STEP_LIMIT", "STIFFNESS"]
+__all__ = ["Armband", "auto_physics_dt", "SEGMENTS", "STIFFNESS_STEP_LIMIT", "STIFFNESS"]
+
+#: The ring sizes m the ARMBAND is built with (the smallest and the largest number of plates).
+SEGMENTS: tuple[int, int] = (3, 128)
 
 #: Per engine: (largest physics step, s; largest ``kp · physics_dt²``, N·m·s²/rad) of the default
 #: step (docs/robots.md §3, docs/mujoco.md). PyBullet: kp 36 at 0.005 s (9e-4) and kp 120 at
@@ -103,7 +106,7 @@ class Armband(BatchedRobot):
         engine: str = "pybullet",
         integrator: str | None = None,
     ) -> None:
-        m = check_int("segments", segments, 3, 128)
+        m = check_int("segments", segments, *SEGMENTS)
         p_exp = check_float("servo_scaling_exponent", servo_scaling_exponent, 0.0, 4.0)
         kp = check_float("servo_kp", servo_kp, 0.0, 1e4, low_open=True)
         if physics_dt is None:

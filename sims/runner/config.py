@@ -4,7 +4,7 @@ The YAML files in ``conf/`` name their schema first in their defaults list (e.g.
 ``conf/controller/semox.yaml`` starts with ``defaults: [/schema/controller@_here_: semox]``), so
 a misspelt key or a value of the wrong type fails at composition, before Hydra creates a run
 directory. :func:`validate` checks what composition lets through: keys added with ``+`` that
-no schema has (:func:`check_keys`) and the range of every value (γ >= 0, m >= 3, k in
+no schema has (:func:`check_keys`) and the range of every value (γ >= 0, m in 3 … 128, k in
 ``K_VALUES``, 0 < duration with series that fit on the disk, seed >= 0, θ in [0, 1), ...).
 ``gso-run`` calls it on the command line before Hydra runs (:mod:`sims.runner.preflight`) and
 the runner again first thing in each job; if it fails there, the runner removes the run
@@ -12,9 +12,11 @@ directory Hydra has just created (it holds only .hydra/), so no half-written run
 Hydra callback cannot do it earlier: Hydra turns exceptions in callbacks into warnings.)
 
 The rules (an integer >= 1, a finite number >= 0, ...) are ``gso_torch._checks``'; the values
-of ``guidance.adaptive`` and γ's start are checked by :class:`~gso_torch.adaptive.AdaptiveGamma`
-itself (:func:`_constructed`), and the robot schemas are the robots' signatures
-(:mod:`sims.robots.configs`).
+of the controller, its model, the teacher, ``guidance.adaptive`` and γ's start are checked by
+their constructors themselves (``Sox``, ``SeMoX``, ``DeepSox``, the teachers, ``AdaptiveGamma``:
+:func:`_built_by` builds each at a tiny size, the teacher at the robot's n = m, and names the
+refused key), the robot's segments by :data:`sims.robots.armband.SEGMENTS`, the Armband's own
+range, and the robot schemas are the robots' signatures (:mod:`sims.robots.configs`).
 
 Importing this module registers the schemas and the resolvers (``gso_gamma``,
 ``gso_any_positive``, ``gso_gamma_start``, ``gso_hydra_subdir``) that map ``guidance.gamma`` /
@@ -36,10 +38,12 @@ from typing import Any
 import torch
 from hydra.core.config_store import ConfigStore
 from hydra.errors import CompactHydraException
+from hydra.utils import get_class
 from omegaconf import II, MISSING, DictConfig, OmegaConf
 
 from gso_torch._checks import (
     ArgumentError,
+    check_int,
     is_integer,
     is_number,
     non_negative,
@@ -47,9 +51,9 @@ from gso_torch._checks import (
     refusal,
 )
 from gso_torch.adaptive import AdaptiveGamma
-from gso_torch.agent import NONFINITE_POLICIES
-from gso_torch.teachers import K_VALUES
+from gso_torch.teachers import check_threshold
 from sims.robots import configs as robot_configs
+from sims.robots.armband import SEGMENTS
 from sims.robots.description import PhysicsSpec
 
 from .faults import FaultBounds
@@ -362,10 +366,6 @@ class CrossSensorTeacherConfig:
 #: of :class:`gso_torch.adaptive.AdaptiveGamma` (docs/adaptive_gamma.md).
 ADAPT_GAMMA_START: float = inspect.signature(AdaptiveGamma).parameters["gamma0"].default
 
-#: The teachers' θ: |value| >= θ engages the coupling; the motor values lie in (−1, 1), so a θ
-#: of 1 or more would never engage it.
-THRESHOLD_ALLOWED = "a number in [0, 1) (|value| >= θ engages the coupling; from 1 on it never does)"
-
 #: Largest ``measures.coverage_boxes`` (the visited-box grid is boxes² bytes per robot).
 MAX_COVERAGE_BOXES = 3000
 
@@ -494,16 +494,21 @@ def validate(cfg: DictConfig) -> None:
 
     robot = cfg.robot
     segments = robot.get("segments") if isinstance(robot, DictConfig) else None
-    if segments is not None and (not _integer(segments) or segments < 3):
-        _fail("robot.segments", segments, "an integer m >= 3")
+    if segments is not None and isinstance(robot, DictConfig) and _schema_of(robot) is robot_configs.ArmbandConfig:
+        _checked("robot.segments", check_int, segments, *SEGMENTS)  # the Armband's own range
     if isinstance(robot, DictConfig):
         engines = ("pybullet", "mujoco")
         if robot.get("engine", "pybullet") not in engines:
             _fail("robot.engine", robot.get("engine"), " or ".join(engines))
         _check_physics(robot, segments)
     _check_duration(cfg, segments)
-    _check_controller(cfg.controller)
-    _check_teacher(cfg.teacher, segments)
+    _check_controller(cfg.controller, cfg.batch_size)
+    _check_teacher(cfg.teacher, _robot_size(robot))
+
+
+def _plain(value: Any) -> Any:
+    """A config value as plain Python (lists and dicts resolved)."""
+    return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
 
 
 def _constructed(prefix: str, node: DictConfig, build: Callable[[], Any],
@@ -518,8 +523,33 @@ def _constructed(prefix: str, node: DictConfig, build: Callable[[], Any],
         if found is None:
             raise ConfigError(f"gso-run: invalid {prefix} config: {e}") from None
         name, allowed = found
-        key, value = (names or {}).get(name, (f"{prefix}.{name}", node.get(name)))
+        key, value = (names or {}).get(name, (f"{prefix}.{name}", _plain(node.get(name))))
         _fail(key, value, allowed)
+
+
+def _built_by(prefix: str, node: DictConfig, dims: dict[str, Any], fixed: dict[str, Any] | None = None) -> None:
+    """Build ``node``'s ``_target_`` with its values (``fixed`` in place of some), and the
+    ``dims`` its signature takes; the refusal names the key (:func:`_constructed`)."""
+    try:
+        cls = get_class(str(node._target_))
+    except Exception:  # noqa: BLE001 - Hydra raises several kinds for a name it cannot import
+        _fail(f"{prefix}._target_", node._target_, "an importable class")
+        return
+    params = inspect.signature(cls).parameters
+    kwargs = {str(k): _plain(node[k]) for k in node if k != "_target_"}
+    kwargs.update({k: v for k, v in (fixed or {}).items() if k in kwargs})
+    kwargs.update({k: v for k, v in dims.items() if k in params})
+    _constructed(prefix, node, partial(cls, **kwargs))
+
+
+def _robot_size(robot: Any) -> int | None:
+    """n = m of the robot where the config tells it (ARMBAND: its segments, TWOWHEELED: 2)."""
+    if not isinstance(robot, DictConfig):
+        return None
+    if _schema_of(robot) is robot_configs.TwoWheeledConfig:
+        return 2
+    segments = robot.get("segments")
+    return int(segments) if _integer(segments) else None
 
 
 def _check_adaptive(g: DictConfig) -> None:
@@ -548,20 +578,12 @@ def _check_demonstration(d: DictConfig, batch_size: int) -> None:
         _fail("demonstration.min_activity", d.min_activity, "a finite number >= 0")
     if d.teach_space not in ("sensor", "motor"):
         _fail("demonstration.teach_space", d.teach_space, "sensor or motor")
-    if not _number(d.threshold) or not 0 <= d.threshold < 1:
-        _fail("demonstration.threshold", d.threshold, THRESHOLD_ALLOWED)
+    try:
+        check_threshold(d.threshold)  # the teacher's own rule (it becomes the teacher's θ)
+    except ArgumentError as e:
+        _fail("demonstration.threshold", d.threshold, e.allowed)
     if batch_size != 1:
         _fail("batch_size", batch_size, "1 with experiment=demonstration")
-
-
-def _check_finite(node: DictConfig, prefix: str) -> None:
-    """Every number of a controller or teacher node is finite (NaN/Inf parse as floats)."""
-    for key in map(str, node):
-        value = node[key]
-        if isinstance(value, float) and not math.isfinite(value):
-            _fail(f"{prefix}.{key}", value, "a finite number")
-        if isinstance(value, DictConfig):
-            _check_finite(value, f"{prefix}.{key}")
 
 
 def _check_device(value: Any) -> None:
@@ -588,39 +610,30 @@ def _check_device(value: Any) -> None:
             _fail("controller.device", value, allowed)
 
 
-def _check_controller(ctrl: DictConfig) -> None:
-    _check_finite(ctrl, "controller")
+def _check_controller(ctrl: DictConfig, batch_size: int) -> None:
+    """The controller's values, checked by its constructor (and the model's by the model's), at
+    n = m = 2 on the CPU: the checks depend neither on the robot's size nor on the device, which
+    :func:`_check_device` checks."""
     if "device" in ctrl:
         _check_device(ctrl.device)
-    if "nonfinite" in ctrl and ctrl.nonfinite not in NONFINITE_POLICIES:
-        _fail("controller.nonfinite", ctrl.nonfinite,
-              " or ".join(repr(p) for p in NONFINITE_POLICIES) + " ('hold': hold the last value, count it)")
-    for key in ("eps_c", "eps_a", "gamma_cont", "c_init", "init_feedback", "damping", "causeaware"):
-        if key in ctrl:
-            _checked(f"controller.{key}", non_negative, ctrl[key])
+    if ctrl.get("_target_") is None:
+        return
+    dims = {"n_sensors": 2, "n_motors": 2, "batch_size": batch_size}
     model = ctrl.get("model")
-    if isinstance(model, DictConfig) and "hidden" in model:
-        _checked("controller.model.hidden", positive_int, model.hidden)
+    if isinstance(model, DictConfig) and model.get("_target_") is not None:
+        _built_by("controller.model", model, {**dims, "batch_size": 1})
+    _built_by("controller", ctrl, dims, {"model": None, "device": "cpu"})
 
 
-def _check_teacher(t: DictConfig, segments: int | None) -> None:
-    _check_finite(t, "teacher")
-    ks = ", ".join(map(str, K_VALUES))
-    if "k" in t and t.k not in K_VALUES:
-        _fail("teacher.k", t.k, ks)
-    if "k_sequence" in t:
-        if len(t.k_sequence) == 0 or any(k not in K_VALUES for k in t.k_sequence):
-            _fail("teacher.k_sequence", list(t.k_sequence), f"a non-empty list of {ks}")
-    if t.get("switch_every") is not None and t.switch_every < 1:
-        _fail("teacher.switch_every", t.switch_every, "null or control steps >= 1")
-    if t.get("connections") is not None:
-        if t.connections < 0 or (segments is not None and t.connections > segments):
-            allowed = f"null (all) or 0 … {segments}" if segments is not None else "null or >= 0"
-            _fail("teacher.connections", t.connections, allowed)
-    if "threshold" in t and (not _number(t.threshold) or not 0 <= t.threshold < 1):
-        _fail("teacher.threshold", t.threshold, THRESHOLD_ALLOWED)
-    if "frequency" in t and t.frequency < 0:
-        _fail("teacher.frequency", t.frequency, "a frequency in Hz >= 0")
+def _check_teacher(t: DictConfig, size: int | None) -> None:
+    """The teacher's values, checked by its constructor at the robot's n = m (unknown: large
+    enough for the teacher's own connections)."""
+    if t.get("_target_") is None:
+        return
+    if size is None:
+        given = t.get("connections")
+        size = max(2, int(given)) if _integer(given) else 2
+    _built_by("teacher", t, {"n_sensors": size, "n_motors": size, "dt": PhysicsSpec.control_dt})
 
 
 def _check_physics(robot: DictConfig, segments: Any) -> None:
