@@ -7,6 +7,7 @@ presets that compose them into agents with ``step(x) -> y``.
 
 from .agent import Agent
 from .controller import Controller
+from .dep import DEP
 from .models import ForwardModel, LinearForwardModel, MLPForwardModel
 from .neural import DeepSox, MLPController, VmapController
 from .optim import GuidedHomeokinesis, guided_step
@@ -25,6 +26,7 @@ from .wrappers import CrossMotorCoupling, GuidedAgent
 __all__ = [
     "Agent",
     "Controller",
+    "DEP",
     "ForwardModel",
     "LinearForwardModel",
     "MLPForwardModel",
