@@ -70,6 +70,7 @@ __all__ = [
     "SeMoXConfig",
     "MLPModelConfig",
     "DeepConfig",
+    "DEPConfig",
     "NoTeacherConfig",
     "CrossMotorTeacherConfig",
     "PairwiseTeacherConfig",
@@ -286,6 +287,40 @@ class DeepConfig:
     extended_model: bool = True
     dtype: str = "float64"
     """float64 or float32."""
+    device: str = "cpu"
+    """Torch device of the agent, e.g. cuda (the robots stay on the CPU; docs/running.md)."""
+    nonfinite: str = "hold"
+    """NaN/Inf sensor values: "hold" the last finite value and count it, or "raise" (stop)."""
+
+
+# --------------------------------------------------------------------------- controller=dep
+# gso_torch.DEP: differential extrinsic plasticity (Der & Martius 2015; docs/dep.md).
+
+
+@dataclass
+class DEPConfig:
+    """``gso_torch.DEP``; ``gamma_teach`` follows ``guidance`` (defaults: DEP-RL's, docs/dep.md)."""
+
+    _target_: str = "gso_torch.DEP"
+    kappa: float = 100.0
+    """κ > 0, the gain of y = tanh(κ q + h)."""
+    tau: int = 20
+    """τ, control steps of the correlation window (or time constant)."""
+    time_dist: int = 5
+    """Δt, control steps between the two correlated velocities."""
+    smoothing: float = 2.0
+    """s >= 1, the sensors' running average (1 = none)."""
+    bias_rate: float = 2e-5
+    bias_decay: float = 1e-3
+    normalisation: str = "independent"
+    """independent (per motor row), global or none."""
+    q_norm: str = "l2"
+    """l2, max or none."""
+    averaging: str = "window"
+    """window (DEP-RL's) or exponential (the paper's)."""
+    model_scale: float = 1.0
+    """The inverse model M = model_scale [I 0] (1 for servo robots; DEP-RL's muscles: -1)."""
+    gamma_teach: Any = "${gso_gamma:${guidance.gamma},${guidance.gammas}}"
     device: str = "cpu"
     """Torch device of the agent, e.g. cuda (the robots stay on the CPU; docs/running.md)."""
     nonfinite: str = "hold"
@@ -742,6 +777,7 @@ def register() -> None:
         ("controller", "semox", SeMoXConfig),
         ("controller", "mlp_model", MLPModelConfig),
         ("controller", "deep", DeepConfig),
+        ("controller", "dep", DEPConfig),
         ("teacher", "none", NoTeacherConfig),
         ("teacher", "cross_motor", CrossMotorTeacherConfig),
         ("teacher", "pairwise", PairwiseTeacherConfig),
