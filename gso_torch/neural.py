@@ -469,21 +469,25 @@ class DeepSox(Agent):
             if p.requires_grad and (p.dim() == 0 or p.shape[0] != B):
                 raise ValueError("controller: every learned parameter needs the robot index first "
                                  f"([B={B}, ...]), got shape {list(p.shape)}")
-        # damping targets as (non-persistent) buffers: moved by .to(), copied by deepcopy
-        self._target_names: list[str | None] = []
-        targets = self._damping_targets()
-        for i, target in enumerate(targets):
-            name = None if target is None else f"damping_target_{i}"
-            if name is not None:
-                self.register_buffer(name, target, persistent=False)
-            self._target_names.append(name)
-        if isinstance(self.model, LinearForwardModel):
-            self.register_buffer("A0", torch.eye(n, m, dtype=dt, device=dev), persistent=False)
+        self._make_constants()
         gain = self._gain()
         self.register_buffer("C", gain if gain is not None else torch.zeros(B, m, n, dtype=dt, device=dev))
         self._all_learned = self.backend == "auto" and all(
             p.requires_grad for k, p in self.named_parameters() if k != "model.linear.S")
         self._init_history()
+
+    def _make_constants(self) -> None:
+        """The damping targets and the linear model's A₀ as non-persistent buffers, made in the
+        agent's dtype and device (again after a move: exact in the new dtype, not a cast)."""
+        self._target_names: list[str | None] = []
+        for i, target in enumerate(self._damping_targets()):
+            name = None if target is None else f"damping_target_{i}"
+            if name is not None:
+                self.register_buffer(name, target, persistent=False)
+            self._target_names.append(name)
+        if isinstance(self.model, LinearForwardModel):
+            eye = torch.eye(self.n_sensors, self.n_motors, dtype=self.dtype, device=self._device)
+            self.register_buffer("A0", eye, persistent=False)
 
     def _default_model(self) -> nn.Module:
         """The MLP model, every robot starting as robot 0 (so a batch equals single agents)."""
