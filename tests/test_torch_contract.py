@@ -1,7 +1,7 @@
 """The torch contract: an agent learns after ``.to()``, ``deepcopy``, pickling and
 ``torch.save``/``torch.load`` exactly like a twin that never had the operation.
 
-Every agent kind (Sox closed form and autograd, SeMoX, DeepSox, a cross-motor ``GuidedAgent``
+Every agent kind (Sox closed form and autograd, SeMoX, DeepSox, DEP, a cross-motor ``GuidedAgent``
 with and without adaptive γ) is stepped on a small closed loop (a fixed linear plant, so the
 learning moves the parameters), the operation is applied after ``WARM`` steps, and ``MORE``
 steps follow on both. A copy must match its original bit for bit; a dtype move must match a twin
@@ -18,7 +18,7 @@ import pickle
 import pytest
 import torch
 
-from gso_torch import CrossMotorTeacher, DeepSox, GuidedAgent, SeMoX, Sox
+from gso_torch import DEP, CrossMotorTeacher, DeepSox, GuidedAgent, SeMoX, Sox
 from gso_torch.adaptive import AdaptiveGamma
 
 N = 4
@@ -44,10 +44,15 @@ def _make(kind: str, dtype: torch.dtype = torch.float64):
         ctrl = SeMoX(N, N, gamma_teach=0.01, buffer_size=5, batch_size=2, dtype=dtype)
         schedule = AdaptiveGamma(2, gamma0=0.01, dtype=dtype)
         return GuidedAgent(ctrl, CrossMotorTeacher(N, k=1, threshold=0.0), gamma_schedule=schedule)
+    if kind == "dep":
+        return DEP(N, N, kappa=3.0, tau=8, time_dist=2, gamma_teach=0.5, batch_size=2, dtype=dtype)
+    if kind == "guided_dep":
+        return GuidedAgent(DEP(N, N, kappa=3.0, tau=8, time_dist=2, gamma_teach=0.5, batch_size=2,
+                               dtype=dtype), CrossMotorTeacher(N, k=1, threshold=0.0))
     raise ValueError(kind)
 
 
-KINDS = ["sox", "sox_autograd", "semox", "deep", "guided_semox", "guided_adaptive"]
+KINDS = ["sox", "sox_autograd", "semox", "deep", "guided_semox", "guided_adaptive", "dep", "guided_dep"]
 
 #: the plant: x_{t+1} = tanh(W y_t + 0.5 x_t) + noise, the same for every agent
 _W = torch.linspace(-1.0, 1.0, N * N, dtype=torch.float64).reshape(N, N).roll(1, 0) + torch.eye(N)
@@ -73,7 +78,7 @@ def _loop(agent, steps: range, x0: torch.Tensor) -> tuple[torch.Tensor, torch.Te
 def _gain(agent) -> torch.Tensor:
     """The controller's gain C ``[B, m, n]`` (DeepSox: its linear gain buffer)."""
     inner = agent.agent if isinstance(agent, GuidedAgent) else agent
-    C = inner.C if isinstance(inner, DeepSox) else inner.controller.C
+    C = inner.C if isinstance(inner, (DeepSox, DEP)) else inner.controller.C
     return C.detach().to(torch.float64).clone()
 
 
