@@ -43,7 +43,7 @@ class DEP(Agent):
     1. smoothing: ``x̄_t = x̄_{t−1} + (x_t − x̄_{t−1}) / s`` (``x̄_0 = x_0``), ``ẋ_t = x̄_t − x̄_{t−1}``
        (``ẋ_0 = 0``);
     2. the inverse model's motor change ``μ_t = M ẋ_t`` (the paper's "inverse prediction": the
-       motor change that a sensor change implies, ``ẏ ≈ M ẋ``), plus the teaching term below;
+       motor change that a sensor change implies, ``ẏ ≈ M ẋ``);
     3. the DEP rule, ``τ Ċ = μ_t ẋ_{t−Δt}ᵀ − C`` in the paper (the differential Hebbian learning of
        the main text's Eq. for Ċ), with ``averaging="exponential"``:
        ``C_t = C_{t−1} + (μ_t ẋ_{t−Δt}ᵀ − C_{t−1}) / τ``, or with ``averaging="window"`` (DEP-RL's,
@@ -52,8 +52,8 @@ class DEP(Agent):
     4. normalisation of the motor response ``R = C Mᵀ`` (``[m, m]``): ``C̃_i = C_i / (‖R_i‖ + ϵ)``
        per motor row ("independent"), ``C̃ = C / (‖R‖_F + ϵ)`` ("global") or ``C̃ = C``; ϵ = 10⁻³²;
     5. the bias rule ``h ← h − clip_{0.05}(β y_{t−1}) − δ h`` (β = ``bias_rate``, δ = ``bias_decay``);
-    6. the motor values ``q = C̃ x̄_t``, ``q ← q / (‖q‖ + ϵ)`` ("l2", or by ``max|q_i|``, or not),
-       ``y_t = tanh(κ q + h)``.
+    6. the motor values ``q = (C̃ + G) x̄_t`` (G: the teaching matrix below, zero without
+       teaching), ``q ← q / (‖q‖ + ϵ)`` ("l2", or by ``max|q_i|``, or not), ``y_t = tanh(κ q + h)``.
 
     With the "l2" q-normalisation this is DEP-RL's action (its κ before the q-normalisation
     cancels there; here κ is applied once, after it).
@@ -68,14 +68,16 @@ class DEP(Agent):
     (m > n) have zero rows of M (they learn from teaching only); set ``agent.M`` for another model.
 
     Guidance (the project's teachers): a pending motor target ``y^G`` (``set_motor_teaching``, a
-    teacher of :class:`~gso_torch.GuidedAgent`) enters the DEP rule through the inverse model's
-    motor change: ``μ_t = M ẋ_t + γ (y^G_t − y^G_{t−1})``, the change of the target between two
-    consecutive pending targets (zero for the first of a run of targets). DEP learns from
-    changes, so the teaching signal does too: for the cross-motor teacher ``y^G_i = y_{π(i)}``,
-    and with ``ẏ ≈ M ẋ`` the term is ``γ P ẋ``, i.e. DEP with the guided inverse model
-    ``M + γ P`` (the paper's way of guiding DEP by changing M); a target that does not change
-    (a fixed posture) does not guide. Sensor targets map to motor targets through M
-    (``y^G = clip_0.95(M x^G)``).
+    teacher of :class:`~gso_torch.GuidedAgent`) is a term of the controller's update, the
+    teaching error's delta rule on a teaching matrix G beside the normalised DEP matrix:
+    ``G ← G + γ (y^G − y_{t−1}) x̄_{t−1}ᵀ``, the same error as SeMoX's teaching term (Eq. 10 of
+    Martius & Herrmann 2011) without its preconditioning and g' (with κ = 100 the motors
+    saturate, g' ≈ 0). It stops growing once the motors do what the target says (the error is
+    then zero); it is not reset when teaching stops. For the cross-motor teacher
+    (``y^G_i = y_{π(i)}``) G grows the coupling ``G_{i, π(i)}`` of Eqs. 11–13: C̃ + G is DEP
+    with a taught cross-motor coupling. docs/dep.md says why not the alternatives (guiding
+    through M, or the target's change in μ) and what they measured. Sensor targets map to motor
+    targets through M (``y^G = clip_0.95(M x^G)``).
 
     Args:
         n_sensors: n ≥ 1.
@@ -106,8 +108,7 @@ class DEP(Agent):
     xdot_hist: Tensor
     mu_hist: Tensor
     y_prev2: Tensor
-    teach_prev: Tensor
-    teach_prev_valid: Tensor
+    G: Tensor
     diag_speed: Tensor
 
     def __init__(
@@ -164,32 +165,26 @@ class DEP(Agent):
         self.register_buffer("xdot_hist", torch.zeros(B, self.tau + self.time_dist, n, dtype=dt, device=dev))
         self.register_buffer("mu_hist", torch.zeros(B, self.tau, m, dtype=dt, device=dev))
         self.register_buffer("y_prev2", torch.zeros(B, m, dtype=dt, device=dev))
-        self.register_buffer("teach_prev", torch.zeros(B, m, dtype=dt, device=dev))
-        self.register_buffer("teach_prev_valid", torch.zeros(B, dtype=torch.bool, device=dev))
+        self.register_buffer("G", torch.zeros(B, m, n, dtype=dt, device=dev))
         self.register_buffer("diag_speed", torch.zeros(B, dtype=dt, device=dev))
         self._init_history()
 
     # --- the rule -------------------------------------------------------------------------
-    def _teaching_term(self) -> Tensor:
-        """``γ (y^G_t − y^G_{t−1})`` for the robots with a pending target after a pending one
-        (``[B, m]``); consumes the pending targets."""
-        pending = self.teach_pending.clone()
-        both = pending & self.teach_prev_valid
-        change = torch.where(both[:, None], self.teach_target - self.teach_prev, 0.0)
-        self.teach_prev.copy_(torch.where(pending[:, None], self.teach_target, self.teach_prev))
-        self.teach_prev_valid.copy_(pending)
+    def _teach(self) -> None:
+        """``G += γ (y^G − y_{t−1}) x̄_{t−1}ᵀ`` for the robots with a pending target; consumes it."""
+        error = torch.where(self.teach_pending[:, None], self.teach_target - self.y_prev, 0.0)
+        self.G.add_(torch.einsum("bm,bn->bmn", self.gamma_teach[:, None] * error, self.x_smooth))
         self.teach_pending.fill_(False)
-        return self.gamma_teach[:, None] * change
 
     def _learn_and_act(self, x: Tensor) -> Tensor:
         first = self._t == 0
+        self._teach()  # with x̄_{t−1}, before the smoothing moves it
         x_bar = x.clone() if first else self.x_smooth + (x - self.x_smooth) / self.smoothing
         xdot = torch.zeros_like(x) if first else x_bar - self.x_smooth
         self.x_smooth.copy_(x_bar)
-        inverse = torch.einsum("bmn,bn->bm", self.M, xdot)
-        mu = inverse + self._teaching_term()
+        mu = torch.einsum("bmn,bn->bm", self.M, xdot)
         # the inverse model's error: the motor change of the last step against M ẋ
-        self.diag_prediction_error.copy_(((inverse - (self.y_prev - self.y_prev2)) ** 2).mean(-1))
+        self.diag_prediction_error.copy_(((mu - (self.y_prev - self.y_prev2)) ** 2).mean(-1))
         self.diag_speed.copy_((xdot**2).mean(-1))
         self.diag_tle.copy_(self.diag_speed)
         self.y_prev2.copy_(self.y_prev)
@@ -216,7 +211,7 @@ class DEP(Agent):
         step = torch.clamp(self.bias_rate * self.y_prev, -BIAS_CLIP, BIAS_CLIP)
         self.h.sub_(step + self.bias_decay * self.h)
 
-        q = torch.einsum("bmn,bn->bm", self.C_norm, x_bar)
+        q = torch.einsum("bmn,bn->bm", self.C_norm + self.G, x_bar)
         if self.q_norm == "l2":
             q = q / (torch.linalg.vector_norm(q, dim=-1, keepdim=True) + REG)
         elif self.q_norm == "max":
@@ -239,7 +234,8 @@ class DEP(Agent):
         ``prediction_error``: the inverse model's error ``mean((M ẋ_t − (y_{t−1} − y_{t−2}))²)``;
         ``tle``: DEP has no time-loop error, the tag carries the sensor speed ``mean(ẋ_t²)`` (the
         quantity DEP's rule feeds on; also as ``sensor_speed``); ``norm_C``: ‖C‖_F (the raw
-        correlations), ``norm_C_normalised``: ‖C̃‖_F; ``norm_A``: ‖M‖_F, the model's norm.
+        correlations), ``norm_C_normalised``: ‖C̃‖_F; ``norm_G``: ‖G‖_F, the taught part;
+        ``norm_A``: ‖M‖_F, the model's norm.
         """
         return dict(
             tle=self.diag_tle.clone(),
@@ -247,5 +243,6 @@ class DEP(Agent):
             sensor_speed=self.diag_speed.clone(),
             norm_C=torch.linalg.matrix_norm(self.C),
             norm_C_normalised=torch.linalg.matrix_norm(self.C_norm),
+            norm_G=torch.linalg.matrix_norm(self.G),
             norm_A=torch.linalg.matrix_norm(self.M),
         )

@@ -16,6 +16,7 @@ import torch
 
 from gso_torch import DEP, CrossMotorTeacher, GuidedAgent
 from gso_torch._checks import ArgumentError
+from gso_torch.teachers import cross_motor_permutation
 from sims.runner.cli import run
 from tests.test_run import check_metrics_match_series, scalars
 
@@ -42,14 +43,18 @@ class NumpyDEP:
         self.mus: list[np.ndarray] = []
         self.x_bar = None
         self.y1 = np.zeros(m)  # y_{t−1}
+        self.G = np.zeros((m, n))  # the teaching matrix
         self.target = None  # pending
-        self.last_target = None
 
     def teach(self, target):
         self.target = np.clip(target, -0.95, 0.95)
 
     def step(self, x):
         x = np.asarray(x, dtype=np.float64)
+        if self.target is not None:  # the delta rule of the teaching error, with x̄_{t−1}, y_{t−1}
+            if self.x_bar is not None:
+                self.G = self.G + self.gamma * np.outer(self.target - self.y1, self.x_bar)
+            self.target = None
         if self.x_bar is None:
             x_bar, xdot = x.copy(), np.zeros_like(x)
         else:
@@ -57,12 +62,6 @@ class NumpyDEP:
             xdot = x_bar - self.x_bar
         self.x_bar = x_bar
         mu = self.M @ xdot
-        if self.target is not None:
-            if self.last_target is not None:
-                mu = mu + self.gamma * (self.target - self.last_target)
-            self.last_target, self.target = self.target, None
-        else:
-            self.last_target = None
         self.xdots.append(xdot)
         self.mus.append(mu)
         t = len(self.xdots) - 1
@@ -83,7 +82,7 @@ class NumpyDEP:
         else:
             Cn = self.C
         self.h = self.h - np.clip(self.beta * self.y1, -0.05, 0.05) - self.delta * self.h
-        q = Cn @ x_bar
+        q = (Cn + self.G) @ x_bar
         if self.qn == "l2":
             q = q / (np.sqrt(np.sum(q**2)) + REG)
         elif self.qn == "max":
@@ -122,7 +121,9 @@ CASES = [
 @pytest.mark.parametrize(("n", "m"), [(N, N), (7, 4), (3, 6)])
 def test_equals_the_numpy_reference(kw: dict, n: int, m: int, teach: bool) -> None:
     B = 2
-    gamma = 0.5 if teach else 0.0
+    gamma = 0.05 if teach else 0.0
+    if teach:  # the taught motors of m > n follow G alone: at κ = 100 the closed loop amplifies
+        kw = {**kw, "kappa": min(kw.get("kappa", 100.0), 5.0)}  # rounding ~κ-fold per step
     agent = DEP(n, m, gamma_teach=gamma, batch_size=B, **kw)
     refs = [NumpyDEP(n, m, gamma_teach=gamma, **kw) for _ in range(B)]
     x = np.full((B, n), 0.1) + 0.05 * np.arange(n)
@@ -249,18 +250,36 @@ def test_resume_from_state_dict_is_exact() -> None:
         assert torch.equal(v, w), k
 
 
-def test_teaching_is_consumed_and_the_first_target_of_a_run_adds_nothing() -> None:
-    agent = DEP(2, 2, gamma_teach=1.0, batch_size=1)
-    agent.step(torch.zeros(2, dtype=torch.float64))
+def test_teaching_is_one_delta_rule_step_and_is_consumed() -> None:
+    agent = DEP(2, 2, gamma_teach=0.5, batch_size=1)
+    x = torch.tensor([0.4, -0.2], dtype=torch.float64)
+    y0 = agent.step(x)  # no motion: y = tanh(h) = 0
     agent.set_motor_teaching(torch.tensor([0.5, -0.5], dtype=torch.float64))
-    agent.step(torch.zeros(2, dtype=torch.float64))  # no motion, first target: μ = 0
-    assert not bool(agent.teach_pending.any()) and float(agent.mu_hist.abs().max()) == 0.0
-    agent.set_motor_teaching(torch.tensor([0.7, -0.1], dtype=torch.float64))
-    agent.step(torch.zeros(2, dtype=torch.float64))  # μ = γ (y^G_t − y^G_{t−1})
-    torch.testing.assert_close(agent.mu_hist[0, 0], torch.tensor([0.2, 0.4], dtype=torch.float64))
-    agent.step(torch.zeros(2, dtype=torch.float64))  # no target: no term, the run is broken
-    assert not bool(agent.teach_prev_valid.any())
-    assert float(agent.mu_hist[0, 0].abs().max()) == 0.0
+    agent.step(x)
+    expected = 0.5 * torch.outer(torch.tensor([0.5, -0.5], dtype=torch.float64) - y0, x)
+    torch.testing.assert_close(agent.G[0], expected, atol=1e-15, rtol=0)
+    assert not bool(agent.teach_pending.any())
+    agent.step(x)  # no target: G stays
+    torch.testing.assert_close(agent.G[0], expected, atol=1e-15, rtol=0)
+    # the taught matrix acts: y = tanh(κ (G x̄)/‖G x̄‖) (C̃ = 0 without motion)
+    q = expected @ x
+    torch.testing.assert_close(agent.last_motor_values(), torch.tanh(100.0 * q / q.norm()))
+
+
+def test_cross_motor_teaching_grows_the_taught_coupling() -> None:
+    # y^G_i = y_{π(i)}: the delta rule grows G_{i, π(i)} (Eqs. 11–13's coupling) on a servo plant
+    teacher = CrossMotorTeacher(N, k=1, threshold=0.0)
+    agent = GuidedAgent(DEP(N, N, kappa=3.0, gamma_teach=0.05, batch_size=1), teacher)
+    x = np.full((1, N), 0.1) + 0.1 * np.arange(N)
+    for t in range(400):
+        y = agent.step(torch.from_numpy(x)).numpy()
+        x = 0.5 * x + 0.5 * y + 0.05 * np.random.default_rng(t).standard_normal((1, N))
+    G = agent.agent.G[0]
+    perm = cross_motor_permutation(N, 1)
+    coupled = torch.stack([G[i, perm[i]] for i in range(N)])
+    off = G.clone()
+    off[range(N), perm] = 0.0
+    assert bool((coupled > 0).all()) and float(coupled.mean()) > 2 * float(off.abs().mean()), G
 
 
 @pytest.mark.parametrize(("kw", "key"), [
