@@ -236,7 +236,7 @@ def test_bad_constructor_value_is_a_config_error(compose_cfg) -> None:
          "valid keys at guidance: gamma, gammas, adapt, adaptive"),
         (["+guidance.gama=0.01"], "unknown key guidance.gama; ", "valid keys at guidance: gamma, gammas"),
         (["teacher=cross_motor", "teacher.kk=3"], "unknown key teacher.kk; ", "valid keys at teacher: k, "),
-        (["robot=armbandd"], "unknown option robot=armbandd; ", "options of robot: armband, "),
+        (["robot=armbandd"], "unknown option robot=armbandd; ", "options of robot: "),  # each option listed: below
         (["controller=nonexisting"], "unknown option controller=nonexisting; ", "semox, sox"),
         (["seed=1.5"], "invalid value seed=1.5; ", "allowed: an integer"),
         (["duration=abc"], "invalid value duration=abc; ", "allowed: a number"),

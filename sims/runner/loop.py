@@ -473,7 +473,7 @@ def _gamma_update(r: _Run, v: np.ndarray, b: int) -> np.ndarray:
     if sched is None:
         return np.asarray(r.spec.gammas, dtype=np.float64)
     D = float(M.direction_signal(r.s.k[b - 1:b])[0]) if r.s.k is not None else float(sched.direction)
-    return np.asarray(sched.update(getattr(r.agent, "controller", r.agent), D * v.mean(0), v.shape[0] * r.s.dt))
+    return np.asarray(sched.update(getattr(r.agent, "agent", r.agent), D * v.mean(0), v.shape[0] * r.s.dt))
 
 
 def _check_faults(r: _Run, diag: dict[str, np.ndarray]) -> bool:
