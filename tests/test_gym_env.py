@@ -128,7 +128,7 @@ def test_entry_point_declared(plugin: bool) -> None:
     install``, editable from pyproject.toml) lists exactly that entry point, and loading and
     calling it registers every id, as Gymnasium's plugin loader does (inside the ``gso``
     namespace) and as the import does (outside it)."""
-    import tomllib
+    tomllib = pytest.importorskip("tomllib" if sys.version_info >= (3, 11) else "tomli")
     from gymnasium.envs.registration import namespace
 
     eps = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["entry-points"]

@@ -350,7 +350,7 @@ def sweep(root: Path, exp: str, gammas, seeds=(1, 2), **kw) -> Path:
 
 
 def test_reference_file_loads_with_its_fields() -> None:
-    import tomllib
+    tomllib = pytest.importorskip("tomllib" if sys.version_info >= (3, 11) else "tomli")
 
     ref = load_reference()
     assert ref["sources"]["lpzrobots"]["label"] == REF
