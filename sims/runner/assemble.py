@@ -21,7 +21,6 @@ from omegaconf import DictConfig, OmegaConf
 from gso_torch import GuidedAgent
 from gso_torch.adaptive import AdaptiveGamma
 from gso_torch.protocols import AgentLike, TeacherLike
-from gso_torch.teachers import cross_motor_permutation
 from sims._stdio import import_quietly
 from sims.robots.protocol import RobotLike
 
@@ -80,7 +79,6 @@ def build(cfg: DictConfig) -> tuple[RobotLike, AgentLike, TeacherLike | None]:
         teacher = None
         if cfg.teacher.get("_target_") is not None:
             t_cfg = container(cfg.teacher)
-            _fill_teacher_defaults(t_cfg, robot.n_sensors)
             t_dims = {**dims, "dt": float(robot.control_dt)}
             teacher = instantiate(t_cfg, **_accepted(t_cfg["_target_"], t_dims))
     except (ValueError, TypeError, InstantiationException) as e:
@@ -99,17 +97,6 @@ def _gamma_schedule(cfg: DictConfig, B: int, n_motors: int) -> Any:
     if g.gammas is not None:
         sched.gamma.copy_(sched.gamma.new_tensor([float(x) for x in g.gammas]))
     return sched
-
-
-def _fill_teacher_defaults(t_cfg: dict[str, Any], n_sensors: int) -> None:
-    """Sensor teachers: derive the defaults that depend on the robot (see sims.runner.config)."""
-    name = t_cfg["_target_"].rsplit(".", 1)[-1]
-    if name == "CrossSensorTeacher":
-        k = t_cfg.pop("k", 1)
-        if t_cfg.get("perm") is None:
-            t_cfg["perm"] = cross_motor_permutation(n_sensors, k)
-    elif name == "SensorTeacher" and t_cfg.get("target") is None:
-        t_cfg["target"] = [0.0] * n_sensors
 
 
 def run_configs(cfg: DictConfig, B: int) -> list[dict[str, Any]]:
