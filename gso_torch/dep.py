@@ -44,8 +44,9 @@ class DEP(Agent):
        (``ẋ_0 = 0``);
     2. the inverse model's motor change ``μ_t = M ẋ_t`` (the paper's "inverse prediction": the
        motor change that a sensor change implies, ``ẏ ≈ M ẋ``);
-    3. the DEP rule, ``τ Ċ = μ_t ẋ_{t−Δt}ᵀ − C`` in the paper (the differential Hebbian learning of
-       the main text's Eq. for Ċ), with ``averaging="exponential"``:
+    3. the DEP rule, the paper's differential Hebbian law ``τ Ċ = μ_t ẋ_{t−Δt}ᵀ − C`` (docs/dep.md
+       gives the sources; the paper's equation numbers are not cited, they were not checked
+       here), with ``averaging="exponential"``:
        ``C_t = C_{t−1} + (μ_t ẋ_{t−Δt}ᵀ − C_{t−1}) / τ``, or with ``averaging="window"`` (DEP-RL's,
        no recency weighting): ``C_t = Σ_{s=0}^{τ−1} μ_{t−s} ẋ_{t−s−Δt}ᵀ`` (terms before the first
        call are zero);
