@@ -315,3 +315,35 @@ def test_gso_run_with_dep_end_to_end(compose_cfg, tmp_path: Path) -> None:
             assert tag in tags and np.isfinite(tags[tag]).all(), tag
         assert tags["learning/norm_C"].max() > 0
         assert json.loads((d / "metrics.json").read_text())["nonfinite_sensor_values"] == 0
+
+
+@pytest.mark.parametrize("teacher", ["none", "cross_motor", "pairwise", "motor_signal", "sensor", "cross_sensor"])
+def test_controller_dep_takes_every_teacher(compose_cfg, teacher: str) -> None:
+    from sims.runner.assemble import build
+    from sims.runner.config import validate
+
+    robot_name = "fake_wheeled" if teacher == "pairwise" else "fake_ring"
+    cfg = compose_cfg(f"robot={robot_name}", "controller=dep", f"teacher={teacher}", "guidance.gamma=0.01")
+    validate(cfg)
+    robot, agent, t = build(cfg)
+    assert (t is None) == (teacher == "none")
+    assert isinstance(agent.agent, DEP) and float(agent.agent.gamma_teach[0]) == 0.01
+    x = robot.reset(seed=0)
+    for _ in range(30):  # DEP's motors move from step Δt + 2 on, then teachers' targets differ
+        x = robot.step(agent.step(x))
+    assert torch.isfinite(x).all()
+    if teacher != "none":
+        assert float(agent.agent.G.abs().max()) > 0, "the teacher's targets did not reach G"
+
+
+@pytest.mark.parametrize(("override", "key"), [
+    ("controller.kappa=-1", "controller.kappa"), ("controller.normalisation=rows", "controller.normalisation"),
+    ("controller.tau=0", "controller.tau"),
+])
+def test_bad_dep_values_are_one_line_naming_the_key(compose_cfg, override: str, key: str) -> None:
+    from sims.runner.config import ConfigError, validate
+
+    with pytest.raises(ConfigError) as err:
+        validate(compose_cfg("robot=fake_ring", "controller=dep", override))
+    msg = str(err.value)
+    assert key in msg and "\n" not in msg, msg
