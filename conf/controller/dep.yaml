@@ -1,7 +1,8 @@
 # DEP, differential extrinsic plasticity (Der & Martius, PNAS 2015; gso_torch.DEP, docs/dep.md):
 # y = tanh(kappa q + h), q = C~ x / |C~ x|, C the inverse model's motor changes M dx correlated
 # with the sensor velocities time_dist steps earlier, over tau steps. Defaults: DEP-RL's.
-# gamma_teach follows guidance.gamma: the teaching term gamma (y^G_t - y^G_{t-1}) in M dx.
+# gamma_teach follows guidance.gamma: the delta rule G += gamma (y^G - y) x^T of a teaching
+# matrix beside C; guided ARMBAND runs use guidance.gamma=0.003 (0.03 overrides DEP: docs/dep.md).
 defaults:
   - /schema/controller@_here_: dep
   - _self_
