@@ -2,7 +2,8 @@
 
 ``python -m benchmarks.dep_table LABEL=RUN_DIR ...`` prints one Markdown row per run (its robots
 ``b0``, ``b1``, ... are the seeds): mean v, mean |v|, the start time, ρ(v, k) and, for runs that
-switch k, the mean time after a switch until the robot follows the new direction;
+switch k, the mean time after a switch until the robot follows the new direction, and the
+area coverage (metrics.json, where the robot has one);
 ``python -m benchmarks.dep_table --plot OUT.png LABEL=RUN_DIR ...`` draws their velocities.
 
 Start time: the guided direction's ``tts`` (sims.metrics.time_to_start: the first 10-s window
@@ -11,6 +12,7 @@ whose mean of v·D exceeds 0.2 m/s); without a teacher, the first window whose |
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -37,12 +39,15 @@ def _follow_times(v: np.ndarray, k: np.ndarray, dt: float) -> list[float]:
 
 
 def row(label: str, run: Path) -> str:
-    mv, mav, starts, rhos, follows = [], [], [], [], []
+    mv, mav, starts, rhos, follows, cover = [], [], [], [], [], []
     for d in _robots(run):
         ts = np.load(d / "timeseries.npz")
         v, dt = ts["v"], float(ts["dt"])
         k = ts["k"] if "k" in ts.files else None
         mv.append(v.mean())
+        metrics = json.loads((d / "metrics.json").read_text()) if (d / "metrics.json").exists() else {}
+        if metrics.get("area_coverage") is not None:
+            cover.append(float(metrics["area_coverage"]))  # in per cent
         mav.append(np.abs(v).mean())
         if k is None or np.all(k < 0):
             t_pos, t_neg = M.time_to_start(v, dt, 1.0), M.time_to_start(v, dt, -1.0)
@@ -65,7 +70,7 @@ def row(label: str, run: Path) -> str:
 
     per_seed = ", ".join(f"{x:+.2f}" for x in mv)
     return (f"| {label} | {len(mv)} | {ms(mv)} ({per_seed}) | {ms(mav)} | {ms(starts, '{:.1f}')} | "
-            f"{ms(rhos)} | {ms(follows, '{:.1f}')} |")
+            f"{ms(rhos)} | {ms(follows, '{:.1f}')} | {ms(cover, '{:.1f}')} |")
 
 
 def plot(out: Path, runs: list[tuple[str, Path]]) -> None:
@@ -97,8 +102,9 @@ def main(argv: list[str]) -> None:
     if argv and argv[0] == "--plot":
         plot(Path(argv[1]), [(a.rpartition("=")[0], Path(a.rpartition("=")[2])) for a in argv[2:]])
         return
-    print("| run | seeds | mean v (m/s; per seed) | mean abs v | start (s) | ρ(v, k) | follow a switch (s) |")
-    print("|---|---|---|---|---|---|---|")
+    print("| run | seeds | mean v (m/s; per seed) | mean abs v | start (s) | ρ(v, k) | follow a switch (s) "
+          "| coverage (%) |")
+    print("|---|---|---|---|---|---|---|---|")
     for arg in argv:
         label, _, path = arg.rpartition("=")
         print(row(label, Path(path)))
