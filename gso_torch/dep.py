@@ -1,9 +1,10 @@
-"""DEP: differential extrinsic plasticity (Der & Martius, PNAS 112(45), E6224–E6232, 2015).
+"""DEP: differential extrinsic plasticity (Der & Martius, PNAS 112(45), 2015).
 
 The self-organising rule that followed homeokinesis: a controller ``y = tanh(κ C̃ x + h)`` whose
 matrix C is a differential Hebbian correlation of the sensor velocities, routed through a fixed
-inverse model M, with a delay. Written from the paper's equations; the defaults are those DEP-RL
-(Schumacher et al., ICLR 2023, MIT licence) documents for its DEP. docs/dep.md gives the
+inverse model M, with a delay. Written from the rule as the paper states it (checked against
+DEP-RL's public implementation, Schumacher et al., ICLR 2023, MIT licence, whose defaults it
+takes; no code copied). docs/dep.md gives the
 equations, their sources, the choices made here and the measured runs.
 """
 
