@@ -315,6 +315,11 @@ def test_gso_run_with_dep_end_to_end(compose_cfg, tmp_path: Path) -> None:
             assert tag in tags and np.isfinite(tags[tag]).all(), tag
         assert tags["learning/norm_C"].max() > 0
         assert json.loads((d / "metrics.json").read_text())["nonfinite_sensor_values"] == 0
+    # docs/dep.md's table is read from such run directories
+    from benchmarks.dep_table import row
+
+    line = row("dep", tmp_path)
+    assert line.startswith("| dep | 2 |") and line.count("|") == 9, line
 
 
 @pytest.mark.parametrize("teacher", ["none", "cross_motor", "pairwise", "motor_signal", "sensor", "cross_sensor"])
