@@ -352,3 +352,15 @@ def test_bad_dep_values_are_one_line_naming_the_key(compose_cfg, override: str, 
         validate(compose_cfg("robot=fake_ring", "controller=dep", override))
     msg = str(err.value)
     assert key in msg and "\n" not in msg, msg
+
+
+def test_adaptive_gamma_sets_deps_gamma(compose_cfg, tmp_path: Path) -> None:
+    cfg = compose_cfg("robot=fake_ring", "controller=dep", "teacher=cross_motor", "guidance.adapt=true",
+                      "controller.kappa=5", "duration=1", "progress=false", hydra=False)
+    run(cfg, tmp_path)
+    m = check_metrics_match_series(tmp_path)
+    assert m["status"] == "completed"
+    gammas = scalars(tmp_path / "tb")["guidance/gamma"]
+    assert np.isfinite(gammas).all() and gammas[0] > 0
+    state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)["agent"]
+    assert torch.equal(state["agent.gamma_teach"], state["gamma_schedule.gamma"].to(state["agent.gamma_teach"].dtype))
