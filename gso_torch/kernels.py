@@ -563,7 +563,7 @@ def semox_step(
     C, h, A, b = s.C, s.h, s.A, s.b
     x, y_prev = s.x, s.y_prev
     xi = x_now - (o.mv(A, y_prev) + b)
-    e = abs(xi).mean(-1)
+    e = abs(xi).sum(-1) / xi.shape[-1]  # the mean, without numpy's wrapper of it
     error_mean = s.error_mean
     error_mean *= 0.999
     error_mean += 0.001 * e

@@ -198,7 +198,7 @@ class CrossMotorTeacher(Teacher):
                 raise ArgumentError("perm", allowed, perm)
             self.perm = [[int(j) for j in s] for s in self.perm]
         self._cache: dict[int, tuple[Tensor, Tensor, bool]] = {}
-        self._np_index: dict[int, np.ndarray] = {}
+        self._np_index: dict[int, np.ndarray] = {}  # single-source index arrays by k
 
     def k_at(self, t: int) -> int | None:
         return None if self.perm is not None else self._k(t)
@@ -242,12 +242,12 @@ class CrossMotorTeacher(Teacher):
     def numpy_target(self, t: int, last_y: np.ndarray) -> np.ndarray:
         """The target of :meth:`__call__` for a numpy ``last_y`` ``[B, m]`` (the same values;
         the teacher needs neither x nor last_x)."""
-        mix, single = self._mixing(t, torch.from_numpy(last_y[:1, :1]))
-        if not single:
-            return self(t, torch.from_numpy(last_y), None).numpy()
         key = -99 if self.perm is not None else self._k(t)
         index = self._np_index.get(key)
         if index is None:
+            mix, single = self._mixing(t, torch.from_numpy(last_y[:1, :1]))
+            if not single:  # a mean over several sources: the torch path
+                return self(t, torch.from_numpy(last_y), None).numpy()
             index = self._np_index[key] = mix.numpy()
         mean = last_y[..., index]
         return np.where(np.abs(mean) >= self.threshold, mean, last_y)
