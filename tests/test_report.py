@@ -192,7 +192,8 @@ def test_report_errors(tmp_path: Path, capsys) -> None:
 
 
 def test_report_from_a_real_sweep(tmp_path: Path) -> None:
-    """A 2 × 2 multirun of gso-run (fig4_quick, 2 simulated s each) through the joblib launcher."""
+    """A 2 × 2 multirun of gso-run (fig4_quick: γ_S 0 and 0.01, MuJoCo, 2 simulated s each)
+    through the joblib launcher."""
     sweep = tmp_path / "sweep"
     r = subprocess.run([sys.executable, "-m", "sims.runner", "-m", "experiment=fig4_quick", "duration=2",
                         "progress=false", "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}"],
@@ -203,7 +204,7 @@ def test_report_from_a_real_sweep(tmp_path: Path) -> None:
     runs = load_runs(sweep)
     assert len(runs) == 4 and all(run.overrides for run in runs)
     assert {run.path.name for run in runs} == {f"duration=2,gamma={g},seed={s}"
-                                               for g in ("0", "0.003") for s in (1, 2)}
+                                               for g in ("0", "0.01") for s in (1, 2)}
     r = subprocess.run([sys.executable, "-m", "sims.report", str(sweep)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert (sweep / "report" / "fig4a.png").exists() and (sweep / "report" / "fig4b.png").exists()
@@ -211,8 +212,8 @@ def test_report_from_a_real_sweep(tmp_path: Path) -> None:
     assert "gso-report: note: fig4b.png has no curve: its 60-s window is longer" in r.stdout
     assert "Note: fig4b.png has no curve" in (sweep / "report" / "summary.md").read_text()
     rows = list(csv.DictReader(open(sweep / "report" / "summary.csv")))
-    assert [float(x["value"]) for x in rows] == [0.0, 0.003]
-    for row, g in zip(rows, ("0", "0.003"), strict=True):  # the runs' own numbers
+    assert [float(x["value"]) for x in rows] == [0.0, 0.01]
+    for row, g in zip(rows, ("0", "0.01"), strict=True):  # the runs' own numbers
         vs = [json.loads((sweep / f"duration=2,gamma={g},seed={s}" / "metrics.json").read_text())
               ["mean_v"] for s in (1, 2)]
         assert float(row["mean_v_mean"]) == pytest.approx(np.mean(vs), rel=1e-9)
@@ -533,3 +534,50 @@ def test_report_merges_a_summary_written_before_a_column(tmp_path: Path) -> None
     merged = list(csv.DictReader(open(tmp_path / "merged" / "summary.csv")))
     assert [r["reversal_s_n"] for r in merged] == ["0", "2"]
     assert "| — |" in (tmp_path / "merged" / "summary.md").read_text()
+
+
+def figure_texts(fig) -> str:
+    """Every text of a figure: its suptitle, the axes' titles and the figure's free texts."""
+    texts = [fig._suptitle.get_text()] if fig._suptitle is not None else []
+    texts += [ax.get_title(loc) for ax in fig.axes for loc in ("left", "center", "right")]
+    return "\n".join([*texts, *(t.get_text() for t in fig.texts)])
+
+
+#: what each figure says of the runs: ours (fake runs of 70 s, 2 per value), the reference's
+#: (sims/data/reference.yaml's protocols), the paper's
+PROTOCOLS = {
+    "fig2": {"fig2a.png": ["ours: 6 runs (2 per value) × 70 s", "paper: 5 per value × 1200 s"],
+             "fig2b.png": ["ours: 6 runs × 70 s", "paper: 5 per value × 1200 s"]},
+    "fig4": {"fig4a.png": ["ours: 6 runs (2 per value) × 70 s", "reference: 3 seeds × 1200 s",
+                           "paper: 5 per value × 1800 s"],
+             "fig4b.png": ["ours: 2 runs × 70 s", "reference: 3 seeds × 1200 s",
+                           "paper: 5 per value × 1800 s"]},
+    "fig5": {"fig5a.png": ["ours: 6 runs (2 per value) × 70 s", "paper: 5 per value × 1800 s"],
+             "fig5b.png": ["ours: 2 runs × 70 s", "reference: 3 seeds × 1200 s",
+                           "paper: 5 per value × 1800 s"]},
+    "fig6a": {"fig6a.png": ["ours: 4 runs (2 per value) × 70 s", "reference: 20 seeds × 600 s",
+                            "paper: 20 per value × 600 s"]},
+    "fig6b": {"fig6b.png": ["ours: 4 runs (2 per value) × 70 s",
+                            "reference: 600-s runs, seeds 1-20 for m <= 20, 1-5 for larger m",
+                            "paper: 20 per value × 600 s"]},
+}
+
+
+@pytest.mark.parametrize("exp", sorted(PROTOCOLS))
+def test_each_figure_names_the_runs_beside_the_references(tmp_path: Path, exp: str,
+                                                         figures: dict) -> None:
+    """Every figure says how many runs of how long it shows, beside the reference's and the
+    paper's protocol (a quick sweep is not read as the paper's)."""
+    n = 0
+    for i, gamma in enumerate((0.0, 0.01, 0.1) if exp in ("fig2", "fig4", "fig5") else (0.003,) * 2):
+        for seed in (1, 2):
+            fake_run(tmp_path / str(n), exp, gamma, seed, steps=7000,
+                     segments=13 if exp != "fig6b" else 6 + 4 * i,
+                     connections=(0, 13)[i] if exp == "fig6a" else None)
+            n += 1
+    report(tmp_path)
+    assert set(figures) == set(PROTOCOLS[exp])
+    for name, want in PROTOCOLS[exp].items():
+        text = figure_texts(figures[name])
+        for part in want:
+            assert part in text, (name, part, text)

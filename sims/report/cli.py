@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from .data import _is_report, load_reference, load_runs, load_summary
-from .figures import _sweep_figure, _time_panel, _trajectories
+from .figures import _sweep_figure, _time_panel, _trajectories, protocol_line
 from .stats import SWEPT, _merge_rows, _run_direction, _swept_key, summarize
 from .tables import _write_tables
 
@@ -88,7 +88,8 @@ def report(
     if exp == "fig2":
         _sweep_figure(rows, [[("coverage_rel_pct", "area coverage (% of γ = 0)")],
                              [("mean_abs_omega_z", "⟨|ω_z|⟩ (rad/s)")]],
-                      xlabel, "Fig. 2a: TWOWHEELED, pairwise teacher", out / "fig2a.png", log_x)
+                      xlabel, "Fig. 2a: TWOWHEELED, pairwise teacher", out / "fig2a.png", log_x,
+                      protocol=protocol_line("fig2a", runs, rows))
         if runs:
             _trajectories(runs, out / "fig2b.png")
         else:
@@ -98,22 +99,23 @@ def report(
         _sweep_figure(rows, [[("mean_v", "⟨v⟩ (m/s)"), ("mean_abs_v", "⟨|v|⟩ (m/s)"),
                               ("mean_v_2nd_half", "⟨v⟩, 2nd half (m/s)")], [("tts", "tts (s)")]],
                       xlabel, "Fig. 4a: ARMBAND, k = 1", out / "fig4a.png", log_x,
-                      refs("fig4a"), sign)
+                      refs("fig4a"), sign, protocol_line("fig4a", runs, rows, refs("fig4a")))
         notes.append(_time_panel(runs, rows, key, 0.003, 60.0, "Fig. 4b", out / "fig4b.png",
                                  with_d=False, refs=refs("fig4b")))
     elif exp == "fig5":
         _sweep_figure(rows, [[("mean_abs_v", "⟨|v|⟩ (m/s)")], [("rho_vk", "ρ(v, k)")]], xlabel,
-                      "Fig. 5a: ARMBAND, k switched", out / "fig5a.png", log_x, refs("fig5a"))
+                      "Fig. 5a: ARMBAND, k switched", out / "fig5a.png", log_x, refs("fig5a"),
+                      protocol=protocol_line("fig5a", runs, rows, refs("fig5a")))
         notes.append(_time_panel(runs, rows, key, 0.003, 10.0, "Fig. 5b", out / "fig5b.png",
                                  with_d=True, refs=refs("fig5b")))
     elif exp in ("fig6a", "fig6b"):
         _sweep_figure(rows, [[("dist", "dist (segment lengths)")], [("tts", "tts (s)")]], xlabel,
                       f"Fig. {exp[3:]}: ARMBAND, k = 1, γ = 0.003", out / f"{exp}.png", False,
-                      refs(exp), sign)
+                      refs(exp), sign, protocol_line(exp, runs, rows, refs(exp)))
     else:
         cols = [c for c in ("mean_v", "mean_abs_v") if any(r[f"{c}_n"] for r in rows)]
         _sweep_figure(rows, [[(c, f"{c} (m/s)") for c in cols]], xlabel, exp, out / f"{exp}.png",
-                      log_x)
+                      log_x, protocol=protocol_line(exp, runs, rows))
     notes = [n for n in notes if n]
     _write_tables(rows, out, exp, notes)
     files = sorted(str(p) for p in out.iterdir())

@@ -22,7 +22,7 @@ import numpy as np
 import yaml
 
 __all__ = ["Run", "load_runs", "load_summary", "load_reference", "COLUMNS", "DERIVED",
-           "REFERENCE_KINDS"]
+           "REFERENCE_KINDS", "PAPER_PROTOCOL"]
 
 #: The measures of a summary row (each as ``<col>_mean``, ``<col>_std``, ``<col>_n``).
 COLUMNS = ("mean_v", "mean_abs_v", "mean_v_2nd_half", "against_k_pct", "rho_vk", "reversal_s",
@@ -36,6 +36,12 @@ DERIVED = ("mean_v_2nd_half", "against_k_pct", "reversal_s", "missed_reversals")
 
 #: How each kind of reference entry is drawn (sims/data/reference.yaml explains the kinds).
 REFERENCE_KINDS = ("points", "mean_std", "ranges", "vline", "guides", "after_switch")
+
+
+#: The paper's runs per swept value and their duration (s), as its text gives them: Fig. 2 5 × 20 min,
+#: Figs. 4 and 5 5 × 30 min, Figs. 6a and 6b 20 × 10 min.
+PAPER_PROTOCOL = {"fig2": (5, 1200.0), "fig4": (5, 1800.0), "fig5": (5, 1800.0),
+                  "fig6a": (20, 600.0), "fig6b": (20, 600.0)}
 
 
 _ENTRY_FIELDS = ("id", "figure", "source", "kind", "protocol", "measure", "data")

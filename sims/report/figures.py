@@ -13,7 +13,7 @@ import numpy as np
 
 from sims import metrics as M
 
-from .data import Run
+from .data import PAPER_PROTOCOL, Run
 from .stats import _direction, _param_value, _run_direction
 
 
@@ -29,6 +29,43 @@ def _errorbar(ax, rows, col: str, label: str, log_x: bool) -> None:
         ax.minorticks_off()
     ax.set_ylabel(label)
     ax.grid(alpha=0.3)
+
+
+def _span(values: Sequence[float], unit: str = "") -> str:
+    lo, hi = min(values), max(values)
+    return f"{lo:g}{unit}" if math.isclose(lo, hi) else f"{lo:g}–{hi:g}{unit}"
+
+
+def _seeds(seeds: Any) -> str:
+    return f"{len(seeds)}" if isinstance(seeds, (list, tuple)) else str(seeds)
+
+
+def protocol_line(fig: str, runs: Sequence[Run], rows: Sequence[Mapping[str, Any]] = (),
+                  refs: Sequence[Mapping[str, Any]] = ()) -> str:
+    """How long and how many our runs were beside the reference's and the paper's, e.g.
+    "ours: 4 runs (2 per value) × 90 s; reference: 3 seeds × 1200 s; paper: 5 per value × 1800 s".
+
+    Ours from the runs' simulated seconds (rows of an earlier summary add their n, duration
+    unknown); the reference's from the ``protocol`` of the entries ``refs`` (sims/data/reference.yaml,
+    the authors' simulation); the paper's from :data:`sims.report.data.PAPER_PROTOCOL` of ``fig`` ("fig4a" → fig4)."""
+    n = sum(int(r.get("n", 0)) for r in rows) if rows else len(runs)
+    per = [int(r["n"]) for r in rows if "n" in r]
+    secs = [float(r.metrics["sim_seconds"]) for r in runs if r.metrics.get("sim_seconds") is not None]
+    ours = f"ours: {n} run{'s' if n != 1 else ''}"
+    if per and len(per) > 1:
+        ours += f" ({_span(per)} per value)"
+    ours += f" × {_span([round(x) for x in secs], ' s')}" if secs else " (duration not in the summary)"
+    parts = [ours]
+    protos = {(float(e["protocol"]["duration_s"]), _seeds(e["protocol"]["seeds"]))
+              for e in refs if e["source"] != "paper"}  # the paper's: below
+    if protos:
+        parts.append("reference: " + ", ".join(f"{seeds} seeds × {d:g} s" if seeds.isdigit()
+                                                else f"{d:g}-s runs, seeds {seeds.split(' (')[0]}"
+                                                for d, seeds in sorted(protos)))
+    paper = PAPER_PROTOCOL.get(fig) or PAPER_PROTOCOL.get(fig[:-1])
+    if paper:
+        parts.append(f"paper: {paper[0]} per value × {paper[1]:g} s")
+    return "; ".join(parts)
 
 
 def _draw_sweep_refs(ax: Any, entries: Sequence[Mapping[str, Any]], x_range: tuple[float, float],
@@ -80,9 +117,11 @@ def _draw_sweep_refs(ax: Any, entries: Sequence[Mapping[str, Any]], x_range: tup
 
 
 def _sweep_figure(rows, panels, xlabel: str, title: str, path: Path, log_x: bool,
-                  refs: Sequence[Mapping[str, Any]] = (), sign: float = 1.0) -> Any:
+                  refs: Sequence[Mapping[str, Any]] = (), sign: float = 1.0,
+                  protocol: str = "") -> Any:
     """The sweep's panels (mean ± std per swept value), each with the reference entries whose
-    ``columns`` it shows. Returns the figure (already written to ``path``)."""
+    ``columns`` it shows; ``protocol`` (:func:`protocol_line`) is the title's second line.
+    Returns the figure (already written to ``path``)."""
     from matplotlib.figure import Figure
 
     xs = [float(r["value"]) for r in rows if math.isfinite(float(r["value"]))]
@@ -104,7 +143,7 @@ def _sweep_figure(rows, panels, xlabel: str, title: str, path: Path, log_x: bool
             else:
                 ax.set_ylabel(", ".join(label for _, label in group))
         ax.set_xlabel(xlabel)
-    fig.suptitle(title)
+    fig.suptitle(f"{title}\n{protocol}" if protocol else title)
     fig.savefig(path, dpi=120)
     return fig
 
@@ -120,13 +159,15 @@ def _time_panel(runs: list[Run], rows: list[dict[str, Any]], key: str, want: flo
                 window_s: float, title: str, path: Path, with_d: bool,
                 refs: Sequence[Mapping[str, Any]]) -> str:
     """The panel over time of the first 3 runs at the swept value nearest ``want`` (over every
-    row, runs and earlier summaries alike). Returns a note, or "" where the panel is complete."""
+    row, runs and earlier summaries alike), with their :func:`protocol_line` beside the
+    reference's (``refs``). Returns a note, or "" where the panel is complete."""
     best = _nearest([float(r["value"]) for r in rows], want)
     chosen = [r for r in runs if _param_value(r, key) == best][:3]
     if not chosen:
         return (f"{path.name} not redrawn: {key}={best:g} has its runs only in an earlier summary "
                 f"(a panel over time needs the runs; a {path.name} already here is kept)")
-    return _time_figure(chosen, window_s, title, path, with_d, refs) or ""
+    protocol = protocol_line(path.stem, chosen, refs=refs)
+    return _time_figure(chosen, window_s, title, path, with_d, refs, protocol) or ""
 
 
 def _draw_time_refs(ax: Any, entries: Sequence[Mapping[str, Any]], ts: Mapping[str, np.ndarray],
@@ -177,10 +218,10 @@ def _draw_time_refs(ax: Any, entries: Sequence[Mapping[str, Any]], ts: Mapping[s
 
 
 def _time_figure(runs: list[Run], window_s: float, title: str, path: Path, with_d: bool,
-                 refs: Sequence[Mapping[str, Any]] = ()) -> str | None:
+                 refs: Sequence[Mapping[str, Any]] = (), protocol: str = "") -> str | None:
     """v's trailing mean over ``window_s`` (:func:`sims.metrics.trailing_mean`, drawn from the
     first full window on) for each run, and D = 2k − 1; the reference entries of ``refs`` whose
-    ``gamma`` is the runs' γ_S, within the runs' duration.
+    ``gamma`` is the runs' γ_S, within the runs' duration; ``protocol`` above the title.
 
     Returns:
         ``None``, or why the panel is empty (no run is as long as the window).
@@ -221,6 +262,8 @@ def _time_figure(runs: list[Run], window_s: float, title: str, path: Path, with_
             drawn = _draw_time_refs(ax, mine, runs[0].series(), longest,
                                     _run_direction(runs[0]))
     ax.set_title(f"{title} (γ_S = {g})")
+    if protocol:
+        fig.suptitle(protocol, fontsize=9)
     ax.set_xlabel("t (s)")
     ax.set_ylabel(f"v, {M.trailing_label(window_s)} (m/s)")
     ax.axhline(0, color="gray", lw=0.5)
@@ -247,6 +290,8 @@ def _draw_arena(ax: Any, run: Run) -> None:
 
 
 def _trajectories(runs: list[Run], path: Path) -> None:
+    """Fig. 2b: one trajectory each at γ = 0, 0.01 and 0.1 (the first seed), with the sweep's
+    :func:`protocol_line`."""
     from matplotlib.figure import Figure
 
     chosen = []
@@ -267,5 +312,5 @@ def _trajectories(runs: list[Run], path: Path) -> None:
         ax.set_title(f"γ = {r.get('guidance.gamma')}, seed {r.get('seed')}")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-    fig.suptitle("Fig. 2b: trajectories")
+    fig.suptitle(f"Fig. 2b: trajectories\n{protocol_line(path.stem, runs)}")
     fig.savefig(path, dpi=120)
