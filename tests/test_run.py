@@ -243,3 +243,22 @@ def test_remove_fresh_run_dir_keeps_real_runs(tmp_path: Path) -> None:
     (d / "metrics.json").unlink()
     (d / "run.log").write_text("")
     assert remove_fresh_run_dir(d) and not d.exists()
+
+
+@pytest.mark.parametrize("omp", [None, "2"])
+def test_a_run_uses_one_torch_thread_unless_omp_num_threads_says(compose_cfg, tmp_path: Path, monkeypatch,
+                                                                 omp: str | None) -> None:
+    """Small tensors: torch's thread pool costs more than it gives (DEP 0.35 ms a step on one
+    thread, 12 ms with the default); a user's OMP_NUM_THREADS is left alone."""
+    if omp is None:
+        monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    else:
+        monkeypatch.setenv("OMP_NUM_THREADS", omp)
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        run(compose_cfg("robot=fake_ring", "controller=semox", "duration=0.2", "progress=false",
+                        hydra=False), tmp_path)
+        assert torch.get_num_threads() == (1 if omp is None else 2)
+    finally:
+        torch.set_num_threads(before)

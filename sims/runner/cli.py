@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 import hydra
+import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
@@ -94,6 +95,15 @@ def final_line(m: dict[str, Any], robots: int = 1) -> str:
             f"ρ(v,k) = {num('rho_vk', '+.2f')}, coverage = {num('area_coverage', '.2f', ' %')}")
 
 
+def _one_torch_thread() -> None:
+    """One intra-op thread for torch unless ``OMP_NUM_THREADS`` says otherwise: an agent's
+    tensors are small (n, m ≤ 64), where torch's thread pool costs more than it gives (DEP's step:
+    0.35 ms on one thread, 12 ms with the default on this 2-core machine), and a sweep runs one
+    process per core anyway."""
+    if "OMP_NUM_THREADS" not in os.environ:
+        torch.set_num_threads(1)
+
+
 def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     """Run the experiment described by ``cfg`` and write everything into ``run_dir``.
 
@@ -108,6 +118,7 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
         The metrics of robot 0.
     """
     _config.validate(cfg)
+    _one_torch_thread()
     if cfg.get("demonstration") is not None:  # experiment=demonstration (docs/demonstration.md)
         return run_demonstration(cfg, run_dir)
     run_dir = Path(run_dir)
