@@ -262,3 +262,13 @@ def test_a_run_uses_one_torch_thread_unless_omp_num_threads_says(compose_cfg, tm
         assert torch.get_num_threads() == (1 if omp is None else 2)
     finally:
         torch.set_num_threads(before)
+
+
+@pytest.mark.parametrize(("extra", "warned"), [((), True), (("guidance.gamma=0.01",), False),
+                                               (("teacher=none",), False)])
+def test_a_teacher_without_guidance_factor_is_noted(compose_cfg, tmp_path: Path, caplog, extra, warned) -> None:
+    cfg = compose_cfg("robot=fake_ring", "controller=semox", "teacher=cross_motor", *extra,
+                      "duration=0.2", "progress=false", hydra=False)
+    with caplog.at_level("WARNING", logger="sims.runner.cli"):
+        run(cfg, tmp_path)
+    assert any("its targets have no effect" in r.getMessage() for r in caplog.records) is warned

@@ -95,6 +95,18 @@ def final_line(m: dict[str, Any], robots: int = 1) -> str:
             f"ρ(v,k) = {num('rho_vk', '+.2f')}, coverage = {num('area_coverage', '.2f', ' %')}")
 
 
+def _note_idle_teacher(cfg: DictConfig, agent: Any, teacher: Any) -> None:
+    """Warn when a teacher is chosen but every robot's guidance factor is 0 (the default of
+    ``guidance.gamma``): its targets then change nothing, which a new user rarely means."""
+    if teacher is None or cfg.guidance.get("adapt", False):
+        return
+    gammas = [v for k, v in agent.state_dict().items()
+              if k.rsplit(".", 1)[-1] in ("gamma", "gamma_teach") and v.ndim == 1]
+    if gammas and all(float(g.abs().max()) == 0.0 for g in gammas):
+        log.warning("teacher=%s with guidance.gamma=0: its targets have no effect "
+                    "(guide with e.g. guidance.gamma=0.003)", type(teacher).__name__)
+
+
 def _one_torch_thread() -> None:
     """One intra-op thread for torch unless ``OMP_NUM_THREADS`` says otherwise: an agent's
     tensors are small (n, m ≤ 64), where torch's thread pool costs more than it gives (DEP's step:
@@ -135,6 +147,7 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     _ck.check_output_dir(run_dir, float(cfg.faults.min_free_mb))
     run_cfgs = run_configs(cfg, B)
     robot, agent, teacher = build(cfg)
+    _note_idle_teacher(cfg, agent, teacher)
     for d, c in zip(run_dirs, run_cfgs, strict=True):
         d.mkdir(parents=True, exist_ok=True)
         if resume is None:
