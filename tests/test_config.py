@@ -48,7 +48,7 @@ def test_experiment_composes_and_validates(compose_cfg, name: str) -> None:
         assert set(cfg.hydra.sweeper.params) == SWEEPS[base]
         assert cfg.experiment_name == base
     if name.endswith("_quick"):
-        assert cfg.duration <= 30
+        assert cfg.duration <= 600  # simulated s: past the effect's onset, a few minutes of 2 cores
     robot = cfg.robot._target_
     assert robot.lower().endswith("twowheeled" if base == "fig2" else "armband")
 
