@@ -192,11 +192,11 @@ def test_report_errors(tmp_path: Path, capsys) -> None:
 
 
 def test_report_from_a_real_sweep(tmp_path: Path) -> None:
-    """A 2 × 2 multirun of gso-run (fig4_quick: γ_S 0 and 0.01, MuJoCo, 2 simulated s each)
+    """A 2 × 2 multirun of gso-run (fig4_quick: γ_S 0 and 0.01, MuJoCo; seeds 1, 2; 2 s each)
     through the joblib launcher."""
     sweep = tmp_path / "sweep"
     r = subprocess.run([sys.executable, "-m", "sims.runner", "-m", "experiment=fig4_quick", "duration=2",
-                        "progress=false", "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}"],
+                        "seed=1,2", "progress=false", "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}"],
                        cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip().splitlines()[-1] == f"Sweep done. Report: gso-report {sweep}"
