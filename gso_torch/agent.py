@@ -124,13 +124,6 @@ class Agent(nn.Module):
             self.__dict__["_view_cache"] = cache
         return cache
 
-    def _views(self, ops: ArrayOps) -> Any:
-        """The kernel's state as arrays of ``ops``' kind (see :meth:`_kernel_views`)."""
-        cached, state = self._kernel_views()
-        if cached is not ops:
-            raise ValueError(f"the agent's kernel arrays are {cached.name}, not {ops.name}")
-        return state
-
     def _drop_caches(self) -> None:
         self.__dict__["_view_cache"] = None
         self.__dict__["_np_hist"] = None

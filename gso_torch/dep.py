@@ -111,7 +111,6 @@ class DEP(Agent):
     mu_hist: Tensor
     y_prev2: Tensor
     G: Tensor
-    diag_speed: Tensor
 
     def __init__(
         self,
@@ -168,12 +167,13 @@ class DEP(Agent):
         self.register_buffer("mu_hist", torch.zeros(B, self.tau, m, dtype=dt, device=dev))
         self.register_buffer("y_prev2", torch.zeros(B, m, dtype=dt, device=dev))
         self.register_buffer("G", torch.zeros(B, m, n, dtype=dt, device=dev))
-        self.register_buffer("diag_speed", torch.zeros(B, dtype=dt, device=dev))
         self._init_history()
 
     # --- the rule -------------------------------------------------------------------------
     def _teach(self) -> None:
         """``G += γ (y^G − y_{t−1}) x̄_{t−1}ᵀ`` for the robots with a pending target; consumes it."""
+        if not bool(self.teach_pending.any()):
+            return
         error = torch.where(self.teach_pending[:, None], self.teach_target - self.y_prev, 0.0)
         self.G.add_(torch.einsum("bm,bn->bmn", self.gamma_teach[:, None] * error, self.x_smooth))
         self.teach_pending.fill_(False)
@@ -187,8 +187,7 @@ class DEP(Agent):
         mu = torch.einsum("bmn,bn->bm", self.M, xdot)
         # the inverse model's error: the motor change of the last step against M ẋ
         self.diag_prediction_error.copy_(((mu - (self.y_prev - self.y_prev2)) ** 2).mean(-1))
-        self.diag_speed.copy_((xdot**2).mean(-1))
-        self.diag_tle.copy_(self.diag_speed)
+        self.diag_tle.copy_((xdot**2).mean(-1))  # DEP has no TLE: the sensor speed it feeds on
         self.y_prev2.copy_(self.y_prev)
 
         self.xdot_hist.copy_(torch.cat([xdot[:, None], self.xdot_hist[:, :-1]], dim=1))
@@ -242,7 +241,7 @@ class DEP(Agent):
         return dict(
             tle=self.diag_tle.clone(),
             prediction_error=self.diag_prediction_error.clone(),
-            sensor_speed=self.diag_speed.clone(),
+            sensor_speed=self.diag_tle.clone(),
             norm_C=torch.linalg.matrix_norm(self.C),
             norm_C_normalised=torch.linalg.matrix_norm(self.C_norm),
             norm_G=torch.linalg.matrix_norm(self.G),
