@@ -23,6 +23,13 @@ checkpoint_every: 300.0 # simulated s between checkpoints (SIGKILL loses at most
 timeseries_every: 10    # decimation of x, y in timeseries.npz
 progress: true
 resume: false           # continue the run in hydra.run.dir from its checkpoint (docs/reliability.md)
+replay: null            # a run dir: reapply its events.jsonl at the same control steps (docs/running.md)
+live:                   # the live page (live=true is short for live.enabled=true; docs/running.md)
+  enabled: false        # serve the page while the run goes on
+  host: 127.0.0.1       # the interface it binds (another than localhost needs the token)
+  port: 8080            # TCP port, 1 ... 65535
+  token: null           # access token of the page and its API; null: generated off localhost
+  update_hz: 20.0       # page updates per wall-clock second
 # faults.*: bounds of the fault checks after each dump (a robot beyond one is stopped) and
 # faults.min_free_mb; keys and defaults: sims.runner.faults.FaultBounds, sims.runner.config.FaultConfig
 

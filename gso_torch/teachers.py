@@ -30,6 +30,7 @@ from ._checks import (
 )
 
 __all__ = [
+    "K_VALUES",
     "Teacher",
     "MotorSignalTeacher",
     "CrossMotorTeacher",
@@ -199,15 +200,46 @@ class CrossMotorTeacher(Teacher):
             self.perm = [[int(j) for j in s] for s in self.perm]
         self._cache: dict[int, tuple[Tensor, Tensor, bool]] = {}
         self._np_index: dict[int, np.ndarray] = {}  # single-source index arrays by k
+        self._set: list[tuple[int, int, bool]] = []
+        """The live changes of k (:meth:`set_k`), oldest first: (from step, k, switching on)."""
 
     def k_at(self, t: int) -> int | None:
         return None if self.perm is not None else self._k(t)
 
     def _k(self, t: int) -> int:
         """k(t) of the permutation (for a teacher without an explicit ``perm``)."""
+        if self._set:
+            for at, k, switching in reversed(self._set):
+                if at <= t:
+                    if not switching:
+                        return k
+                    seq, every = self.k_sequence, self.switch_every or 1
+                    return seq[(seq.index(k) + (t - at) // every) % len(seq)]
         if self.switch_every is None:
             return self.k
         return self.k_sequence[(t // self.switch_every) % len(self.k_sequence)]
+
+    def set_k(self, k: int, t: int) -> None:
+        """k from control step ``t`` on (a live change; :meth:`k_at` gives the old k before t).
+
+        A switching teacher (``switch_every`` set) goes on switching from ``t``, every
+        ``switch_every`` steps through ``k_sequence`` from k's place there; a k that is not in
+        ``k_sequence`` is then held. ``t`` is the step the next call of the teacher gets (the
+        agent's step count); changes come in order of ``t``.
+        """
+        if self.perm is not None:
+            raise ArgumentError("k", "unset: this teacher has an explicit perm (no shift k)", k)
+        k = check_k("k", k)
+        t = check_int("t", t, self._set[-1][0] if self._set else 0)
+        self._set.append((t, k, self.switch_every is not None and k in self.k_sequence))
+
+    def switch(self, t: int) -> int:
+        """The next k of ``k_sequence`` after the k in force at step ``t``, from ``t`` on
+        (:meth:`set_k`); its first entry if that k is not in the sequence. Returns the new k."""
+        now, seq = self._k(t), self.k_sequence
+        k = seq[(seq.index(now) + 1) % len(seq)] if now in seq else seq[0]
+        self.set_k(k, t)
+        return k
 
     def sources(self, t: int = 0) -> list[list[int]]:
         """``src(i)`` for every motor at step t (a motor without a source lists itself)."""

@@ -8,6 +8,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from ._checks import check_bool, check_int, non_negative
 from .adaptive import AdaptiveGamma
 from .agent import Agent
 from .teachers import CrossMotorTeacher, Teacher
@@ -54,6 +55,45 @@ class GuidedAgent(nn.Module):
             gamma_schedule.write_to(agent)
         self.register_buffer("t", torch.zeros((), dtype=torch.int64))
         self._t = 0  # python mirror of the buffer t (no tensor read per step)
+        self.teacher_enabled = True
+        """Whether the teacher is asked for targets (:meth:`set_teacher_enabled`)."""
+
+    def set_teacher_enabled(self, enabled: bool) -> None:
+        """The teacher on or off from the next step on: off, it gives no targets (a target
+        already pending is still used by the next learning step). Not part of the state_dict."""
+        self.teacher_enabled = check_bool("enabled", enabled)
+
+    def guidance_factor(self) -> Tensor:
+        """The wrapped agent's guidance buffer γ ``[B]`` (``gamma_teach`` or ``gamma``), itself."""
+        buf = getattr(self.agent, "gamma_teach", None)
+        if not isinstance(buf, Tensor):
+            buf = getattr(self.agent, "gamma", None)
+        if not isinstance(buf, Tensor):
+            raise ValueError(f"the agent {type(self.agent).__name__} has no gamma_teach or gamma buffer")
+        return buf
+
+    def set_gamma(self, gamma: float, robot: int | None = None) -> None:
+        """γ of every robot (``robot`` None) or of robot ``robot``, from the next learning step.
+
+        Written in place into the agent's guidance buffer (the kernels keep their views), and
+        into the adaptive schedule's γ where there is one (it goes on adapting from there). An
+        agent with a ``teaching`` switch (Sox, DeepSox) has it turned on by a γ > 0.
+        """
+        g = non_negative("gamma", gamma)
+        buf = self.guidance_factor()
+        with torch.no_grad():
+            if robot is None:
+                buf.fill_(g)
+            else:
+                buf[check_int("robot", robot, 0, buf.shape[0] - 1)] = g
+            sched = self.gamma_schedule
+            if sched is not None:
+                if robot is None:
+                    sched.gamma.fill_(g)
+                else:
+                    sched.gamma[check_int("robot", robot, 0, sched.gamma.shape[0] - 1)] = g
+        if g > 0 and isinstance(getattr(self.agent, "teaching", None), bool):
+            setattr(self.agent, "teaching", True)  # noqa: B010 - Sox and DeepSox only
 
     @property
     def n_sensors(self) -> int:
@@ -69,21 +109,22 @@ class GuidedAgent(nn.Module):
 
     def step(self, x: Tensor | np.ndarray) -> Tensor:
         """One control step; returns ``y`` (``[m]`` or ``[B, m]``, as ``x``)."""
-        ctrl, teacher = self.agent, self.teacher
+        ctrl = self.agent
+        teacher = self.teacher if self.teacher_enabled else None
         h = ctrl._history_arrays()
         if h is not None and isinstance(teacher, CrossMotorTeacher) and ctrl._t > 0:
             return self._step_numpy(ctrl, teacher, h, x)
         last_y = ctrl.y_prev.clone()
         last_x = ctrl.x_prev.clone() if ctrl._t > 0 else None
         y = ctrl.step(x)
-        if self.teacher is not None:
+        if teacher is not None:
             t = self._t
             if last_y.shape[0] != ctrl.batch_size:  # the first call fixed a larger batch
                 last_y = last_y.expand(ctrl.batch_size, -1)
             with torch.no_grad():
-                target = self.teacher(t, last_y, ctrl.x_prev, last_x)
+                target = teacher(t, last_y, ctrl.x_prev, last_x)
             if target is not None:
-                if self.teacher.space == "sensor":
+                if teacher.space == "sensor":
                     ctrl.set_sensor_teaching(target)
                 else:  # the teacher's target is [B, m] and finite (built from finite y)
                     ctrl._set_teaching(target.to(ctrl.dtype))

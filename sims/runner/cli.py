@@ -316,6 +316,7 @@ def main() -> None:
     if _cfg_part(sys.argv[1:]) in ("job", "all") and "--resolve" not in sys.argv:
         sys.argv.append("--resolve")  # (Hydra cannot resolve the hydra part on its own)
     stderr = sys.stderr
+    sys.argv[1:] = _preflight.expand_shorthands(sys.argv[1:])  # live=true
     try:
         _preflight.check_command_line(sys.argv[1:], config_dir())
     except _config.ConfigError as e:

@@ -65,6 +65,7 @@ __all__ = [
     "DemonstrationConfig",
     "MeasureConfig",
     "FaultConfig",
+    "LiveConfig",
     "RunConfig",
     "SoxConfig",
     "SeMoXConfig",
@@ -173,6 +174,23 @@ class FaultConfig(FaultBounds):
 
 
 @dataclass
+class LiveConfig:
+    """``live.*``: the live page of a run (``live=true``; docs/running.md, docs/live.md)."""
+
+    enabled: bool = False
+    """Serve the page while the run goes on (``live=true`` is short for ``live.enabled=true``)."""
+    host: str = "127.0.0.1"
+    """The interface the page binds; another than localhost needs the access token."""
+    port: int = 8080
+    """The TCP port of the page, 1 … 65535."""
+    token: str | None = None
+    """The access token the page and its API require; null: generated when ``host`` is not
+    localhost (printed once in the URL), none on localhost."""
+    update_hz: float = 20.0
+    """Updates of the page per wall-clock second (> 0)."""
+
+
+@dataclass
 class RunConfig:
     """The top-level config of ``gso-run`` (groups: robot, controller, teacher, experiment)."""
 
@@ -191,6 +209,9 @@ class RunConfig:
     faults: FaultConfig = field(default_factory=FaultConfig)
     resume: bool = False
     """Continue the run in hydra.run.dir from its checkpoint.pt (skip it if it finished)."""
+    replay: str | None = None
+    """A run directory whose ``events.jsonl`` this run reapplies at the same control steps."""
+    live: LiveConfig = field(default_factory=LiveConfig)
     duration: float = 60.0
     """Simulated seconds."""
     seed: int = 0
@@ -526,6 +547,7 @@ def validate(cfg: DictConfig) -> None:
             _fail(f"faults.{field_.name}", f[field_.name], "a finite number > 0")
     if not _number(f.min_free_mb) or f.min_free_mb < 0:
         _fail("faults.min_free_mb", f.min_free_mb, "a number of MB >= 0")
+    _check_live(cfg)
 
     robot = cfg.robot
     segments = robot.get("segments") if isinstance(robot, DictConfig) else None
@@ -539,6 +561,28 @@ def validate(cfg: DictConfig) -> None:
     _check_duration(cfg, segments)
     _check_controller(cfg.controller, cfg.batch_size)
     _check_teacher(cfg.teacher, _robot_size(robot))
+
+
+def _check_live(cfg: DictConfig) -> None:
+    """``live.*`` and ``replay`` (the directory itself is read by the runner, sims.runner.events)."""
+    live = cfg.get("live")
+    if live is not None:
+        if not isinstance(live.host, str) or not live.host:
+            _fail("live.host", live.host, "an interface name or address, e.g. 127.0.0.1")
+        if not _integer(live.port) or not 1 <= live.port <= 65535:
+            _fail("live.port", live.port, "an integer in 1 … 65535")
+        if live.token is not None and (not isinstance(live.token, str) or not live.token):
+            _fail("live.token", live.token, "a non-empty string, or null (generated off localhost)")
+        if not _number(live.update_hz) or live.update_hz <= 0:
+            _fail("live.update_hz", live.update_hz, "updates per second > 0")
+    replay = cfg.get("replay")
+    if replay is not None:
+        if not isinstance(replay, str) or not replay:
+            _fail("replay", replay, "a run directory (with events.jsonl), or null")
+        if cfg.resume:
+            _fail("replay", replay, "null with resume=true (a resumed run reapplies its own events)")
+        if cfg.get("demonstration") is not None:
+            _fail("replay", replay, "null with experiment=demonstration")
 
 
 def _plain(value: Any) -> Any:
@@ -738,14 +782,16 @@ _NOT_IN_JOB_NAME = ("experiment", "resume", "progress")
 
 def _gso_job_name(num: Any, override_dirname: Any) -> str:
     """A sweep job's directory (and TensorBoard run) name from its overrides:
-    ``guidance.gamma=0.003,seed=2`` -> ``gamma=0.003,seed=2`` (the last part of each key);
-    the job number where no override is left."""
+    ``guidance.gamma=0.003,seed=2`` -> ``seed=2,gamma=0.003`` (the last part of each key; the
+    seed first: it is short, and TensorBoard's run list cuts a long name at its end, where
+    Hydra's key order put it); the job number where no override is left."""
     parts = []
     for item in str(override_dirname or "").split(","):
         key, eq, value = item.partition("=")
         if not eq or key.lstrip("+~") in _NOT_IN_JOB_NAME:
             continue
         parts.append(f"{key.lstrip('+~').rsplit('.', 1)[-1]}={value}".replace("/", "_"))
+    parts.sort(key=lambda part: not part.startswith("seed="))  # stable: the others keep their order
     return ",".join(parts) or str(num)
 
 

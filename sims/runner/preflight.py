@@ -25,7 +25,10 @@ from omegaconf.nodes import AnyNode, BooleanNode, EnumNode, FloatNode, IntegerNo
 
 from .config import ConfigError, check_overrides, validate
 
-__all__ = ["check_command_line", "MAX_COMPOSITIONS"]
+__all__ = ["check_command_line", "expand_shorthands", "MAX_COMPOSITIONS"]
+
+#: Command-line shorthands of ``gso-run``: ``live=true`` is ``live.enabled=true``.
+SHORTHANDS = {"live": "live.enabled"}
 
 #: Sweep values composed at most (each takes a few tenths of a second); the rest are checked in
 #: their jobs.
@@ -64,6 +67,18 @@ def check_command_line(argv: Sequence[str], conf_dir: Path, config_name: str = "
             cfg = _compose(config_name, overrides)
             validate(cfg)
             check_overrides(cfg, task)
+
+
+def expand_shorthands(argv: Sequence[str]) -> list[str]:
+    """``argv`` with the :data:`SHORTHANDS` written out (``live=true`` -> ``live.enabled=true``,
+    ``live=true,false`` too); every other argument as it is."""
+    out = []
+    for a in argv:
+        key, eq, value = a.partition("=")
+        if eq and key in SHORTHANDS and not value.startswith("{"):
+            a = f"{SHORTHANDS[key]}={value}"
+        out.append(a)
+    return out
 
 
 def _combinations(parsed: list[Any], multirun: bool) -> list[list[str]]:
