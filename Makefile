@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install run test test-slow bench lint clean
+.PHONY: install run test test-slow bench lint clean reproduce
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV) || python3 -m venv $(VENV)
@@ -29,6 +29,11 @@ test: $(STAMP)
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto -m slow
+
+# The whole paper at its size on every core (docs/reproduction/README.md, "One command");
+# resumable: the same command continues after Ctrl-C or a kill. ARGS=--estimate, --scale 0.1, ...
+reproduce: $(STAMP)
+	$(BIN)/gso-reproduce $(ARGS)
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks

@@ -1,0 +1,5 @@
+"""``python -m sims.reproduce ...`` is ``gso-reproduce ...``."""
+
+from .cli import main
+
+main()
