@@ -22,12 +22,19 @@ from .description import (
     twowheeled_description,
 )
 from .engines import ENGINES
+from .model import ModelRobot
+from .modelfile import ModelDescription, MotorSpec, ShapeSpec, read_model
 from .protocol import RobotLike
 from .twowheeled import TwoWheeled
 
 __all__ = [
     "Armband",
     "TwoWheeled",
+    "ModelRobot",
+    "ModelDescription",
+    "MotorSpec",
+    "ShapeSpec",
+    "read_model",
     "BatchedRobot",
     "RobotLike",
     "RobotState",
@@ -49,7 +56,7 @@ __all__ = [
 ]
 
 #: The robot kinds and their classes.
-KINDS: dict[str, type[BatchedRobot]] = {"armband": Armband, "twowheeled": TwoWheeled}
+KINDS: dict[str, type[BatchedRobot]] = {"armband": Armband, "twowheeled": TwoWheeled, "model": ModelRobot}
 
 
 def make_robot(kind: str, engine: str = "pybullet", **kwargs: Any) -> BatchedRobot:

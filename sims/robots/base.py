@@ -135,7 +135,7 @@ class BatchedRobot:
             raise ValueError(f"gui must be a bool, got {gui!r}")
         self.lane_offset = check_int("lane_offset", lane_offset, 0, 100000)
         self.lane_spacing = check_float("lane_spacing", lane_spacing, min_lane_spacing, 1e4)
-        cls = backend_class(engine)
+        cls = backend_class(engine, description)
         self.engine = engine
         self.description = description
         self.physics: PhysicsSpec = description.physics

@@ -19,9 +19,10 @@ import typing
 from typing import Any
 
 from .armband import Armband
+from .model import ModelRobot
 from .twowheeled import TwoWheeled
 
-__all__ = ["ArmbandConfig", "TwoWheeledConfig", "schema_of", "register"]
+__all__ = ["ArmbandConfig", "TwoWheeledConfig", "ModelConfig", "schema_of", "register"]
 
 #: The value types a structured config can hold; an argument of another type is typed ``Any``.
 _PLAIN = (int, float, bool, str)
@@ -64,6 +65,7 @@ def schema_of(cls: type, target: str) -> type:
 
 ArmbandConfig = schema_of(Armband, "sims.robots.Armband")
 TwoWheeledConfig = schema_of(TwoWheeled, "sims.robots.TwoWheeled")
+ModelConfig = schema_of(ModelRobot, "sims.robots.ModelRobot")
 
 
 def register() -> None:
@@ -75,6 +77,7 @@ def register() -> None:
     cs = ConfigStore.instance()
     cs.store(group="schema/robot", name="armband", node=ArmbandConfig)
     cs.store(group="schema/robot", name="twowheeled", node=TwoWheeledConfig)
+    cs.store(group="schema/robot", name="model", node=ModelConfig)
 
 
 register()

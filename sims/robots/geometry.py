@@ -42,7 +42,8 @@ def view_distance(description: ArmbandDescription | TwoWheeledDescription) -> fl
     """Camera distance that frames the robot, m."""
     if isinstance(description, ArmbandDescription):
         return 2.2 * description.circumradius + 2.5
-    return 3.0
+    extent = getattr(description, "extent", None)  # a model-file robot (sims.robots.modelfile)
+    return 3.0 if extent is None else 2.5 * float(extent) + 1.5
 
 
 def default_yaw(description: ArmbandDescription | TwoWheeledDescription) -> float:

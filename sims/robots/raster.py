@@ -3,6 +3,8 @@ engine cannot draw (MuJoCo without OpenGL), :meth:`sims.robots.BatchedRobot.rend
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .description import ArmbandDescription, TwoWheeledDescription
@@ -53,6 +55,8 @@ def rasterise_poses(
     img = np.empty((height, width, 3), dtype=np.uint8)
     img[:] = _BG
     rot = quat_to_mats(poses[:, 3:])
+    if hasattr(description, "shapes"):  # a model-file robot (sims.robots.modelfile)
+        return _rasterise_shapes(description, poses, rot, img)
     if isinstance(description, ArmbandDescription):
         p = description.plate
         half = np.array([[-1, 0, -1], [1, 0, -1], [1, 0, 1], [-1, 0, 1]]) * np.array(
@@ -91,4 +95,42 @@ def rasterise_poses(
         local = half if isinstance(description, ArmbandDescription) else shapes[i]
         world = poses[i, :3] + local @ rot[i].T
         _fill_quad(img, to_px(world[:, axes]), colors[i])
+    return img
+
+
+def _rasterise_shapes(description: Any, poses: np.ndarray, rot: np.ndarray, img: np.ndarray) -> np.ndarray:
+    """A model-file robot from the side (x right, z up): each shape's bounding rectangle, ground
+    line at z = 0."""
+    height, width = img.shape[:2]
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=np.float64)
+    rects = []
+    for s in description.shapes:
+        size = s.size
+        if s.kind == "sphere":
+            half = np.array([size[0]] * 3)
+        elif s.kind in ("capsule", "cylinder"):
+            half = np.array([size[0], size[0], size[1] + (size[0] if s.kind == "capsule" else 0.0)])
+        else:
+            half = np.array(size[:3])
+        local = quat_to_mats(np.array(s.quat))
+        pts = poses[s.link, :3] + (np.array(s.pos) + (corners * half) @ local.T) @ rot[s.link].T
+        rects.append((pts[:, 0].min(), pts[:, 0].max(), pts[:, 2].min(), pts[:, 2].max(), s.rgba))
+    if not rects:
+        return img
+    cx = float(poses[:, 0].mean())
+    top = max(r[3] for r in rects)
+    span = max(max(r[1] for r in rects) - min(r[0] for r in rects), top, 0.5) * 1.6
+    scale = min(width, height) / span
+    cz = top / 2
+
+    def px(x: float, z: float) -> tuple[float, float]:
+        return ((x - cx) * scale + width / 2, height / 2 - (z - cz) * scale)
+
+    gy = int(round(px(0.0, 0.0)[1]))
+    if 0 <= gy < height:
+        img[gy:, :] = (150, 150, 155)
+    for x0, x1, z0, z1, rgba in rects:
+        quad = np.array([px(x0, z0), px(x1, z0), px(x1, z1), px(x0, z1)])
+        color = tuple(int(round(255 * c)) for c in rgba[:3])
+        _fill_quad(img, quad, color)  # type: ignore[arg-type]
     return img

@@ -79,6 +79,12 @@ def build(cfg: DictConfig) -> tuple[RobotLike, AgentLike, TeacherLike | None]:
         teacher = None
         if cfg.teacher.get("_target_") is not None:
             t_cfg = container(cfg.teacher)
+            if "permutation" in t_cfg:  # the cross-motor map: given, or the robot's default
+                perm = t_cfg.pop("permutation")
+                if perm is None and hasattr(robot, "default_teacher_map"):
+                    perm = robot.default_teacher_map()
+                if perm is not None:
+                    t_cfg["perm"] = perm
             t_dims = {**dims, "dt": float(robot.control_dt)}
             teacher = instantiate(t_cfg, **_accepted(t_cfg["_target_"], t_dims))
     except (ValueError, TypeError, InstantiationException) as e:

@@ -371,6 +371,9 @@ class CrossMotorTeacherConfig:
     """Control steps between switches of k through ``k_sequence``; null = fixed k."""
     k_sequence: list[int] = field(default_factory=lambda: [0, 1])
     threshold: float = 0.4
+    permutation: list[int] | None = None
+    """Explicit map: motor i is taught by motor permutation[i]; null = the robot's default (the
+    ARMBAND's ring formula with k, a model robot's ``default_teacher_map``)."""
 
 
 @dataclass
@@ -449,7 +452,7 @@ def _schema_of(node: DictConfig) -> type | None:
     if t is not None and dataclasses.is_dataclass(t):
         return t
     target = node.get("_target_") if "_target_" in node else None
-    for schema in (robot_configs.ArmbandConfig, robot_configs.TwoWheeledConfig):
+    for schema in (robot_configs.ArmbandConfig, robot_configs.TwoWheeledConfig, robot_configs.ModelConfig):
         if target == getattr(schema, "_target_", None):
             return schema
     return None
@@ -627,8 +630,40 @@ def _robot_size(robot: Any) -> int | None:
         return None
     if _schema_of(robot) is robot_configs.TwoWheeledConfig:
         return 2
+    if _schema_of(robot) is robot_configs.ModelConfig:
+        return _model_description(robot).n_motors
     segments = robot.get("segments")
     return int(segments) if _integer(segments) else None
+
+
+def _model_description(robot: DictConfig) -> Any:
+    """The description a model-file robot's config reads (sims.robots.modelfile), read once per
+    config; a missing file, a format its engine cannot read, no motor joint or an actuator the
+    wiring cannot drive is one line naming robot.file (or the key refused)."""
+    from sims.robots.modelfile import read_model
+
+    args = {k: _plain(robot.get(k)) for k in ("sensors", "physics_dt", "servo_kp", "servo_kd",
+                                               "max_torque", "max_speed", "speed_cap") if k in robot}
+    try:
+        return read_model(_plain(robot.get("file")), str(robot.get("engine", "mujoco")), **args)
+    except ImportError as e:
+        raise ConfigError(f"gso-run: robot=model reads its file with MuJoCo: {e}") from None
+    except (ValueError, TypeError) as e:
+        text = str(e)
+        raise ConfigError(f"gso-run: invalid value {text}" if text.startswith("robot.")
+                          else f"gso-run: invalid value robot.{text}") from None
+
+
+def _check_permutation(value: Any, size: int | None) -> None:
+    """``teacher.permutation``: null, or motor i's source for every motor, each in [0, m)."""
+    if value is None:
+        return
+    n = "m" if size is None else str(size)
+    allowed = f"null (the robot's default map) or a list of {n} motor indices in [0, {n})"
+    if not isinstance(value, list) or not value or not all(_integer(v) for v in value):
+        _fail("teacher.permutation", value, allowed)
+    if size is not None and (len(value) != size or not all(0 <= v < size for v in value)):
+        _fail("teacher.permutation", value, allowed)
 
 
 def _check_adaptive(g: DictConfig) -> None:
@@ -709,6 +744,9 @@ def _check_teacher(t: DictConfig, size: int | None) -> None:
     enough for the teacher's own connections)."""
     if t.get("_target_") is None:
         return
+    if "permutation" in t:
+        _check_permutation(_plain(t.permutation), size)
+        t = OmegaConf.masked_copy(t, [str(k) for k in t if k != "permutation"])
     if size is None:
         given = t.get("connections")
         size = max(2, int(given)) if _integer(given) else 2

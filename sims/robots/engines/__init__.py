@@ -16,9 +16,11 @@ from typing import Any, Protocol
 import numpy as np
 
 from ..description import ArmbandDescription, TwoWheeledDescription
+from ..modelfile import ModelDescription
 
 __all__ = [
     "ENGINES",
+    "MODEL_ENGINES",
     "EngineBackend",
     "World",
     "Links",
@@ -33,7 +35,15 @@ ENGINES: dict[str, str] = {
     "mujoco": "sims.robots.engines.mujoco",
 }
 
+#: The paper robots' descriptions (a model-file robot's :class:`~sims.robots.modelfile.ModelDescription`
+#: travels in the same :class:`World` and gets its own backend: :func:`backend_class`).
 Description = ArmbandDescription | TwoWheeledDescription
+
+#: The backend module of each engine for a robot read from a model file (sims.robots.modelfile).
+MODEL_ENGINES: dict[str, str] = {
+    "pybullet": "sims.robots.engines.pybullet_model",
+    "mujoco": "sims.robots.engines.mujoco_model",
+}
 
 
 @dataclass(frozen=True)
@@ -131,12 +141,15 @@ def check_engine(engine: Any) -> str:
     return engine
 
 
-def backend_class(engine: str) -> Any:
-    """The backend class of ``engine`` (imports that engine's module only now).
+def backend_class(engine: str, description: Any = None) -> Any:
+    """The backend class of ``engine`` for ``description`` (imports that engine's module only
+    now): a :class:`~sims.robots.modelfile.ModelDescription` gets the model-file backend
+    (:data:`MODEL_ENGINES`), every other robot its engine's own (:data:`ENGINES`).
 
     Raises:
         ValueError: For an unknown ``engine``.
     """
-    return importlib.import_module(ENGINES[check_engine(engine)]).Backend
+    modules = MODEL_ENGINES if isinstance(description, ModelDescription) else ENGINES
+    return importlib.import_module(modules[check_engine(engine)]).Backend
 
 
