@@ -39,10 +39,13 @@ CALIBRATION_FILE = "calibration.json"
 
 @dataclass(frozen=True)
 class Factor:
-    """The measured cost of one class: ``factor`` worker-s per robot-s, ``overhead`` s per process."""
+    """The measured cost of one class: ``factor`` worker-s per robot-s, ``overhead`` s per process,
+    and ``contention``, the calibration process's wall time over its CPU time (1 when it had a
+    core to itself; more when the machine was shared: the estimate on free cores divides by it)."""
 
     factor: float
     overhead: float
+    contention: float = 1.0
 
 
 def _slug(text: str) -> str:
@@ -91,7 +94,9 @@ def factors_from_runs(results: Sequence[Result], run_dirs: dict[str, Path]) -> d
         if sim <= 0 or wall <= 0:
             raise RuntimeError(f"gso-reproduce: the calibration run of {cls} simulated nothing "
                                f"(status {m.get('status')})")
-        out[cls] = Factor(factor=wall / (r.task.robots * sim), overhead=max(0.0, r.wall - wall))
+        contention = max(1.0, r.wall / r.cpu) if r.cpu else 1.0
+        out[cls] = Factor(factor=wall / (r.task.robots * sim), overhead=max(0.0, r.wall - wall),
+                          contention=contention)
     return out
 
 
@@ -102,7 +107,8 @@ def load_cache(out: Path) -> dict[str, Factor]:
         return {}
     try:
         data = json.loads(f.read_text())
-        return {k: Factor(float(v["factor"]), float(v["overhead"]))
+        return {k: Factor(float(v["factor"]), float(v["overhead"]),
+                          float(v.get("contention", 1.0)))
                 for k, v in data["classes"].items()}
     except (ValueError, KeyError, TypeError):
         return {}
@@ -121,7 +127,8 @@ def save_cache(out: Path, factors: dict[str, Factor], jobs: int, seconds: float)
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     for k, v in factors.items():
         data.setdefault("classes", {})[k] = {
-            "factor": v.factor, "overhead": v.overhead, "calibration_seconds": seconds,
+            "factor": v.factor, "overhead": v.overhead, "contention": v.contention,
+            "calibration_seconds": seconds,
             "jobs": jobs, "cores": os.cpu_count(), "machine": platform.node(),
             "load_average": [round(x, 2) for x in load],
             "measured": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())}
@@ -135,10 +142,11 @@ def missing_classes(tasks: Sequence[Task], factors: dict[str, Factor]) -> list[s
     return sorted({t.cost_class for t in tasks} - set(factors))
 
 
-def predict(task: Task, factors: dict[str, Factor]) -> float:
-    """The predicted seconds of one worker for ``task`` (KeyError: its class is not calibrated)."""
+def predict(task: Task, factors: dict[str, Factor], free: bool = False) -> float:
+    """The predicted seconds of one worker for ``task`` (KeyError: its class is not calibrated):
+    at the calibration's load, or with ``free`` on cores of its own (divided by the contention)."""
     f = factors[task.cost_class]
-    return f.factor * task.robot_seconds + f.overhead
+    return (f.factor * task.robot_seconds + f.overhead) / (f.contention if free else 1.0)
 
 
 def estimate(tasks: Sequence[Task], factors: dict[str, Factor], jobs: int) -> dict[str, Any]:
@@ -146,14 +154,17 @@ def estimate(tasks: Sequence[Task], factors: dict[str, Factor], jobs: int) -> di
 
     Returns:
         ``{"figures": {fig: {"tasks", "robots", "robot_hours", "worker_seconds", "wall_seconds",
-        "longest_seconds"}}, "total": {...the same over every task}, "jobs": jobs}``.
+        "longest_seconds", "wall_seconds_free"}}, "total": {...the same over every task},
+        "jobs": jobs}``; ``wall_seconds_free`` is the prediction on cores free of other work.
     """
     def part(ts: Sequence[Task]) -> dict[str, Any]:
         costs = [predict(t, factors) for t in ts]
+        free = [predict(t, factors, free=True) for t in ts]
         return {"tasks": len(ts), "robots": sum(t.robots for t in ts),
                 "robot_hours": sum(t.robot_seconds for t in ts) / 3600,
                 "worker_seconds": sum(costs), "wall_seconds": makespan(costs, jobs),
-                "longest_seconds": max(costs, default=0.0)}
+                "longest_seconds": max(costs, default=0.0),
+                "wall_seconds_free": makespan(free, jobs)}
 
     figures = list(dict.fromkeys(t.figure for t in tasks))
     return {"figures": {f: part([t for t in tasks if t.figure == f]) for f in figures},
@@ -168,14 +179,15 @@ def _hms(s: float) -> str:
 def format_estimate(est: dict[str, Any], factors: dict[str, Factor]) -> str:
     """The estimate as the table ``--estimate`` prints."""
     lines = [f"predicted wall time on {est['jobs']} worker(s), from the calibration measured on "
-             "this machine:",
+             "this machine (wall: at the calibration's load; free: on cores free of other work)",
              f"{'figure':8s} {'runs':>5s} {'robots':>6s} {'robot-h':>8s} {'worker-h':>8s} "
-             f"{'longest run':>12s} {'wall':>12s}"]
+             f"{'longest run':>12s} {'wall':>12s} {'free':>12s}"]
     for name, p in [*est["figures"].items(), ("total", est["total"])]:
         lines.append(f"{name:8s} {p['tasks']:5d} {p['robots']:6d} {p['robot_hours']:8.1f} "
                      f"{p['worker_seconds'] / 3600:8.2f} {_hms(p['longest_seconds']):>12s} "
-                     f"{_hms(p['wall_seconds']):>12s}")
-    lines.append("cost factors (worker-s per robot-s; s of start-up per process):")
+                     f"{_hms(p['wall_seconds']):>12s} {_hms(p['wall_seconds_free']):>12s}")
+    lines.append("cost factors (worker-s per robot-s; s of start-up per process; wall / CPU "
+                 "time of the calibration run):")
     for k, f in sorted(factors.items()):
-        lines.append(f"  {k:40s} {f.factor:8.4f}  {f.overhead:5.1f} s")
+        lines.append(f"  {k:40s} {f.factor:8.4f}  {f.overhead:5.1f} s  {f.contention:4.2f}")
     return "\n".join(lines)

@@ -24,6 +24,7 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from types import FrameType
 from typing import Any
@@ -40,9 +41,9 @@ from .plan import (
     parse_figures,
     task_dir,
 )
-from .schedule import GsoRun, Progress, pid_alive, run_state, schedule
+from .schedule import GsoRun, Handle, Progress, pid_alive, run_state, schedule
 
-__all__ = ["main", "REPO_DOCS"]
+__all__ = ["main", "run_plan", "REPO_DOCS"]
 
 #: The repository's docs/reproduction/ (``--write-docs``).
 REPO_DOCS = Path(__file__).resolve().parents[2] / "docs" / "reproduction"
@@ -164,8 +165,12 @@ def _lock(out: Path) -> Path:
     return f
 
 
-def _calibrate(tasks: list[Task], out: Path, jobs: int, seconds: float,
-               recalibrate: bool) -> dict[str, cal.Factor]:
+def _calibrate(tasks: list[Task], out: Path, jobs: int, seconds: float, recalibrate: bool,
+               start: Callable[[Task], Handle] | None = None,
+               clock: Callable[[], float] = time.monotonic,
+               sleep: Callable[[float], None] = time.sleep) -> dict[str, cal.Factor]:
+    """The cost factors of every class of ``tasks``: the cached ones, the others measured by a
+    short run each (``start``, ``clock``, ``sleep``: the runs and the timer, injectable)."""
     factors = {} if recalibrate else cal.load_cache(out)
     need = cal.missing_classes(tasks, factors)
     if not need:
@@ -180,8 +185,9 @@ def _calibrate(tasks: list[Task], out: Path, jobs: int, seconds: float,
             shutil.rmtree(d)
     print(f"gso-reproduce: calibrating {len(ctasks)} kind(s) of run on {jobs} worker(s), "
           f"{seconds:g} simulated s each ...", flush=True)
-    t0 = time.monotonic()
-    results = schedule(ctasks, jobs, runner, cost=lambda t: t.robot_seconds * _size(t))
+    t0 = clock()
+    results = schedule(ctasks, jobs, start or runner, cost=lambda t: t.robot_seconds * _size(t),
+                       clock=clock, sleep=sleep)
     try:
         new = cal.factors_from_runs(results, dirs)
     except RuntimeError as e:
@@ -189,7 +195,7 @@ def _calibrate(tasks: list[Task], out: Path, jobs: int, seconds: float,
         hint = f" (log: {runner.log_file(bad[0].task)})" if bad else ""
         raise PlanError(f"{e}{hint}") from None
     cal.save_cache(out, new, jobs, seconds)
-    print(f"gso-reproduce: calibrated in {time.monotonic() - t0:.0f} s", flush=True)
+    print(f"gso-reproduce: calibrated in {clock() - t0:.0f} s", flush=True)
     return factors | new
 
 
@@ -213,7 +219,7 @@ def _report(tasks: list[Task], out: Path, docs: Path, wall: float | None) -> lis
         " the verdicts against the paper and the reference: docs/reproduction/README.md.", ""]
     for fig in dict.fromkeys(t.figure for t in tasks):
         ts = [t for t in tasks if t.figure == fig]
-        done = [t for t in ts if run_state(task_dir(out, t)) == "done"]
+        done = [t for t in ts if run_state(task_dir(out, t), t.robots) == "done"]
         if len(done) < len(ts):
             notes.append(f"{fig}: {len(ts) - len(done)} of {len(ts)} runs not finished, no report")
             index += [f"## {fig}", "", f"Not reported: {len(ts) - len(done)} of {len(ts)} runs "
@@ -268,7 +274,7 @@ def main(argv: list[str] | None = None) -> None:
         _fail(str(e))
     out = Path(args.out) if args.out else _default_out(scale)
     docs = REPO_DOCS if args.write_docs else Path(args.docs) if args.docs else out / "docs"
-    states = {t: run_state(task_dir(out, t)) for t in tasks}
+    states = {t: run_state(task_dir(out, t), t.robots) for t in tasks}
     if args.dry_run:
         _print_plan(tasks, out, states, cal.load_cache(out))
         return
@@ -287,6 +293,24 @@ def main(argv: list[str] | None = None) -> None:
     finally:
         signal.signal(signal.SIGTERM, previous)
         lock.unlink(missing_ok=True)
+
+
+def run_plan(tasks: list[Task], states: dict[Task, str], out: Path, jobs: int,
+             factors: dict[str, cal.Factor], start: Callable[[Task], Handle] | None = None,
+             **kw: Any) -> Progress:
+    """Run every task of ``tasks`` not ``"done"`` in ``states`` (:func:`run_state`) on ``jobs``
+    workers, longest predicted first (``start``: how a task is started, default a ``gso-run``
+    process with ``resume=true``; ``kw`` goes to :func:`schedule`). Returns the progress (its
+    ``failed`` results)."""
+    todo = [t for t in tasks if states[t] != "done"]
+    done = [t for t in tasks if states[t] == "done"]
+    progress = Progress(tasks, done, lambda t: cal.predict(t, factors))
+    try:
+        schedule(todo, jobs, start or GsoRun(out), lambda t: cal.predict(t, factors),
+                 progress=progress, **kw)
+    finally:
+        progress.close()
+    return progress
 
 
 def _interrupt(signum: int, frame: FrameType | None) -> Any:
@@ -308,12 +332,8 @@ def _main(args: argparse.Namespace, tasks: list[Task], out: Path, docs: Path,
           f"{sum(states[t] == 'partial' for t in tasks)} to resume, "
           f"{sum(states[t] == 'new' for t in tasks)} new; predicted {left / 60:.0f} min on {jobs} "
           f"worker(s); output {out}", flush=True)
-    progress = Progress(tasks, done, lambda t: cal.predict(t, factors))
     t0 = time.monotonic()
-    try:
-        schedule(todo, jobs, GsoRun(out), lambda t: cal.predict(t, factors), progress=progress)
-    finally:
-        progress.close()
+    progress = run_plan(tasks, states, out, jobs, factors)
     wall = time.monotonic() - t0
     print(f"gso-reproduce: {len(todo)} runs in {wall / 60:.1f} min wall "
           f"(predicted {left / 60:.1f} min)", flush=True)

@@ -61,6 +61,7 @@ class Result:
     task: Task
     returncode: int
     wall: float                    #: seconds from its start to its end (this clock)
+    cpu: float | None = None       #: CPU seconds the process used (user + system), if known
 
 
 def makespan(costs: Sequence[float], jobs: int) -> float:
@@ -102,7 +103,7 @@ def schedule(tasks: Sequence[Task], jobs: int, start: Callable[[Task], Handle],
                 rc = handle.poll()
                 if rc is not None:
                     del running[i]
-                    res = Result(task, rc, clock() - t0)
+                    res = Result(task, rc, clock() - t0, getattr(handle, "cpu_seconds", None))
                     results.append(res)
                     if progress is not None:
                         progress.finished(res)
@@ -119,12 +120,14 @@ def schedule(tasks: Sequence[Task], jobs: int, start: Callable[[Task], Handle],
     return results
 
 
-def run_state(run_dir: Path) -> str:
-    """``"done"`` (a finished metrics.json: kept), ``"partial"`` (a checkpoint: resumed) or
-    ``"new"``."""
+def run_state(run_dir: Path, robots: int = 1) -> str:
+    """``"done"`` (gso-run's finished status and a metrics.json for each of the ``robots``:
+    kept), ``"partial"`` (a checkpoint: resumed) or ``"new"``."""
     from sims.runner import checkpoint as _ck
 
-    if _ck.finished_status(run_dir) is not None:
+    run_dir = Path(run_dir)
+    each = [run_dir] if robots == 1 else [run_dir / f"b{b}" for b in range(robots)]
+    if _ck.finished_status(run_dir) is not None and all((d / "metrics.json").is_file() for d in each):
         return "done"
     if run_dir.is_dir() and _ck.checkpoint_files(run_dir):
         return "partial"
@@ -159,7 +162,18 @@ class _Process:
                                    stdin=subprocess.DEVNULL, start_new_session=True,
                                    preexec_fn=_die_with_parent if sys.platform == "linux" else None)
 
+    #: CPU seconds (user + system) of the ended process, from its rusage (None before)
+    cpu_seconds: float | None = None
+
     def poll(self) -> int | None:
+        if self._p.returncode is None and hasattr(os, "wait4"):
+            try:
+                pid, status, ru = os.wait4(self._p.pid, os.WNOHANG)
+            except ChildProcessError:
+                pid = 0
+            if pid:
+                self._p.returncode = os.waitstatus_to_exitcode(status)
+                self.cpu_seconds = ru.ru_utime + ru.ru_stime
         rc = self._p.poll()
         if rc is not None:
             self._log.close()

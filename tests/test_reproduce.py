@@ -1,0 +1,318 @@
+"""gso-reproduce (sims/reproduce): the plan, the scheduler, resume, the options, the estimate.
+
+The plan is checked against the experiment files read here on their own (not through the plan's
+Hydra parsing); the scheduler and the calibration run on fake runs and a fake clock, so nothing
+here simulates a robot except the one slow test, which interrupts and resumes a real tiny run.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+import yaml
+
+from sims.reproduce import calibrate as cal
+from sims.reproduce import cli
+from sims.reproduce.plan import FIGURES, Task, build_plan, task_dir
+from sims.reproduce.schedule import GsoRun, gso_run_command, makespan, run_state, schedule
+
+CONF = Path(__file__).resolve().parent.parent / "conf" / "experiment"
+
+
+def _values(spec: str) -> list[str]:
+    m = re.fullmatch(r"range\((\d+),(\d+)\)", str(spec).replace(" ", ""))
+    if m:
+        return [str(i) for i in range(int(m.group(1)), int(m.group(2)))]
+    return [v.strip() for v in str(spec).split(",")]
+
+
+def _sweep(fig: str) -> tuple[str, list[str], list[int], float]:
+    d = yaml.safe_load((CONF / f"{fig}.yaml").read_text())
+    params = d["hydra"]["sweeper"]["params"]
+    (key,) = [k for k in params if k != "seed"]
+    return key, _values(params[key]), [int(s) for s in _values(params["seed"])], float(d["duration"])
+
+
+@pytest.fixture(scope="module")
+def full_plan() -> list[Task]:
+    return build_plan()
+
+
+def test_plan_covers_every_figure_sweep_exactly(full_plan: list[Task]) -> None:
+    assert sorted({t.figure for t in full_plan}) == sorted(FIGURES)
+    expected_runs = {"fig2": 30, "fig4": 40, "fig5": 40, "fig6a": 280, "fig6b": 180}
+    for fig in FIGURES:
+        key, values, seeds, duration = _sweep(fig)
+        tasks = [t for t in full_plan if t.figure == fig]
+        pairs = Counter((dict(t.value)[key], s) for t in tasks for s in t.seeds)
+        assert set(pairs) == {(v, s) for v in values for s in seeds}, fig
+        assert set(pairs.values()) == {1}, f"{fig}: a (value, seed) pair planned twice"
+        assert sum(t.robots for t in tasks) == len(values) * len(seeds) == expected_runs[fig]
+        for t in tasks:
+            assert t.duration == duration
+            ov = t.overrides
+            assert f"experiment={fig}" in ov and f"{key}={dict(t.value)[key]}" in ov
+            assert f"seed={t.seeds[0]}" in ov and f"batch_size={t.robots}" in ov
+            assert list(t.seeds) == list(range(t.seeds[0], t.seeds[0] + t.robots))
+            offset = seeds.index(t.seeds[0])
+            assert (f"robot.lane_offset={offset}" in ov) == (offset > 0)
+            assert t.robots <= 10
+    names = [(t.figure, t.name) for t in full_plan]
+    assert len(set(names)) == len(names)
+    engines = {t.figure: "robot.engine=mujoco" in t.overrides for t in full_plan}
+    assert engines == {"fig2": False, "fig4": False, "fig5": False, "fig6a": True, "fig6b": True}
+    classes = {t.cost_class for t in full_plan if t.figure == "fig6b"}
+    assert len(classes) == 9 and any("m=40" in c for c in classes)
+
+
+def test_plan_scale_fewer_seeds_shorter_runs_past_the_onset() -> None:
+    for scale in (0.02, 0.5):
+        plan = build_plan(scale=scale)
+        for fig in FIGURES:
+            _, values, seeds, duration = _sweep(fig)
+            quick = yaml.safe_load((CONF / f"{fig}_quick.yaml").read_text())
+            tasks = [t for t in plan if t.figure == fig]
+            n = max(1, round(len(seeds) * scale))
+            assert sum(t.robots for t in tasks) == len(values) * n
+            assert {s for t in tasks for s in t.seeds} == set(seeds[:n])
+            (T,) = {t.duration for t in tasks}
+            assert T == max(float(quick["duration"]), duration * scale) < duration
+            if fig == "fig5":
+                (sw,) = {o for t in tasks for o in t.overrides if o.startswith("teacher.switch_every=")}
+                period = int(sw.split("=")[1])
+                assert quick["teacher"]["switch_every"] <= period <= 30000
+                assert period * 0.01 < T  # at least one switch inside the run
+
+
+def _task(name: str, cost: float, figure: str = "figX", robots: int = 1) -> Task:
+    return Task(figure=figure, name=name, overrides=(f"x={name}",), value=(), seeds=tuple(range(robots)),
+                duration=float(cost), cost_class=f"c{robots}")
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+    def sleep(self, s: float) -> None:
+        self.t += s
+
+
+class _Fake:
+    """A run that ends ``length`` seconds of the fake clock after its start."""
+
+    def __init__(self, clock: _Clock, length: float, log: list, name: str) -> None:
+        self.clock, self.end, self.log, self.name = clock, clock.t + length, log, name
+        self.interrupted = False
+
+    def poll(self) -> int | None:
+        return 0 if self.clock.t >= self.end else None
+
+    def interrupt(self) -> None:
+        self.interrupted = True
+
+    def wait(self) -> int:
+        return 0
+
+
+def test_scheduler_longest_first_and_keeps_every_worker_busy() -> None:
+    costs = [3.0, 40.0, 7.0, 12.0, 5.0, 25.0, 1.0, 9.0]
+    tasks = [_task(f"t{i}", c) for i, c in enumerate(costs)]
+    clock, started, handles = _Clock(), [], []
+    busy: list[tuple[int, int]] = []
+
+    def start(t: Task) -> _Fake:
+        started.append(t.duration)
+        handles.append(_Fake(clock, t.duration, [], t.name))
+        return handles[-1]
+
+    def sleep(s: float) -> None:
+        # whenever the scheduler waits, min(3, runs not yet ended) are running
+        running = sum(clock.t < h.end for h in handles)
+        unfinished = len(tasks) - sum(clock.t >= h.end for h in handles)
+        busy.append((running, min(3, unfinished)))
+        clock.sleep(s)
+
+    res = schedule(tasks, 3, start, cost=lambda t: t.duration, clock=clock, sleep=sleep, poll_s=1.0)
+    assert started == sorted(costs, reverse=True)
+    assert len(res) == len(tasks) and all(r.returncode == 0 for r in res)
+    assert busy and all(r == want for r, want in busy), busy
+    # its wall time is the longest-first makespan (40 | 25+7+5+1 | 12+9+3), to the poll step
+    assert clock.t == pytest.approx(makespan(costs, 3), abs=1.0)
+    assert makespan(costs, 3) == 40.0 and makespan(costs, 1) == sum(costs)
+
+
+def test_scheduler_fills_a_freed_worker_at_once() -> None:
+    tasks = [_task("a", 10.0), _task("b", 2.0), _task("c", 2.0), _task("d", 2.0)]
+    clock, starts = _Clock(), {}
+
+    def start(t: Task) -> _Fake:
+        starts[t.name] = clock.t
+        return _Fake(clock, t.duration, [], t.name)
+
+    schedule(tasks, 2, start, cost=lambda t: t.duration, clock=clock, sleep=clock.sleep, poll_s=1.0)
+    # a runs 0-10 on one worker; b, c, d follow each other on the other without a gap
+    assert starts == {"a": 0.0, "b": 0.0, "c": 2.0, "d": 4.0}
+
+
+def test_interrupt_stops_running_tasks_cleanly() -> None:
+    clock = _Clock()
+    handles: list[_Fake] = []
+
+    def start(t: Task) -> _Fake:
+        handles.append(_Fake(clock, 100.0, [], t.name))
+        return handles[-1]
+
+    def sleep(s: float) -> None:
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        schedule([_task("a", 5.0), _task("b", 5.0), _task("c", 1.0)], 2, start,
+                 cost=lambda t: t.duration, clock=clock, sleep=sleep)
+    assert len(handles) == 2 and all(h.interrupted for h in handles)
+
+
+def _metrics(d: Path, status: str = "completed", **kw: float) -> None:
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "metrics.json").write_text(json.dumps({"status": status, **kw}))
+
+
+def test_resume_keeps_finished_runs_and_continues_unfinished(tmp_path: Path) -> None:
+    plan = build_plan(("fig4",))[:4]
+    out = tmp_path / "rep"
+    done, partial, broken_batch, new = plan
+    for b in range(done.robots):
+        _metrics(task_dir(out, done) / f"b{b}")
+    d = task_dir(out, partial)
+    for b in range(partial.robots):
+        _metrics(d / f"b{b}", status="interrupted at t=300.00s (SIGINT)")
+    (d / "checkpoint.pt").write_bytes(b"x")
+    _metrics(task_dir(out, broken_batch) / "b0")  # a batch with one robot's metrics: not done
+    states = {t: run_state(task_dir(out, t), t.robots) for t in plan}
+    assert [states[t] for t in plan] == ["done", "partial", "new", "new"]
+    started: list[Task] = []
+    clock = _Clock()
+
+    def start(t: Task) -> _Fake:
+        started.append(t)
+        return _Fake(clock, 1.0, [], t.name)
+
+    factors = {t.cost_class: cal.Factor(0.5, 10.0) for t in plan}
+    progress = cli.run_plan(plan, states, out, 2, factors, start=start, clock=clock,
+                            sleep=clock.sleep)
+    assert {t.name for t in started} == {partial.name, broken_batch.name, new.name}
+    assert progress.runs == progress.total_runs == 20 and not progress.failed
+    cmd = gso_run_command(partial, task_dir(out, partial))
+    assert cmd[-1] == "resume=true" and f"hydra.run.dir='{task_dir(out, partial)}'" in cmd
+    assert GsoRun(out).log_file(partial).parent == out / "fig4" / "logs"
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--figures", "fig3"], ["fig3", "fig2, fig4, fig5, fig6a, fig6b"]),
+    (["--figures", "fig4,fig6c", "--dry-run"], ["fig6c", "allowed: fig2"]),
+    (["--scale", "0"], ["--scale=0", "(0, 1]"]),
+    (["--scale", "1.5"], ["--scale=1.5", "(0, 1]"]),
+    (["--scale", "abc"], ["--scale=abc", "(0, 1]"]),
+    (["--scale", "0.1", "--write-docs"], ["--write-docs", "--scale=1"]),
+    (["--set", "seed=3"], ["seed", "plan's own key"]),
+    (["--jobs", "0"], ["--jobs=0"]),
+])
+def test_bad_options_are_one_line(argv: list[str], words: list[str], tmp_path: Path,
+                                  capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as e:
+        cli.main([*argv, "--out", str(tmp_path / "o")])
+    assert e.value.code == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("gso-reproduce: "), err
+    for w in words:
+        assert w in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_bad_set_value_is_gso_runs_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        cli.main(["--figures", "fig4", "--set", "robot.engine=bullet", "--dry-run",
+                  "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "robot.engine" in err and "fig4" in err, err
+
+
+def test_estimate_comes_from_the_measured_calibration(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    """The calibration's runs are fake, and so is its clock: each class's run reports its loop's
+    wall time in metrics.json and ends after a known time; the factors, the cache and the
+    estimate follow from those measurements alone."""
+    plan = build_plan(("fig6b",))
+    out = tmp_path / "rep"
+    loop_wall = {c: 0.1 * (1 + i) for i, c in enumerate(sorted({t.cost_class for t in plan}))}
+    clock = _Clock()
+
+    def measured(scale: float):
+        def start(t: Task) -> _Fake:
+            d = task_dir(out, t)
+            m = dict(sim_seconds=t.duration, wall_seconds=scale * loop_wall[t.cost_class] * t.robots * t.duration)
+            for b in range(t.robots):
+                _metrics(d / f"b{b}", **m)
+            h = _Fake(clock, m["wall_seconds"] + 7.0, [], t.name)  # 7 s of start-up
+            h.cpu_seconds = (m["wall_seconds"] + 7.0) / scale  # type: ignore[attr-defined]
+            return h
+        return start
+
+    f1 = cli._calibrate(plan, out, 2, 5.0, False, start=measured(1.0), clock=clock, sleep=clock.sleep)
+    for c, w in loop_wall.items():
+        assert f1[c].factor == pytest.approx(w)
+        assert f1[c].overhead == pytest.approx(7.0, abs=0.6)  # the clock polls every 0.5 s
+    assert cal.load_cache(out) == f1 and json.loads((out / cal.CALIBRATION_FILE).read_text())
+    est = cal.estimate(plan, f1, 2)
+    costs = [loop_wall[t.cost_class] * t.robot_seconds + f1[t.cost_class].overhead for t in plan]
+    assert est["total"]["wall_seconds"] == pytest.approx(makespan(costs, 2))
+    assert est["total"]["worker_seconds"] == pytest.approx(sum(costs))
+    assert est["figures"]["fig6b"]["robots"] == 180
+    # cached: no run the second time; recalibrated on a machine twice as slow: twice the loop cost
+    assert cli._calibrate(plan, out, 2, 5.0, False, start=None) == f1
+    f2 = cli._calibrate(plan, out, 2, 5.0, True, start=measured(2.0), clock=clock, sleep=clock.sleep)
+    est2 = cal.estimate(plan, f2, 2)
+    loop1 = est["total"]["worker_seconds"] - sum(f1[t.cost_class].overhead for t in plan)
+    loop2 = est2["total"]["worker_seconds"] - sum(f2[t.cost_class].overhead for t in plan)
+    assert loop2 == pytest.approx(2 * loop1, rel=1e-9)
+    # its processes got half a core each (wall = 2 x CPU): on free cores half the wall time
+    assert all(f.contention == pytest.approx(2.0, rel=0.1) for f in f2.values())
+    free = [cal.predict(t, f2) / f2[t.cost_class].contention for t in plan]
+    assert est2["total"]["wall_seconds_free"] == pytest.approx(makespan(free, 2))
+    assert est2["total"]["wall_seconds_free"] < 0.55 * est2["total"]["wall_seconds"]
+    text = cal.format_estimate(est2, f2)
+    assert "fig6b" in text and "total" in text and "m=40" in text
+    capsys.readouterr()
+
+
+@pytest.mark.slow
+def test_real_run_interrupted_then_resumed(tmp_path: Path) -> None:
+    """A real tiny gso-run (MuJoCo, 6 simulated s, checkpoints every 1 s): interrupted by SIGINT
+    after its first checkpoint, then the scheduler continues it from there to completion."""
+    task = Task(figure="fig4", name="gamma=0.01,seeds=1-1",
+                overrides=("experiment=fig4", "robot.engine=mujoco", "progress=false",
+                           "figure_every=0", "duration=6", "checkpoint_every=1",
+                           "guidance.gamma=0.01", "seed=1", "batch_size=1"),
+                value=(("guidance.gamma", "0.01"),), seeds=(1,), duration=6.0, cost_class="c")
+    out = tmp_path / "rep"
+    d = task_dir(out, task)
+    h = GsoRun(out)(task)
+    t0 = time.monotonic()
+    while not (d / "checkpoint.pt").is_file() and h.poll() is None and time.monotonic() - t0 < 120:
+        time.sleep(0.05)
+    h.interrupt()
+    assert h.wait() in (0, 130, -signal.SIGINT)
+    assert run_state(d) == "partial"
+    res = schedule([task], 1, GsoRun(out), cost=lambda t: 1.0)
+    assert res[0].returncode == 0 and run_state(d) == "done"
+    m = json.loads((d / "metrics.json").read_text())
+    assert m["status"] == "completed" and m["sim_seconds"] == pytest.approx(6.0)
+    assert "resuming" in GsoRun(out).log_file(task).read_text()
