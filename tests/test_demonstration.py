@@ -117,7 +117,7 @@ def test_demonstration_run_derives_a_coupling_and_runs_the_guided_phase(tmp_path
     acc = EventAccumulator(str(tmp_path / "tb"), size_guidance={"scalars": 0, "images": 0})
     acc.Reload()
     tags = acc.Tags()
-    assert {"demonstration/velocity", "behaviour/velocity"} <= set(tags["scalars"])  # both phases
+    assert {"demonstration/velocity", "behaviour/1_velocity_armband"} <= set(tags["scalars"])  # both phases
     assert {"demonstration/lagged_correlation", "demonstration/chosen_pi"} <= set(tags["images"])
 
 

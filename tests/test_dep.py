@@ -311,7 +311,7 @@ def test_gso_run_with_dep_end_to_end(compose_cfg, tmp_path: Path) -> None:
         assert "gso_torch.DEP" in cfg_b and "gamma_teach: 0.5" in cfg_b
         tags = scalars(d / "tb")
         for tag in ("learning/tle", "learning/prediction_error", "learning/norm_C", "learning/norm_A",
-                    "learning/sensor_speed", "behaviour/velocity"):
+                    "learning/sensor_speed", "behaviour/1_velocity_fakerobot"):
             assert tag in tags and np.isfinite(tags[tag]).all(), tag
         assert tags["learning/norm_C"].max() > 0
         assert json.loads((d / "metrics.json").read_text())["nonfinite_sensor_values"] == 0

@@ -77,15 +77,16 @@ def test_armband_end_to_end(tmp_path: Path) -> None:
     assert m["area_coverage"] is None
     assert set(ts["k"]) == {1}
     tags = scalars(out / "tb")
-    for tag in ("behaviour/velocity", "motion/v_trailing_10s", "motion/v_trailing_1min", "guidance/gamma",
+    v_tag = "behaviour/1_velocity_armband"  # numbered and named by the robot kind (recorder.tag)
+    for tag in (v_tag, "motion/v_trailing_10s_armband", "motion/v_trailing_1min_armband", "guidance/gamma",
                 "guidance/k", "motion/abs_omega_z", "motion/speed_cap_share", "motion/closure_gap",
                 "learning/tle", "learning/prediction_error", "learning/norm_C", "learning/norm_A"):
         assert tag in tags, tag
-    assert tags["behaviour/velocity"].size == 30  # 300 steps / log_every 10
+    assert tags[v_tag].size == 30  # 300 steps / log_every 10
     assert not tags["motion/speed_cap_share"].any()  # 3 s from rest: the cap never acts
     assert (tags["motion/closure_gap"] >= 0).all() and tags["motion/closure_gap"].max() < 0.01
     # logged velocity = means of the saved series over each 10-step block
-    np.testing.assert_allclose(tags["behaviour/velocity"], ts["v"].reshape(30, 10).mean(1), rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(tags[v_tag], ts["v"].reshape(30, 10).mean(1), rtol=1e-5, atol=1e-7)
     np.testing.assert_allclose(tags["guidance/gamma"], 0.003, rtol=1e-6)
     cfg = (out / "config.yaml").read_text()
     assert "gamma_teach: 0.003" in cfg and "experiment_name" in cfg
@@ -112,8 +113,9 @@ def test_twowheeled_end_to_end(tmp_path: Path) -> None:
     )
     assert 0 < m["area_coverage"] < 100
     tags = scalars(out / "tb")
-    assert "behaviour/area_coverage" in tags and "behaviour/rho_vk" not in tags
-    assert tags["behaviour/area_coverage"][-1] == pytest.approx(m["area_coverage"], rel=1e-5)
+    assert "behaviour/3_area_coverage" in tags and "behaviour/2_rho_vk" not in tags
+    assert "behaviour/1_velocity_twowheeled" in tags
+    assert tags["behaviour/3_area_coverage"][-1] == pytest.approx(m["area_coverage"], rel=1e-5)
 
 
 def test_batched_run_matches_metrics_per_robot(compose_cfg, tmp_path: Path) -> None:
@@ -130,7 +132,7 @@ def test_batched_run_matches_metrics_per_robot(compose_cfg, tmp_path: Path) -> N
         assert m["rho_vk"] == pytest.approx(M.rho_vk(ts["v"], ts["k"]))
         assert m["tts"] == M.time_to_start(ts["v"], 0.01, direction=M.direction_signal(ts["k"]))
         tags = scalars(d / "tb")
-        assert tags["behaviour/rho_vk"][-1] == pytest.approx(m["rho_vk"], abs=1e-6)
+        assert tags["behaviour/2_rho_vk"][-1] == pytest.approx(m["rho_vk"], abs=1e-6)
         assert "seed: " + str(4 + b) in (d / "config.yaml").read_text()
 
 

@@ -26,6 +26,7 @@ import math
 import os
 import shutil
 import sys
+import time
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -33,6 +34,7 @@ import hydra
 import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.experimental.callback import Callback
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from sims._stdio import import_quietly
@@ -116,7 +118,7 @@ def _one_torch_thread() -> None:
         torch.set_num_threads(1)
 
 
-def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
+def run(cfg: DictConfig, run_dir: str | Path, sweep_job: bool = False) -> dict[str, Any]:
     """Run the experiment described by ``cfg`` and write everything into ``run_dir``.
 
     With ``batch_size`` B > 1 robot b's outputs go into ``run_dir/b<b>/`` (config.yaml,
@@ -125,6 +127,8 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     Args:
         cfg: The composed config (validated again here).
         run_dir: Output directory (Hydra's run or job directory).
+        sweep_job: A job of a multirun: the TensorBoard command is left to the sweep's end
+            (:class:`ReportHint`, over the whole sweep dir).
 
     Returns:
         The metrics of robot 0.
@@ -170,7 +174,8 @@ def run(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     print(f"TensorBoard logs: {run_dir}" + ("/tb" if B == 1 else "/b*/tb"))
     print(f"Plot: {plots[0]}" + (f" (and {len(plots) - 1} more)" if B > 1 else ""))
     print(f"Metrics: {run_dirs[0] / 'metrics.json'}")
-    print(f"Open TensorBoard: tensorboard --logdir {run_dir}")
+    if not sweep_job:
+        print(f"Open TensorBoard: tensorboard --logdir {run_dir}")
     print(final_line(m0, B))
     return m0
 
@@ -229,7 +234,7 @@ def _task(cfg: DictConfig) -> None:
         _config.check_overrides(cfg, list(HydraConfig.get().overrides.task))
         if not (cfg.resume and _ck.finished_status(run_dir) is not None):
             _ck.check_output_dir(run_dir, float(cfg.faults.min_free_mb))
-        run(cfg, run_dir)
+        run(cfg, run_dir, sweep_job=HydraConfig.get().mode == RunMode.MULTIRUN)
     except _config.ConfigError:
         logging.shutdown()
         remove_fresh_run_dir(run_dir)
@@ -237,11 +242,56 @@ def _task(cfg: DictConfig) -> None:
 
 
 class ReportHint(Callback):
-    """Hydra callback (``hydra.callbacks.report_hint``): a multirun's last line is the
-    ``gso-report`` command for its sweep dir."""
+    """Hydra callback (``hydra.callbacks.report_hint``): a multirun's last lines are the
+    TensorBoard command over its whole sweep dir (once, instead of one per job) and the
+    ``gso-report`` command for it.
+
+    Ray forwards its jobs' output to this process asynchronously, so it can arrive after the
+    launcher has returned: with Ray running, these lines wait until that stream has been quiet
+    for ``quiet_s`` (at most ``max_wait_s``)."""
+
+    def __init__(self, quiet_s: float = 1.0, max_wait_s: float = 10.0) -> None:
+        self.quiet_s = float(quiet_s)
+        self.max_wait_s = float(max_wait_s)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        print(f"Sweep done. Report: gso-report {config.hydra.sweep.dir}", flush=True)
+        ray = sys.modules.get("ray")
+        if ray is not None and getattr(ray, "is_initialized", lambda: False)():
+            _wait_until_quiet(self.quiet_s, self.max_wait_s)
+        sweep = config.hydra.sweep.dir
+        print(f"Open TensorBoard: tensorboard --logdir {sweep}", flush=True)
+        print(f"Sweep done. Report: gso-report {sweep}", flush=True)
+
+
+class _Watched:
+    """``sys.stdout``/``sys.stderr`` that notes the time of its last write."""
+
+    def __init__(self, stream: Any) -> None:
+        self._stream = stream
+        self.last = time.monotonic()
+
+    def write(self, text: str) -> int:
+        self.last = time.monotonic()
+        return self._stream.write(text)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+def _wait_until_quiet(quiet_s: float, max_wait_s: float) -> None:
+    """Return once nothing was written to stdout or stderr for ``quiet_s`` seconds (Ray's log
+    thread writes its jobs' lines there), or after ``max_wait_s``."""
+    out, err = _Watched(sys.stdout), _Watched(sys.stderr)
+    sys.stdout, sys.stderr = out, err
+    try:
+        start = time.monotonic()
+        while time.monotonic() - start < max_wait_s:
+            idle = time.monotonic() - max(out.last, err.last)
+            if idle >= quiet_s:
+                break
+            time.sleep(min(0.1, quiet_s - idle))
+    finally:
+        sys.stdout, sys.stderr = out._stream, err._stream
 
 
 def _cfg_part(argv: list[str]) -> str | None:
@@ -306,6 +356,16 @@ class _OneLineErrors:
         return getattr(self._stream, name)
 
 
+def _ray_plain_output() -> None:
+    """Ray's forwarded job output (``-m hydra/launcher=ray_local``) as plain lines: no colour
+    codes where stdout is not a terminal (a redirected log), and no de-duplication, which
+    folds the jobs' lines that differ only in their numbers into one ``[repeated 2x]`` line.
+    An environment that sets ``RAY_COLOR_PREFIX`` or ``RAY_DEDUP_LOGS`` keeps its own."""
+    if not sys.stdout.isatty():
+        os.environ.setdefault("RAY_COLOR_PREFIX", "0")
+    os.environ.setdefault("RAY_DEDUP_LOGS", "0")
+
+
 def main() -> None:
     """Console entry point ``gso-run`` (a Hydra app over ``conf/``).
 
@@ -313,6 +373,7 @@ def main() -> None:
     key, group option or value is one line on stderr, exit status 1, and no run directory.
     """
     import_quietly("pybullet")
+    _ray_plain_output()
     if _cfg_part(sys.argv[1:]) in ("job", "all") and "--resolve" not in sys.argv:
         sys.argv.append("--resolve")  # (Hydra cannot resolve the hydra part on its own)
     stderr = sys.stderr

@@ -816,20 +816,24 @@ def _gso_hydra_subdir(resume: Any) -> str | None:
 
 #: Overrides left out of a sweep job's directory name (they do not tell the jobs apart).
 _NOT_IN_JOB_NAME = ("experiment", "resume", "progress")
+#: Overrides named first in a sweep job's name, in this order (what usually tells jobs apart).
+_FIRST_IN_JOB_NAME = ("seed", "gamma", "gammas", "k", "k_sequence", "segments", "connections")
 
 
 def _gso_job_name(num: Any, override_dirname: Any) -> str:
     """A sweep job's directory (and TensorBoard run) name from its overrides:
-    ``guidance.gamma=0.003,seed=2`` -> ``seed=2,gamma=0.003`` (the last part of each key; the
-    seed first: it is short, and TensorBoard's run list cuts a long name at its end, where
-    Hydra's key order put it); the job number where no override is left."""
+    ``guidance.gamma=0.003,seed=2`` -> ``seed=2,gamma=0.003`` (the last part of each key); the
+    keys of :data:`_FIRST_IN_JOB_NAME` first, in that order, then the others in Hydra's (by
+    name): TensorBoard's run list cuts a long name at its end, where Hydra's order put the
+    seed. The job number where no override is left."""
     parts = []
     for item in str(override_dirname or "").split(","):
         key, eq, value = item.partition("=")
         if not eq or key.lstrip("+~") in _NOT_IN_JOB_NAME:
             continue
         parts.append(f"{key.lstrip('+~').rsplit('.', 1)[-1]}={value}".replace("/", "_"))
-    parts.sort(key=lambda part: not part.startswith("seed="))  # stable: the others keep their order
+    first = {key: i for i, key in enumerate(_FIRST_IN_JOB_NAME)}
+    parts.sort(key=lambda part: first.get(part.partition("=")[0], len(first)))  # stable
     return ",".join(parts) or str(num)
 
 

@@ -282,8 +282,9 @@ class _Run:
             x = _restore(robot, agent, resume, s, stats, alive, spec, T, x)
             last_dump = s.steps if s.steps == T else (s.steps // spec.log_every) * spec.log_every
             wall_before = float(resume.get("wall_seconds", 0.0))
-        recs = [Recorder(d / "tb", step_seconds=dt, purge_step=last_dump + 1 if resume else None)
-                for d in spec.run_dirs]
+        recs = [Recorder(d / "tb", step_seconds=dt, purge_step=last_dump + 1 if resume else None,
+                         robot=(spec.hparams[i].get("robot") or "") if spec.hparams else "")
+                for i, d in enumerate(spec.run_dirs)]
         motors = MotorLog(spec.checkpoint_dir / MOTORS, B, robot.n_motors,
                           capacity=max(spec.log_every, 1), start=s.steps)
         r = cls(robot=robot, agent=agent, k_source=teacher if has_k else None, spec=spec, s=s,
@@ -438,7 +439,8 @@ def _dump(r: _Run, a: int, b: int) -> dict[str, np.ndarray]:
     v = s.v[a:b]
     d = M.direction_signal(s.k[a:b]) if s.k is not None else None
     r.stats.update(v, d, s.com_xy[a:b])
-    # tag groups: behaviour/ (v, rho(v, k), coverage) sorts first in TensorBoard's dashboards
+    # tag groups: behaviour/ (v, rho(v, k), coverage) sorts first in TensorBoard's dashboards;
+    # the recorder writes these keys under tags numbered in that order (recorder.tag)
     per_robot = {
         "behaviour/velocity": v.mean(0),
         **{f"motion/v_trailing_{name}": M.window_mean(s.v, b, int(round(w / dt)))

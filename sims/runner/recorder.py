@@ -1,9 +1,13 @@
 """One small recorder for everything a run logs: ``record(key, value)``, ``dump(step)``.
 
-TensorBoard (``torch.utils.tensorboard``) is the one backend. Tags are namespaced
-(``behaviour/velocity``, ``guidance/k``, ``learning/tle``; docs/monitoring.md lists them).
+TensorBoard (``torch.utils.tensorboard``) is the one backend. The loop records measures by key
+(``behaviour/velocity``, ``guidance/k``, ``learning/tle``) and the recorder writes each under its
+TensorBoard tag (:func:`tag`; docs/monitoring.md lists them): TensorBoard sorts a group's charts
+by name, so the behaviour tags are numbered in the order the README promises (v, ρ(v, k),
+coverage), and the velocity tags name the robot kind, so that runs of an ARMBAND (≈ 0.1 m/s) and
+a TWOWHEELED (± 2 m/s) under one log dir get a chart, and an axis, each.
 Values recorded between two dumps are averaged, so a decimated dump does not alias the signal.
-Each run also writes a Custom Scalars layout (:data:`LAYOUT`: behaviour first, learning last)
+Each run also writes a Custom Scalars layout (:func:`layout_for`: behaviour first, learning last)
 and, at its end, one HParams session over the fixed columns :data:`HPARAM_COLUMNS` and
 :data:`METRIC_COLUMNS`, the same for every robot and experiment.
 """
@@ -19,12 +23,15 @@ from typing import Any
 
 import numpy as np
 
-#: The HParams table's hyperparameter columns, and whether each is a string (else a number).
-#: Every run lists all of them; a value that does not apply to a run is left empty.
-HPARAM_COLUMNS: dict[str, bool] = {
-    "experiment": True, "robot": True, "engine": True, "segments": False, "controller": True,
-    "teacher": True, "k": False, "k_sequence": True, "switch_every": False,
-    "connections": False, "gamma": False, "seed": False, "duration": False,
+#: The HParams table's hyperparameter columns and each one's type: ``str``, ``int`` or ``float``.
+#: Every run lists all of them; a value that does not apply to a run is left empty. The
+#: dashboard prints every number with five significant digits (a seed of 7 as ``7.0000``), so
+#: the integer columns are written as strings of their integer value (``7``, ``-1``); only the
+#: real-valued ones are numbers.
+HPARAM_COLUMNS: dict[str, type] = {
+    "experiment": str, "robot": str, "engine": str, "segments": int, "controller": str,
+    "teacher": str, "k": int, "k_sequence": str, "switch_every": int,
+    "connections": int, "gamma": float, "seed": int, "duration": float,
 }
 #: The columns the HParams tab lists first and shows by default (its first five): marked as
 #: "differs" (the values that usually tell runs apart), which sorts them ahead of the others.
@@ -36,10 +43,39 @@ METRIC_COLUMNS = ("mean_v", "mean_abs_v", "rho_vk", "area_coverage", "dist", "tt
 #: left out of :data:`LAYOUT`, and its name sorts after the live groups in the Scalars and
 #: Time Series dashboards).
 FINAL_TAG = "~final/"
-#: The Custom Scalars layout: one chart per entry, what the robot does first.
+#: The TensorBoard tags of the loop's keys that are not written as they are (:func:`tag`):
+#: numbered so that the behaviour group sorts as v, ρ(v, k), coverage; ``{robot}``: the kind.
+TAGS = {
+    "behaviour/velocity": "behaviour/1_velocity_{robot}",
+    "behaviour/rho_vk": "behaviour/2_rho_vk",
+    "behaviour/area_coverage": "behaviour/3_area_coverage",
+    "motion/v_trailing_10s": "motion/v_trailing_10s_{robot}",
+    "motion/v_trailing_1min": "motion/v_trailing_1min_{robot}",
+}
+
+
+def tag(key: str, robot: str = "") -> str:
+    """The TensorBoard tag of the loop's ``key`` for a run of robot kind ``robot`` (the HParams
+    ``robot``: ``armband``, ``twowheeled``): ``behaviour/velocity`` -> ``behaviour/1_velocity_armband``
+    (``behaviour/1_velocity`` without a kind); a key not in :data:`TAGS` is its own tag."""
+    name = TAGS.get(key, key)
+    return name.format(robot=robot) if robot else name.replace("_{robot}", "")
+
+
+def layout_for(robot: str = "") -> dict[str, dict[str, list[Any]]]:
+    """The Custom Scalars layout of a run of robot kind ``robot`` (:data:`LAYOUT` with its tags,
+    :func:`tag`). TensorBoard merges the layouts of all runs, chart by chart: runs of two kinds
+    get a velocity chart each, runs of one kind share one."""
+    return {cat: {title.format(robot=robot or "all robots"):
+                  [kind, [tag(k, robot) for k in keys]] for title, (kind, keys) in charts.items()}
+            for cat, charts in LAYOUT.items()}
+
+
+#: The Custom Scalars layout over the loop's keys (:func:`layout_for` gives a run's own): one
+#: chart per entry, what the robot does first.
 LAYOUT: dict[str, dict[str, list[Any]]] = {
     "behaviour and guidance": {
-        "velocity v (m/s): per dump, 10-s and 1-min trailing means":
+        "velocity v (m/s) of {robot}: per dump, 10-s and 1-min trailing means":
             ["Multiline", ["behaviour/velocity", "motion/v_trailing_10s", "motion/v_trailing_1min"]],
         "ρ(v, k) so far (switching k)": ["Multiline", ["behaviour/rho_vk"]],
         "area coverage (% of the arena's boxes)": ["Multiline", ["behaviour/area_coverage"]],
@@ -57,8 +93,8 @@ LAYOUT: dict[str, dict[str, list[Any]]] = {
     },
 }
 
-__all = ["Recorder", "write_json", "write_npz", "HPARAM_COLUMNS", "METRIC_COLUMNS", "FINAL_TAG",
-           "LAYOUT"]
+__all__ = ["Recorder", "write_json", "write_npz", "HPARAM_COLUMNS", "METRIC_COLUMNS", "FINAL_TAG",
+           "LAYOUT", "TAGS", "tag", "layout_for"]
 
 
 def write_json(path: Path, obj: Any) -> None:
@@ -85,15 +121,19 @@ class Recorder:
             step and the wall time axis is left to TensorBoard.
         purge_step: Resuming a run: TensorBoard drops the events of earlier files at steps
             ``>= purge_step`` (written after the checkpoint the run resumes from).
+        robot: The robot kind (the HParams ``robot``: ``armband``, ``twowheeled``), named by the
+            velocity tags (:func:`tag`) and the layout's velocity chart; ``""``: none.
     """
 
     def __init__(self, logdir: str | Path, step_seconds: float,
-                 purge_step: int | None = None) -> None:
+                 purge_step: int | None = None, robot: str = "") -> None:
         from torch.utils.tensorboard import SummaryWriter
 
         self.logdir = Path(logdir)
         self.logdir.mkdir(parents=True, exist_ok=True)
         self.step_seconds = float(step_seconds)
+        self.robot = str(robot)
+        self._tags = {key: tag(key, self.robot) for key in TAGS}
         if purge_step is not None:
             _wait_for_newer_name(self.logdir)
         self._writer = SummaryWriter(log_dir=str(self.logdir), flush_secs=30, purge_step=purge_step)
@@ -103,7 +143,8 @@ class Recorder:
             self.layout()
 
     def record(self, key: str, value: float) -> None:
-        """Add one value of scalar ``key`` (averaged with the others until the next dump)."""
+        """Add one value of scalar ``key`` (averaged with the others until the next dump; written
+        under its tag, :func:`tag`)."""
         value = float(value)
         if key in self._sums:
             self._sums[key] += value
@@ -124,7 +165,7 @@ class Recorder:
         for key, total in self._sums.items():
             mean = total / self._counts[key]
             if math.isfinite(mean):
-                values.append(Summary.Value(tag=key, simple_value=mean))
+                values.append(Summary.Value(tag=self._tags.get(key, key), simple_value=mean))
         if values:
             self._writer._get_file_writer().add_summary(Summary(value=values), step)
         self._sums.clear()
@@ -185,8 +226,8 @@ class Recorder:
         self.figure(key, fig, step)
 
     def layout(self) -> None:
-        """Write the Custom Scalars layout :data:`LAYOUT` (once per event file)."""
-        self._writer.add_custom_scalars(LAYOUT)
+        """Write the run's Custom Scalars layout (:func:`layout_for`; once per event file)."""
+        self._writer.add_custom_scalars(layout_for(self.robot))
 
     def hparams(self, hparams: Mapping[str, Any], metrics: Mapping[str, Any]) -> None:
         """Write the run's HParams session: the hyperparameters against the final metrics.
@@ -197,7 +238,8 @@ class Recorder:
         scalar each under :data:`FINAL_TAG`, where the HParams tab reads them.
 
         Raises:
-            ValueError: A key of ``hparams`` is not one of :data:`HPARAM_COLUMNS`.
+            ValueError: A key of ``hparams`` is not one of :data:`HPARAM_COLUMNS`, or the value
+                of an integer column is not a whole number.
         """
         import time
 
@@ -208,10 +250,10 @@ class Recorder:
         if unknown:
             raise ValueError(f"Invalid hparams keys: {unknown} (allowed: {list(HPARAM_COLUMNS)})")
         experiment = api_pb2.Experiment(
-            hparam_infos=[api_pb2.HParamInfo(name=k, type=api_pb2.DATA_TYPE_STRING if is_str
-                                             else api_pb2.DATA_TYPE_FLOAT64,
+            hparam_infos=[api_pb2.HParamInfo(name=k, type=api_pb2.DATA_TYPE_FLOAT64 if kind is float
+                                             else api_pb2.DATA_TYPE_STRING,
                                              differs=k in HPARAM_FIRST)
-                          for k, is_str in HPARAM_COLUMNS.items()],
+                          for k, kind in HPARAM_COLUMNS.items()],
             metric_infos=[api_pb2.MetricInfo(name=api_pb2.MetricName(tag=FINAL_TAG + k),
                                              display_name=k) for k in METRIC_COLUMNS],
         )
@@ -220,10 +262,15 @@ class Recorder:
         for k, v in hparams.items():
             if v is None:
                 continue
-            if HPARAM_COLUMNS[k]:
-                start.hparams[k].string_value = str(v)
-            else:
+            kind = HPARAM_COLUMNS[k]
+            if kind is float:
                 start.hparams[k].number_value = float(v)
+            elif kind is int:
+                if isinstance(v, bool) or float(v) != int(float(v)):
+                    raise ValueError(f"Invalid hparams {k}={v!r} (allowed: a whole number)")
+                start.hparams[k].string_value = str(int(float(v)))
+            else:
+                start.hparams[k].string_value = str(v)
         self._hp_event(pd.HParamsPluginData(experiment=experiment), metadata.EXPERIMENT_TAG)
         self._hp_event(pd.HParamsPluginData(session_start_info=start), metadata.SESSION_START_INFO_TAG)
         for k in METRIC_COLUMNS:
