@@ -8,6 +8,7 @@ here simulates a robot except the one slow test, which interrupts and resumes a 
 from __future__ import annotations
 
 import json
+import math
 import re
 import signal
 import time
@@ -316,3 +317,37 @@ def test_real_run_interrupted_then_resumed(tmp_path: Path) -> None:
     m = json.loads((d / "metrics.json").read_text())
     assert m["status"] == "completed" and m["sim_seconds"] == pytest.approx(6.0)
     assert "resuming" in GsoRun(out).log_file(task).read_text()
+
+
+@pytest.mark.parametrize("report, figure, expected", [
+    ("fig2", "fig2", [True, True, True, True]),
+    ("fig4_full_unclipped", "fig4", [True, True, False, True]),
+    ("fig5_full", "fig5", [True, True]),
+    ("fig6a_full", "fig6a", [True, False]),
+    ("fig6b_full", "fig6b", [False, True, True]),
+])
+def test_verdicts_on_the_committed_paper_size_summaries(report: str, figure: str,
+                                                        expected: list[bool]) -> None:
+    """The verdict table reads the README's hand-written verdicts off the committed summaries
+    (e.g. Fig. 6a: the start falls with l, but 85 % of l = 13's distance only from l = 11)."""
+    from sims.report import load_summary
+    from sims.reproduce.verdicts import verdict_table, verdicts
+
+    _, rows = load_summary(CONF.parent.parent / "docs" / "reproduction" / report)
+    got = verdicts(figure, rows)
+    assert [ok for _, _, ok in got] == expected, got
+    table = verdict_table(figure, rows)
+    assert table.count("\n") == len(expected) + 1
+    if figure == "fig6a":
+        assert "l = 11" in got[1][1]
+    # without the measure a claim is n/a, never "holds"
+    empty = [{"value": r["value"]} for r in rows]
+    assert all(ok is not True for _, _, ok in verdicts(figure, empty))
+
+
+def test_spearman() -> None:
+    from sims.reproduce.verdicts import spearman
+
+    assert spearman([1, 2, 3, 4], [10, 20, 25, 100]) == pytest.approx(1.0)
+    assert spearman([1, 2, 3, 4], [5, 3, 2, 1]) == pytest.approx(-1.0)
+    assert math.isnan(spearman([1, 2], [1, 2])) and math.isnan(spearman([1, 2, 3], [1, 1, 1]))

@@ -42,6 +42,7 @@ from .plan import (
     task_dir,
 )
 from .schedule import GsoRun, Handle, Progress, pid_alive, run_state, schedule
+from .verdicts import verdict_table
 
 __all__ = ["main", "run_plan", "REPO_DOCS"]
 
@@ -243,6 +244,8 @@ def _report(tasks: list[Task], out: Path, docs: Path, wall: float | None) -> lis
                   f"engine: {eng}; status: "
                   + ", ".join(f"{k} {v}" for k, v in sorted(statuses.items())) + ".",
                   f"Files: {', '.join(Path(f).name for f in res['files'])} in `{dest}`.", "",
+                  "Verdicts (the paper's claims as measures on this table: "
+                  "sims/reproduce/verdicts.py):", "", verdict_table(fig, res["rows"]), "",
                   *summary.splitlines()[1:], ""]
         notes += [f"{fig}: {n}" for n in res["notes"]]
         print(f"gso-reproduce: {fig}: report in {dest}", flush=True)
