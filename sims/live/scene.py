@@ -65,7 +65,8 @@ def link_shapes(description: Any) -> list[Shape]:
     ARMBAND: plate i is link i, a box (length × width × thickness) along the link's x, y, z
     (sims/robots/raster.py draws the same). TWOWHEELED: link 0 the capsule along x, links 1 and 2
     the wheels (cylinders whose axis is the link's y). Any description with a ``shapes`` tuple
-    (fields link, kind, size, pos, quat, rgba): those shapes.
+    (:class:`sims.robots.modelfile.ShapeSpec`: link, kind, size in MuJoCo's halves, pos, quat,
+    rgba; the model-file robots): those shapes.
 
     Raises:
         ValueError: A description of no known kind, or a shape of an unknown kind.
@@ -96,11 +97,20 @@ def link_shapes(description: Any) -> list[Shape]:
         if kind not in KINDS:
             raise ValueError(f"shape kind must be one of {KINDS}, got {kind!r}")
         rgba = tuple(float(c) for c in getattr(s, "rgba", (0.7, 0.7, 0.7, 1.0)))
+        half = [float(v) for v in np.atleast_1d(s.size)]
+        # ShapeSpec sizes are MuJoCo's halves: box/mesh half extents, cylinder/capsule
+        # (radius, half length); a sphere's is its radius.
+        if kind in ("box", "mesh"):
+            size = tuple(2.0 * h for h in half[:3])
+        elif kind in ("cylinder", "capsule"):
+            size = (half[0], 2.0 * half[1])
+        else:
+            size = (half[0],)
         out.append(
             Shape(
                 int(s.link),
                 kind,
-                tuple(float(v) for v in np.atleast_1d(s.size)),
+                size,
                 tuple(float(v) for v in s.pos),  # type: ignore[arg-type]
                 tuple(float(v) for v in s.quat),  # type: ignore[arg-type]
                 rgba,  # type: ignore[arg-type]
