@@ -56,13 +56,13 @@ def mean_speed(robot, m: int, f: float, d: int, t0: float = 20.0, t1: float = 40
 @pytest.mark.parametrize("m", [13, 40])
 def test_model_matches_description(m: int) -> None:
     robot = MujocoArmband(segments=m, batch_size=2)
-    model = robot.backend.model
+    model = robot.backend.model  # one ring; the batch is B data of it
     sv = armband_description(m).servo_spec  # m-scaled servo
-    assert model.nu == 2 * m and model.neq == 2
+    assert model.nu == m and model.neq == 1 and len(robot.backend.datas) == 2
     np.testing.assert_allclose(model.actuator_gainprm[:, 0], sv.kp)
     np.testing.assert_allclose(model.actuator_biasprm[:, 1], -sv.kp)
     np.testing.assert_allclose(model.actuator_biasprm[:, 2], -sv.kp * sv.kd)
-    np.testing.assert_allclose(model.actuator_forcerange, [[-sv.max_torque, sv.max_torque]] * 2 * m)
+    np.testing.assert_allclose(model.actuator_forcerange, [[-sv.max_torque, sv.max_torque]] * m)
     np.testing.assert_allclose(model.jnt_range[1 : m + 1], [[sv.stop_low, sv.stop_high]] * m)
     total = robot.description.plate.mass * m
     assert model.body_subtreemass[1] == pytest.approx(total)

@@ -21,3 +21,4 @@ lane_spacing: 5.0  # Robot spacing on the plane, m.
 lane_offset: 0  # Robot b sits in lane/arena lane_offset + b.
 gui: false  # Open the PyBullet GUI (if a display exists).
 integrator: null  # MuJoCo only: implicit (null), implicitfast, RK4, Euler.
+threads: null  # MuJoCo only: threads stepping the batch's robots (null: one per core of the machine, at most batch_size; 1: the calling thread); results do not depend on it.

@@ -82,6 +82,9 @@ class Armband(BatchedRobot):
         engine: ``"pybullet"`` or ``"mujoco"`` (``pip install gso-torch[mujoco]``).
         integrator: MuJoCo's integrator (``"implicit"`` when None, ``"implicitfast"``, ``"RK4"``,
             ``"Euler"``); PyBullet takes only None.
+        threads: MuJoCo: threads stepping the batch's rings (None: one per core of the machine,
+            at most B; 1: the calling thread); the results do not depend on it. PyBullet steps
+            its one world in the calling thread.
     """
 
     def __init__(
@@ -105,6 +108,7 @@ class Armband(BatchedRobot):
         gui: bool = False,
         engine: str = "pybullet",
         integrator: str | None = None,
+        threads: int | None = None,
     ) -> None:
         m = check_int("segments", segments, *SEGMENTS)
         p_exp = check_float("servo_scaling_exponent", servo_scaling_exponent, 0.0, 4.0)
@@ -141,6 +145,7 @@ class Armband(BatchedRobot):
             min_lane_spacing=2.0,
             gui=gui,
             integrator=integrator,
+            threads=threads,
         )
         self.description: ArmbandDescription = desc
 

@@ -129,12 +129,19 @@ class BatchedRobot:
         gui: bool,
         integrator: str | None,
         arena: ArenaSpec | None = None,
+        threads: int | None = None,
     ) -> None:
         self.batch_size = check_int("batch_size", batch_size, 1, 4096)
         if not isinstance(gui, bool):
             raise ValueError(f"gui must be a bool, got {gui!r}")
         self.lane_offset = check_int("lane_offset", lane_offset, 0, 100000)
         self.lane_spacing = check_float("lane_spacing", lane_spacing, min_lane_spacing, 1e4)
+        if threads is not None:
+            try:
+                threads = check_int("threads", threads, 1, 1024)
+            except ValueError:
+                raise ValueError(f"threads must be null (one per core of the machine) or an integer "
+                                 f"in [1, 1024], got {threads!r}") from None
         cls = backend_class(engine, description)
         self.engine = engine
         self.description = description
@@ -144,7 +151,7 @@ class BatchedRobot:
         self.n_motors: int = description.n_motors
         self._origins = np.array([self._origin(self.lane_offset + b) for b in range(self.batch_size)])
         self.backend: EngineBackend = cls(
-            World(description, self._origins, arena, gui=gui, integrator=integrator)
+            World(description, self._origins, arena, gui=gui, integrator=integrator, threads=threads)
         )
         self.gui = bool(getattr(self.backend, "gui", False))
         self.speed_cap_hits = np.zeros(self.batch_size, dtype=np.int64)

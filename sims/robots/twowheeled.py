@@ -50,6 +50,9 @@ class TwoWheeled(BatchedRobot):
         gui: Open the PyBullet GUI if a display exists.
         engine: ``"pybullet"`` or ``"mujoco"`` (``pip install gso-torch[mujoco]``).
         integrator: MuJoCo's integrator (None: ``"implicit"``); PyBullet takes only None.
+        threads: MuJoCo: threads stepping the batch's robots (None: one per core of the
+            machine, at most B; 1: the calling thread); the results do not depend on it. PyBullet
+            steps its one world in the calling thread.
     """
 
     def __init__(
@@ -74,6 +77,7 @@ class TwoWheeled(BatchedRobot):
         gui: bool = False,
         engine: str = "pybullet",
         integrator: str | None = None,
+        threads: int | None = None,
     ) -> None:
         self.arena: ArenaSpec = arena_spec(arena, arena_size, n_obstacles, obstacle_seed)
         wheel = WheelSpec(
@@ -98,6 +102,7 @@ class TwoWheeled(BatchedRobot):
             gui=gui,
             integrator=integrator,
             arena=self.arena,
+            threads=threads,
         )
         self.description: TwoWheeledDescription = desc
         self._masses = np.array([desc.body_mass, desc.wheel.mass, desc.wheel.mass])

@@ -58,6 +58,9 @@ class World:
         gui: Open the engine's interactive viewer where it has one (and a display exists).
         integrator: The engine's own integrator option (None: the engine's default; an engine
             without a choice rejects any other value).
+        threads: Threads stepping the B robots where the engine can step them apart (MuJoCo;
+            None: one per core of the machine, at most B; 1: the calling thread); an engine with
+            one world steps it in the calling thread whatever the value.
     """
 
     description: Description
@@ -65,6 +68,7 @@ class World:
     arena: Any = None
     gui: bool = False
     integrator: str | None = None
+    threads: int | None = None
 
 
 @dataclass(frozen=True)

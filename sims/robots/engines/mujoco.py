@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from types import ModuleType
 from typing import Any
 
@@ -40,6 +41,7 @@ __all__ = [
     "armband_mjcf",
     "twowheeled_mjcf",
     "arena_xml",
+    "machine_cores",
     "require_mujoco",
     "gl_backend",
 ]
@@ -297,12 +299,37 @@ def twowheeled_mjcf(
 
 
 
-class Backend:
-    """B robots of one description in one MuJoCo model (see :class:`EngineBackend`).
+def machine_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the OS reports one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # pragma: no cover - macOS, Windows
+        return max(1, os.cpu_count() or 1)
 
-    The model is compiled on first use; :meth:`build` restores its initial configuration
-    (``mj_resetData``), which is the state a rebuild would give. Reads index the ``data`` arrays
-    for the whole batch at once.
+
+class Backend:
+    """B robots of one description: one MuJoCo model of ONE robot (with its arena), B ``MjData``
+    (see :class:`EngineBackend`), stepped on ``threads`` threads.
+
+    Why separate data: one model holding B rings made each ring's ``mj_step`` 1.6× dearer than a
+    ring alone (issue 28: every ring's geoms in one broad phase, one constraint system), and data
+    of one model step independently, so a pool of threads can step them at once (``mj_step``
+    releases the GIL). Every data's robot is built at the model's origin; the backend moves its
+    readings to world coordinates by ``origins[b]`` (and the camera target back), so the outputs
+    keep the :class:`EngineBackend` convention (world frame, robot b at ``origins[b]``). A robot's
+    physics is then the same whatever its lane, its batch or the number of threads: robot b of a
+    batch is, bit for bit, the same robot alone in lane b, and the results do not depend on
+    ``threads``.
+
+    Why a thread pool rather than ``mujoco.rollout``: measured here (ARMBAND m = 13, B = 16, 8
+    physics steps a control step, 2 threads) ``rollout`` sets and returns the full state of every
+    data at each call, which costs as much as a plain pool and still leaves the kinematics and the
+    reads to do; the pool steps each data and reads it in the same worker (docs/performance.md,
+    "Every core in one run").
+
+    The model is compiled on first use; :meth:`build` restores each data's initial configuration
+    (``mj_resetData``), which is the state a rebuild would give. After every change of state the
+    robots' readings (joints, link poses and velocities) are gathered into [B, ...] arrays.
     """
 
     def __init__(self, world: World) -> None:
@@ -310,153 +337,182 @@ class Backend:
         integrator = "implicit" if integrator is None else integrator
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+        requested = world.threads  # checked by the robot (sims.robots.base)
         self.mujoco = require_mujoco()
         self.description = description
         self.origins = np.asarray(world.origins, dtype=np.float64)
+        self.batch_size = len(self.origins)
+        self.offsets = self.origins.copy()
+        self.offsets[:, 2] = 0.0  # a robot's height is the model's; its lane or arena is x, y
         self.arena: ArenaSpec | None = world.arena
         self.integrator = integrator
+        #: Threads stepping the batch (1: all in the calling thread).
+        self.threads = min(machine_cores() if requested is None else requested, self.batch_size)
         self.render_backend: str | None = None
         self._model: Any = None
-        self._data: Any = None
+        self._datas: list[Any] = []
+        self._pool: ThreadPoolExecutor | None = None
         self._renderers: dict[tuple[int, int], Any] = {}
-        self._fresh = False
         self._links_now: Links | None = None
-        """:meth:`links` of the current state (None: not read since the state changed)."""
+        """:meth:`links` of the current state (None: not assembled since the state changed)."""
 
     # ------------------------------------------------------------------ model
     def mjcf(self) -> str:
-        """The MJCF text of the whole world (B robots, ground, arena)."""
+        """The MJCF text of one robot (with its arena) at the world origin."""
         d = self.description
         if isinstance(d, ArmbandDescription):
-            return armband_mjcf(d, self.origins, integrator=self.integrator)
+            return armband_mjcf(d, np.zeros((1, 3)), integrator=self.integrator)
         assert self.arena is not None
-        offsets = [(float(o[0]), float(o[1])) for o in self.origins]
-        return twowheeled_mjcf(d, self.arena, offsets, integrator=self.integrator)
+        return twowheeled_mjcf(d, self.arena, [(0.0, 0.0)], integrator=self.integrator)
 
     @property
     def model(self) -> Any:
-        """The compiled ``mujoco.MjModel`` (built on first use)."""
+        """The compiled ``mujoco.MjModel`` of one robot (built on first use)."""
         if self._model is None:
             mj = self.mujoco
             self._model = mj.MjModel.from_xml_string(self.mjcf())
-            self._data = mj.MjData(self._model)
+            self._datas = [mj.MjData(self._model) for _ in range(self.batch_size)]
             self._bind()
         return self._model
 
     @property
-    def data(self) -> Any:
-        """The ``mujoco.MjData`` of the world."""
+    def datas(self) -> list[Any]:
+        """The ``mujoco.MjData`` of each robot, [B]."""
         _ = self.model
-        return self._data
+        return self._datas
+
+    @property
+    def data(self) -> Any:
+        """The ``mujoco.MjData`` of robot 0."""
+        return self.datas[0]
 
     def _bind(self) -> None:
         mj, model = self.mujoco, self._model
-        bsz = len(self.origins)
 
-        def ids(kind: Any, names: list[list[str]]) -> np.ndarray:
-            return np.array([[mj.mj_name2id(model, kind, n) for n in row] for row in names])
+        def ids(kind: Any, names: list[str]) -> np.ndarray:
+            return np.array([mj.mj_name2id(model, kind, n) for n in names])
 
         if isinstance(self.description, ArmbandDescription):
             m = self.description.segments
-            links = [[f"r{b}_p{n}" for n in range(m)] for b in range(bsz)]
-            joints = [[f"r{b}_j{j}" for j in range(m)] for b in range(bsz)]
+            links = [f"r0_p{n}" for n in range(m)]
+            joints = [f"r0_j{j}" for j in range(m)]
         else:
-            links = [[f"r{b}_body", f"r{b}_wheel0", f"r{b}_wheel1"] for b in range(bsz)]
-            joints = [[f"r{b}_w0", f"r{b}_w1"] for b in range(bsz)]
-        self._links = ids(mj.mjtObj.mjOBJ_BODY, links)  # [B, L]
-        jid = ids(mj.mjtObj.mjOBJ_JOINT, joints)
+            links = ["r0_body", "r0_wheel0", "r0_wheel1"]
+            joints = ["r0_w0", "r0_w1"]
+        self._links = ids(mj.mjtObj.mjOBJ_BODY, links)[None]  # [1, L]: the same in every data
+        jid = ids(mj.mjtObj.mjOBJ_JOINT, joints)[None]
         self._qadr = model.jnt_qposadr[jid]
         self._vadr = model.jnt_dofadr[jid]
+        self._flat = self._links[0]
+        self._root = int(model.body_rootid[self._flat[0]])
         # a link's point is its centre of mass; the ring's plate 0 (split in two halves) is read
         # at its root half's frame, the plate's centre
-        self._at_frame = np.zeros(self._links.shape, dtype=bool)
-        if isinstance(self.description, ArmbandDescription):
-            self._at_frame[:, 0] = True
-        self._flat = self._links.reshape(-1)
-        self._frame_rows = np.flatnonzero(self._at_frame.reshape(-1))
-        self._dofs = [self._subtree_dofs(int(r)) for r in self._links[:, 0]]
+        self._frame_rows = np.array([0] if isinstance(self.description, ArmbandDescription) else [],
+                                    dtype=np.intp)
+        bsz, n_links, n_joints = self.batch_size, len(self._flat), jid.shape[1]
+        self._q = np.zeros((bsz, n_joints))
+        self._qd = np.zeros((bsz, n_joints))
+        self._pos = np.zeros((bsz, n_links, 3))
+        self._wxyz = np.zeros((bsz, n_links, 4))
+        self._cvel = np.zeros((bsz, n_links, 6))
+        self._com = np.zeros((bsz, 3))
 
-    def _subtree_dofs(self, root: int) -> np.ndarray:
-        """Indices into qvel of all degrees of freedom of the robot rooted at body ``root``."""
-        model = self._model
-        bodies = np.flatnonzero(model.body_rootid == root)
-        return np.concatenate(
-            [model.body_dofadr[b] + np.arange(model.body_dofnum[b]) for b in bodies if model.body_dofnum[b]]
-        )
+    # ------------------------------------------------------------------ one robot
+    def _gather(self, b: int) -> None:
+        """Copy robot ``b``'s readings (kinematics already computed) into the [B, ...] arrays."""
+        d, flat = self._datas[b], self._flat
+        qa, va = self._qadr[0], self._vadr[0]
+        np.take(d.qpos, qa, out=self._q[b])
+        np.take(d.qvel, va, out=self._qd[b])
+        np.take(d.xipos, flat, axis=0, out=self._pos[b])
+        fr = self._frame_rows
+        if len(fr):
+            self._pos[b, fr] = d.xpos[flat[fr]]
+        np.take(d.xquat, flat, axis=0, out=self._wxyz[b])
+        np.take(d.cvel, flat, axis=0, out=self._cvel[b])
+        self._com[b] = d.subtree_com[self._root]
+
+    def _sync(self, b: int) -> None:
+        """Poses and velocities of robot ``b``'s bodies at its current qpos, qvel (after
+        ``mj_step`` they are those of the state before its last integration): kinematics only,
+        no contacts; then gathered."""
+        mj, m, d = self.mujoco, self._model, self._datas[b]
+        mj.mj_kinematics(m, d)
+        mj.mj_comPos(m, d)
+        mj.mj_comVel(m, d)
+        self._gather(b)
+
+    def _advance(self, lo: int, hi: int, ctrl: np.ndarray | None, n: int) -> None:
+        """Step robots lo … hi − 1 ``n`` physics steps (targets ``ctrl`` [B, J] or None) and read them."""
+        mj, m = self.mujoco, self._model
+        for b in range(lo, hi):
+            d = self._datas[b]
+            if ctrl is not None:
+                d.ctrl[:] = ctrl[b]
+            mj.mj_step(m, d, nstep=n)
+            self._sync(b)
+
+    def _chunks(self) -> list[tuple[int, int]]:
+        """Contiguous, nearly equal ranges of robots, one per thread."""
+        edges = np.linspace(0, self.batch_size, self.threads + 1).round().astype(int)
+        return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
 
     # ------------------------------------------------------------------ act, read
     def build(self) -> None:
-        """mj_resetData, all targets 0 (the ring as built, wheels at rest), mj_forward."""
-        mj = self.mujoco
-        mj.mj_resetData(self.model, self._data)
-        self._data.ctrl[:] = 0.0
-        mj.mj_forward(self._model, self._data)
-        self._fresh = True
+        """mj_resetData, all targets 0 (the robot as built, wheels at rest), mj_forward, per data."""
+        mj, m = self.mujoco, self.model
+        for b, d in enumerate(self._datas):
+            mj.mj_resetData(m, d)
+            d.ctrl[:] = 0.0
+            mj.mj_forward(m, d)
+            self._gather(b)
         self._links_now = None
 
     def step(self, targets: np.ndarray | None, n: int) -> None:
-        """Write the actuator targets once; MuJoCo runs the ``n`` physics steps."""
-        if targets is not None:
-            self.data.ctrl[:] = targets.reshape(-1)
-        self.mujoco.mj_step(self.model, self._data, nstep=n)
-        self._fresh = False
+        """Write each robot's actuator targets; MuJoCo runs the ``n`` physics steps of each data,
+        the data split over the threads (the first range in the calling thread)."""
+        _ = self.model
+        ctrl = None if targets is None else np.asarray(targets, dtype=np.float64).reshape(self.batch_size, -1)
+        chunks = self._chunks()
+        if len(chunks) == 1:
+            self._advance(0, self.batch_size, ctrl, n)
+        else:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(self.threads - 1, thread_name_prefix="gso-mujoco")
+            futures = [self._pool.submit(self._advance, lo, hi, ctrl, n) for lo, hi in chunks[1:]]
+            self._advance(*chunks[0], ctrl, n)
+            for f in futures:
+                f.result()
         self._links_now = None
 
     def apply_external(self, torques: np.ndarray | None) -> None:
         """Hold external world-frame torques [B, L, 3] on the links (None: none) until changed
         (``xfrc_applied``, which MuJoCo keeps across steps; :meth:`build` clears it)."""
-        xfrc = self.data.xfrc_applied
-        xfrc[self._flat, 3:6] = 0.0 if torques is None else np.asarray(torques).reshape(-1, 3)
-
-    def _sync(self) -> None:
-        """Poses and velocities of the bodies at the current qpos, qvel (after ``mj_step`` they
-        are those of the state before its last integration): kinematics only, no contacts."""
-        if not self._fresh:
-            mj, m, d = self.mujoco, self._model, self._data
-            mj.mj_kinematics(m, d)
-            mj.mj_comPos(m, d)
-            mj.mj_comVel(m, d)
-            self._fresh = True
+        tq = None if torques is None else np.asarray(torques, dtype=np.float64)
+        for b, d in enumerate(self.datas):
+            d.xfrc_applied[self._flat, 3:6] = 0.0 if tq is None else tq[b]
 
     def joints(self) -> tuple[np.ndarray, np.ndarray]:
         """qpos and qvel of the actuated joints, [B, J]."""
-        d = self.data
-        return d.qpos[self._qadr], d.qvel[self._vadr]
-
-    def _points(self) -> tuple[np.ndarray, np.ndarray]:
-        d = self.data
-        self._sync()
-        flat = self._flat
-        pts = d.xipos[flat]
-        pts[self._frame_rows] = d.xpos[flat[self._frame_rows]]
-        return flat, pts
-
-    def _velocities(self, flat: np.ndarray, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """World linear velocity at ``pts`` and angular velocity of bodies ``flat``."""
-        m, d = self._model, self._data
-        cvel = d.cvel[flat]
-        r = pts - d.subtree_com[m.body_rootid[flat]]
-        w = cvel[:, :3]
-        lin = cvel[:, 3:].copy()  # v(p) = v(ref) + ω × (p − ref), np.cross is slow on small arrays
-        lin[:, 0] += w[:, 1] * r[:, 2] - w[:, 2] * r[:, 1]
-        lin[:, 1] += w[:, 2] * r[:, 0] - w[:, 0] * r[:, 2]
-        lin[:, 2] += w[:, 0] * r[:, 1] - w[:, 1] * r[:, 0]
-        return lin, w
+        _ = self.model
+        return self._q.copy(), self._qd.copy()
 
     def links(self) -> Links:
-        """Positions, orientations and velocities of the links, read for all B at once (once per
-        state: the arrays are shared by every read until the state changes; do not modify them)."""
+        """Positions, orientations and velocities of the links in world coordinates, assembled for
+        all B at once (once per state: the arrays are shared by every read until the state
+        changes; do not modify them)."""
         if self._links_now is not None:
             return self._links_now
-        d = self.data
-        shape = self._links.shape
-        flat, pts = self._points()
-        lin, ang = self._velocities(flat, pts)
-        quat = d.xquat[flat][:, [1, 2, 3, 0]]  # (w, x, y, z) -> (x, y, z, w)
-        self._links_now = Links(
-            pts.reshape(*shape, 3), quat.reshape(*shape, 4), lin.reshape(*shape, 3),
-            ang.reshape(*shape, 3),
-        )
+        _ = self.model
+        pts, cvel = self._pos, self._cvel
+        r = pts - self._com[:, None, :]
+        w = cvel[..., :3].copy()
+        lin = cvel[..., 3:].copy()  # v(p) = v(ref) + ω × (p − ref), np.cross is slow on small arrays
+        lin[..., 0] += w[..., 1] * r[..., 2] - w[..., 2] * r[..., 1]
+        lin[..., 1] += w[..., 2] * r[..., 0] - w[..., 0] * r[..., 2]
+        lin[..., 2] += w[..., 0] * r[..., 1] - w[..., 1] * r[..., 0]
+        quat = self._wxyz[..., [1, 2, 3, 0]]  # (w, x, y, z) -> (x, y, z, w)
+        self._links_now = Links(pts + self.offsets[:, None, :], quat, lin, w)
         return self._links_now
 
     def link_velocities(self) -> np.ndarray:
@@ -464,32 +520,43 @@ class Backend:
         return self.links().lin
 
     def scale_velocities(self, b: int, factor: float) -> None:
-        """Scale robot ``b``'s free joint and hinge velocities (then mj_forward)."""
-        self.data.qvel[self._dofs[b]] *= factor
-        self._fresh = False
+        """Scale robot ``b``'s free joint and hinge velocities (every dof of its data), re-read it."""
+        self.datas[b].qvel[:] *= factor
+        self._sync(b)
         self._links_now = None
 
     # ------------------------------------------------------------------ snapshot, view, close
     def save(self) -> np.ndarray:
-        """The full integration state (``mj_getState``)."""
+        """The full integration state of each data (``mj_getState``), [B, size]."""
         mj = self.mujoco
         spec = mj.mjtState.mjSTATE_INTEGRATION
-        buf = np.empty(mj.mj_stateSize(self.model, spec))
-        mj.mj_getState(self._model, self._data, buf, spec)
+        buf = np.empty((self.batch_size, mj.mj_stateSize(self.model, spec)))
+        for b, d in enumerate(self._datas):
+            mj.mj_getState(self._model, d, buf[b], spec)
         return buf
 
     def restore(self, snapshot: Any) -> None:
-        """``mj_setState`` + ``mj_forward``."""
+        """``mj_setState`` + ``mj_forward`` of each data."""
         mj = self.mujoco
-        mj.mj_setState(self.model, self._data, snapshot, mj.mjtState.mjSTATE_INTEGRATION)
-        mj.mj_forward(self._model, self._data)
-        self._fresh = True
+        snap = np.asarray(snapshot, dtype=np.float64).reshape(self.batch_size, -1)
+        m = self.model
+        for b, d in enumerate(self._datas):
+            mj.mj_setState(m, d, snap[b], mj.mjtState.mjSTATE_INTEGRATION)
+            mj.mj_forward(m, d)
+            self._gather(b)
         self._links_now = None
+
+    def _robot_at(self, target: np.ndarray) -> int:
+        """The robot whose centre of mass is nearest world ``target`` (the robot's renders look
+        at its own centre of mass, so this is the robot asked for)."""
+        com = self.links().pos.mean(axis=1)
+        return int(np.argmin(np.einsum("bk,bk->b", com - target, com - target)))
 
     def render(
         self, target: np.ndarray, distance: float, width: int, height: int, yaw: float, pitch: float
     ) -> np.ndarray | None:
-        """``mujoco.Renderer`` (offscreen) frame, or None where no OpenGL context can be made."""
+        """``mujoco.Renderer`` (offscreen) frame of the robot at ``target`` (its data alone), or
+        None where no OpenGL context can be made."""
         if self.render_backend == "raster" or gl_backend() == "none":
             self.render_backend = "raster"
             return None
@@ -498,13 +565,14 @@ class Backend:
             key = (int(width), int(height))
             if key not in self._renderers:
                 self._renderers[key] = mj.Renderer(self.model, height=key[1], width=key[0])
+            target = np.asarray(target, dtype=np.float64)
+            b = self._robot_at(target)
             cam = mj.MjvCamera()
-            cam.lookat[:] = target
+            cam.lookat[:] = target - self.offsets[b]
             cam.distance = distance
             cam.azimuth, cam.elevation = yaw + 90.0, pitch  # PyBullet's yaw 0 looks along +y
             renderer = self._renderers[key]
-            self._sync()
-            renderer.update_scene(self._data, camera=cam)
+            renderer.update_scene(self._datas[b], camera=cam)
             frame = np.asarray(renderer.render(), dtype=np.uint8).copy()
         except Exception:  # noqa: BLE001 - any GL failure: the robot draws the poses instead
             self.render_backend = "raster"
@@ -516,7 +584,10 @@ class Backend:
         """No interactive viewer: nothing to do."""
 
     def close(self) -> None:
-        """Drop renderers, model and data (idempotent)."""
+        """Stop the threads, drop renderers, model and data (idempotent)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
         for r in self._renderers.values():
             try:
                 r.close()
@@ -524,5 +595,5 @@ class Backend:
                 pass
         self._renderers = {}
         self._model = None
-        self._data = None
+        self._datas = []
         self._links_now = None
