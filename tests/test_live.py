@@ -15,6 +15,7 @@ import urllib.request
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 pytest.importorskip("viser", reason="the live page needs viser (pip install -e '.[test]')")
@@ -154,3 +155,36 @@ def test_live_false_imports_nothing_of_sims_live() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO,
                          check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_an_api_event_lands_in_events_jsonl_and_replay_reruns_the_run_bit_for_bit(
+        tmp_path: Path) -> None:
+    from _live_run import LiveRun, compose_run, events, series
+
+    cfg = compose_run("duration=2.5", "seed=3")
+    steered = LiveRun(cfg, tmp_path / "steered").start()
+    steered.event("run.speed", "realtime")  # slow enough to steer it by hand, as a user would
+    steered.wait_step(60)
+    steered.event("guidance.gamma", 0.01)
+    steered.wait_step(120)
+    steered.event("teacher.k", -1)
+    steered.event("run.speed", "fast")
+    steered.join()
+    ev = events(tmp_path / "steered")
+    by_key = {e["key"]: e for e in ev}
+    assert set(by_key) == {"run.speed", "guidance.gamma", "teacher.k"}
+    n = by_key["guidance.gamma"]["step"]
+    assert 60 <= n < by_key["teacher.k"]["step"] < 250
+    g = steered.log.gammas
+    assert set(g[:n]) == {0.0} and set(g[n:]) == {0.01}  # from that control step on
+
+    replayed = LiveRun(cfg, tmp_path / "replayed", live=False, replay=tmp_path / "steered").start()
+    replayed.join()
+    assert replayed.log.gammas == g
+    a, b = series(tmp_path / "steered"), series(tmp_path / "replayed")
+    assert a.keys() == b.keys() and "v" in a
+    for key in a:
+        assert np.array_equal(a[key], b[key]), key  # bit for bit
+    plain = LiveRun(cfg, tmp_path / "plain", live=False).start()
+    plain.join()
+    assert not np.array_equal(series(tmp_path / "plain")["k"], a["k"])  # the events mattered
