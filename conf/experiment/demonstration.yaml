@@ -10,8 +10,7 @@ defaults:
 experiment_name: demonstration
 duration: 180.0
 seed: 1
-robot:
-  segments: 13
+# robot: the ARMBAND's default (13 plates); robot=model robot.file=... pushes a model-file robot
 guidance:
   gamma: 0.005
 demonstration:

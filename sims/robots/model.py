@@ -178,6 +178,20 @@ class ModelRobot(BatchedRobot):
         poses = np.concatenate([links.pos, links.quat], axis=2)
         return RobotState(com, vel, v, wz, heading, poses, np.zeros(self.batch_size))
 
+    def set_joint_angles(self, q: np.ndarray) -> None:
+        """Put the motor joints of all B robots at angles ``q`` [B, m] (rad; m for a slide), e.g. to
+        check the wiring; the next :meth:`step` simulates on from there.
+
+        Raises:
+            ValueError: If ``q`` has the wrong shape or is not finite.
+        """
+        arr = np.asarray(q, dtype=np.float64)
+        if arr.ndim == 1 and self.batch_size == 1:
+            arr = arr[None]
+        if arr.shape != (self.batch_size, self.n_motors) or not np.isfinite(arr).all():
+            raise ValueError(f"q must be finite, shape [{self.batch_size}, {self.n_motors}], got {list(arr.shape)}")
+        self.backend.set_joints(arr)  # type: ignore[attr-defined]
+
     @property
     def motor_kinds(self) -> tuple[str, ...]:
         """``"servo"`` or ``"wheel"`` of each motor."""

@@ -19,8 +19,9 @@ What the wiring makes of a model:
   ``max_torque = kp (hi − lo)/2 + g M r``, with ω_s = 2π · :data:`SERVO_HZ`, ζ = :data:`SERVO_DAMPING`,
   I the effective inertia of the joint (its subtree's inertia I_c about the axis, combined with the
   rest of a floating robot's, I_c I_p / (I_c + I_p)), M the subtree's mass and r its centre of
-  mass's distance from the axis (a slide: masses for inertias, r = 0). A model's own ``position``
-  actuators drive their joints as the model declares them. Wheels: ``ω* = max_speed · y``,
+  mass's distance from the axis (a slide: masses for inertias, r = 0); where the model's own motor
+  actuator bounds its force (force range, or gear × control range), max_torque is at most that.
+  A model's own ``position`` actuators drive their joints as the model declares them. Wheels: ``ω* = max_speed · y``,
   ``|τ| ≤ g M_robot ρ / n_wheels`` (ρ the wheel's radius).
 - **Sensors**: each motor joint's angle mapped to [−1, 1] over its range (a wheel: its speed /
   max_speed), clipped; ``sensors="angles+velocities"`` adds every motor joint's speed / max_speed.
@@ -153,6 +154,8 @@ class ModelDescription:
         root_free: The root can move freely (a free joint, declared or added to a URDF).
         lift: Height the root is raised at the start so that the lowest geom clears the ground, m.
         extent: Largest horizontal distance of the robot's geoms from the root at the start, m.
+        start_com: The robot's centre of mass (x, y) at the start in the model's own coordinates,
+            m: the backends place each robot so that it sits on its frame's origin.
         own_ground: The file has a ground plane of its own (else the backends add one).
         sensors: One of :data:`SENSOR_MODES`.
         max_speed: Wheel speed at |y| = 1 and the speed sensors' scale, rad/s.
@@ -172,6 +175,7 @@ class ModelDescription:
     lift: float
     extent: float
     own_ground: bool
+    start_com: tuple[float, float] = (0.0, 0.0)
     sensors: str = "angles"
     max_speed: float = 10.0
     shapes: tuple[ShapeSpec, ...] = ()
@@ -303,20 +307,22 @@ def _name(mj: Any, model: Any, kind: Any, i: int, fallback: str) -> str:
     return mj.mj_id2name(model, kind, i) or f"{fallback}{i}"
 
 
-def _actuated(mj: Any, model: Any, path: Path) -> dict[int, tuple[str, bool]]:
-    """Joint id -> (actuator name, is a position actuator) of the model's actuators.
+def _actuated(mj: Any, model: Any, path: Path) -> dict[int, tuple[str, bool, float]]:
+    """Joint id -> (actuator name, is a position actuator, its largest force: the force range,
+    else gear × control range, else inf) of the model's actuators.
 
     Raises:
         ValueError: For an actuator the wiring cannot drive (one line).
     """
-    out: dict[int, tuple[str, bool]] = {}
+    out: dict[int, tuple[str, bool, float]] = {}
     allowed = ("allowed: motor, position or velocity actuators (gear 1 for position) on hinge or "
                "slide joints")
     for a in range(model.nu):
         name = _name(mj, model, mj.mjtObj.mjOBJ_ACTUATOR, a, "actuator")
         where = f"robot.file={str(path)!r}: actuator {name!r}"
         if model.actuator_trntype[a] != mj.mjtTrn.mjTRN_JOINT:
-            raise ValueError(f"{where} drives a {mj.mjtTrn(model.actuator_trntype[a]).name[7:].lower()}, "
+            kind = mj.mjtTrn(model.actuator_trntype[a]).name.split("_", 1)[1].lower()
+            raise ValueError(f"{where} drives a {kind}, "
                              f"which the wiring cannot drive; {allowed}")
         j = int(model.actuator_trnid[a, 0])
         if _JOINT_NAMES[int(model.jnt_type[j])] not in ("hinge", "slide"):
@@ -335,7 +341,12 @@ def _actuated(mj: Any, model: Any, path: Path) -> dict[int, tuple[str, bool]]:
         if j in out:
             raise ValueError(f"{where} drives joint {_name(mj, model, mj.mjtObj.mjOBJ_JOINT, j, 'joint')!r}, "
                              f"which actuator {out[j][0]!r} drives already; allowed: one actuator per joint")
-        out[j] = (name, position)
+        bound = math.inf
+        if model.actuator_forcelimited[a]:
+            bound = float(np.abs(model.actuator_forcerange[a]).max())
+        elif model.actuator_ctrllimited[a]:
+            bound = abs(float(model.actuator_gear[a, 0])) * float(np.abs(model.actuator_ctrlrange[a]).max())
+        out[j] = (name, position, bound)
     return out
 
 
@@ -490,7 +501,7 @@ def read_model(
             passive.append(name)
             continue
         limited = bool(model.jnt_limited[j])
-        own = actuated.get(j, (None, False))
+        own = actuated.get(j, (None, False, math.inf))
         lo, hi = (float(x) for x in model.jnt_range[j])
         if limited and not hi > lo:
             limited = False
@@ -507,7 +518,7 @@ def read_model(
             else:
                 kp = kp if servo_kp is None else float(servo_kp)
                 kd = kd if servo_kd is None else float(servo_kd)
-                tau = tau if max_torque is None else float(max_torque)
+                tau = min(tau, own[2]) if max_torque is None else float(max_torque)
             motors.append(MotorSpec(name, "servo", lo, hi, own[0] if own[1] else None, kp, kd, tau, inertia))
         else:
             motors.append(MotorSpec(name, "wheel", -max_speed, max_speed, None, 0.0, 0.0, 0.0, 0.0))
@@ -535,6 +546,7 @@ def read_model(
                           gravity=float(-model.opt.gravity[2]) if model.opt.gravity[2] < 0 else _GRAVITY,
                           ground_friction=1.0, speed_cap=physics.speed_cap)
     links = [int(b) for b in robot]
+    com = (model.body_mass[robot][:, None] * data.xipos[robot]).sum(axis=0) / float(model.body_mass[robot].sum())
     return ModelDescription(
         file=str(path),
         format=fmt,
@@ -546,6 +558,7 @@ def read_model(
         root_free=floating,
         lift=lift,
         extent=max(extent, 0.1),
+        start_com=(float(com[0]), float(com[1])),
         own_ground=own_ground,
         sensors=sensors,
         max_speed=float(max_speed),

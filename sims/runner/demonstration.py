@@ -170,8 +170,10 @@ def run_demonstration(cfg: DictConfig, run_dir: str | Path) -> dict[str, Any]:
     run_dir.mkdir(parents=True, exist_ok=True)
     robot, agent, _ = build(cfg)
     try:
-        if not isinstance(robot, BatchedRobot) or not hasattr(robot.description, "segments"):
-            raise ValueError("experiment=demonstration needs robot=armband (a ring to roll)")
+        if not isinstance(robot, BatchedRobot) or not (hasattr(robot.description, "segments")
+                                                       or hasattr(robot.description, "motors")):
+            raise ValueError("experiment=demonstration needs robot=armband (a ring to roll) or "
+                             "robot=model (a model-file robot to push)")
         demo = demonstrate(robot, direction=int(d.direction), duration=float(d.duration),
                            torque=float(d.torque), servos=str(d.servos), seed=int(cfg.seed))
         dt = float(robot.control_dt)

@@ -5,7 +5,7 @@ The copies never meet (no contact between them can exist), robot b of a batch is
 computation as that robot alone (bit for bit), and a model needs no renaming; the price is B
 ``mj_step`` calls per control step instead of one, which for the small robots this is for costs
 little. Each robot moves at the model's own origin; :meth:`Backend.links` reports its world pose
-shifted by its lane origin ``origins[b]`` (and :meth:`Backend.render` draws robot b in its own data).
+shifted so that its start centre of mass sits on its lane origin ``origins[b]`` (and :meth:`Backend.render` draws robot b in its own data).
 
 The model is the file with the wiring's edits (:func:`sims.robots.modelfile.load_spec`: a free
 joint on a URDF root, the start lift, a ground plane where the file has none, robot geoms colliding
@@ -78,6 +78,8 @@ class Backend:
         self.mujoco = require_mujoco()
         self.description = d
         self.origins = np.asarray(world.origins, dtype=np.float64)
+        # world = model coordinates + shift: each robot's start centre of mass on its origin
+        self._shift = self.origins - np.array([*d.start_com, 0.0])
         self.integrator = integrator
         self.render_backend: str | None = None
         self.gui = False
@@ -138,6 +140,14 @@ class Backend:
         qd = np.stack([data.qvel[self._vadr] for data in self._datas])
         return q, qd
 
+    def set_joints(self, q: np.ndarray) -> None:
+        """Put the motor joints at angles ``q`` [B, J] (velocities kept), then mj_forward."""
+        mj, m = self.mujoco, self.model
+        for b, data in enumerate(self._datas):
+            data.qpos[self._qadr] = q[b]
+            mj.mj_forward(m, data)
+        self._links_now = None
+
     def links(self) -> Links:
         """Centres of mass (shifted by the lane origin), body orientations and velocities."""
         if self._links_now is not None:
@@ -152,7 +162,7 @@ class Backend:
             cvel = data.cvel[self._bodies]
             w = cvel[:, :3]
             r = pts - data.subtree_com[self._root_of]
-            pos.append(pts + self.origins[b])
+            pos.append(pts + self._shift[b])
             quat.append(data.xquat[self._bodies][:, [1, 2, 3, 0]])
             lin.append(cvel[:, 3:] + np.cross(w, r))
             ang.append(w.copy())
@@ -203,7 +213,7 @@ class Backend:
             if key not in self._renderers:
                 self._renderers[key] = mj.Renderer(m, height=key[1], width=key[0])
             cam = mj.MjvCamera()
-            cam.lookat[:] = np.asarray(target) - self.origins[b]
+            cam.lookat[:] = np.asarray(target) - self._shift[b]
             cam.distance = distance
             cam.azimuth, cam.elevation = yaw + 90.0, pitch
             renderer = self._renderers[key]
