@@ -8,6 +8,7 @@ from typing import Any
 
 from .armband import Armband
 from .base import CONTROL_DT, BatchedRobot, RobotState
+from .catalogue import Hexapod, HexapodSpec, Snake, SnakeSpec
 from .description import (
     FORWARD_WAVE_D,
     ROLL_SIGN,
@@ -31,6 +32,10 @@ __all__ = [
     "Armband",
     "TwoWheeled",
     "ModelRobot",
+    "Snake",
+    "Hexapod",
+    "SnakeSpec",
+    "HexapodSpec",
     "ModelDescription",
     "MotorSpec",
     "ShapeSpec",
@@ -56,7 +61,8 @@ __all__ = [
 ]
 
 #: The robot kinds and their classes.
-KINDS: dict[str, type[BatchedRobot]] = {"armband": Armband, "twowheeled": TwoWheeled, "model": ModelRobot}
+KINDS: dict[str, type[BatchedRobot]] = {"armband": Armband, "twowheeled": TwoWheeled, "model": ModelRobot,
+                                      "snake": Snake, "hexapod": Hexapod}
 
 
 def make_robot(kind: str, engine: str = "pybullet", **kwargs: Any) -> BatchedRobot:

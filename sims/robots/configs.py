@@ -19,10 +19,11 @@ import typing
 from typing import Any
 
 from .armband import Armband
+from .catalogue import Hexapod, Snake
 from .model import ModelRobot
 from .twowheeled import TwoWheeled
 
-__all__ = ["ArmbandConfig", "TwoWheeledConfig", "ModelConfig", "schema_of", "register"]
+__all__ = ["ArmbandConfig", "TwoWheeledConfig", "ModelConfig", "SnakeConfig", "HexapodConfig", "schema_of", "register"]
 
 #: The value types a structured config can hold; an argument of another type is typed ``Any``.
 _PLAIN = (int, float, bool, str)
@@ -66,6 +67,8 @@ def schema_of(cls: type, target: str) -> type:
 ArmbandConfig = schema_of(Armband, "sims.robots.Armband")
 TwoWheeledConfig = schema_of(TwoWheeled, "sims.robots.TwoWheeled")
 ModelConfig = schema_of(ModelRobot, "sims.robots.ModelRobot")
+SnakeConfig = schema_of(Snake, "sims.robots.catalogue.Snake")
+HexapodConfig = schema_of(Hexapod, "sims.robots.catalogue.Hexapod")
 
 
 def register() -> None:
@@ -78,6 +81,8 @@ def register() -> None:
     cs.store(group="schema/robot", name="armband", node=ArmbandConfig)
     cs.store(group="schema/robot", name="twowheeled", node=TwoWheeledConfig)
     cs.store(group="schema/robot", name="model", node=ModelConfig)
+    cs.store(group="schema/robot", name="snake", node=SnakeConfig)
+    cs.store(group="schema/robot", name="hexapod", node=HexapodConfig)
 
 
 register()

@@ -452,7 +452,8 @@ def _schema_of(node: DictConfig) -> type | None:
     if t is not None and dataclasses.is_dataclass(t):
         return t
     target = node.get("_target_") if "_target_" in node else None
-    for schema in (robot_configs.ArmbandConfig, robot_configs.TwoWheeledConfig, robot_configs.ModelConfig):
+    for schema in (robot_configs.ArmbandConfig, robot_configs.TwoWheeledConfig, robot_configs.ModelConfig,
+                   robot_configs.SnakeConfig, robot_configs.HexapodConfig):
         if target == getattr(schema, "_target_", None):
             return schema
     return None
@@ -632,6 +633,11 @@ def _robot_size(robot: Any) -> int | None:
         return 2
     if _schema_of(robot) is robot_configs.ModelConfig:
         return _model_description(robot).n_motors
+    if _schema_of(robot) is robot_configs.HexapodConfig:
+        return 18
+    if _schema_of(robot) is robot_configs.SnakeConfig:  # a chain of segments has segments - 1 hinges
+        segments = robot.get("segments")
+        return int(segments) - 1 if _integer(segments) else None
     segments = robot.get("segments")
     return int(segments) if _integer(segments) else None
 
