@@ -353,7 +353,7 @@ def test_ray_sweep_log_is_plain_and_ends_with_the_summary(tmp_path: Path) -> Non
     job's lines (none folded into "[repeated 2x]"), and the sweep's lines last."""
     sweep = tmp_path / "sweep"
     r = cli("-m", "experiment=fig4_quick", "duration=0.3", "progress=false", "figure_every=0",
-            "seed=1,2", "hydra/launcher=ray_local", f"hydra.sweep.dir={sweep}",
+            "guidance.gamma=0.01", "seed=1,2", "hydra/launcher=ray_local", f"hydra.sweep.dir={sweep}",
             "hydra.launcher.ray.init.num_cpus=2", "+hydra.launcher.ray.init.include_dashboard=false",
             cwd=tmp_path, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
@@ -363,4 +363,4 @@ def test_ray_sweep_log_is_plain_and_ends_with_the_summary(tmp_path: Path) -> Non
     assert out.strip().splitlines()[-2:] == [f"Open TensorBoard: tensorboard --logdir {sweep}",
                                              f"Sweep done. Report: gso-report {sweep}"]
     assert {p.name for p in sweep.iterdir() if p.is_dir()} == {
-        "seed=1,duration=0.3,figure_every=0", "seed=2,duration=0.3,figure_every=0"}
+        "seed=1,gamma=0.01,duration=0.3,figure_every=0", "seed=2,gamma=0.01,duration=0.3,figure_every=0"}
