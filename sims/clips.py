@@ -11,7 +11,9 @@ The run records link poses every few control steps; :func:`sims.render.render_po
 from __future__ import annotations
 
 import argparse
+from collections import deque
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -19,6 +21,7 @@ from hydra import compose, initialize_config_dir
 
 from .render import render_poses
 from .runner import config as _config  # noqa: F401  (registers the schemas)
+from .runner.callbacks import RunCallback, RunView
 from .runner.cli import build, config_dir
 
 CLIPS = {
@@ -48,6 +51,54 @@ def record(overrides: list[str], seconds: float, window: tuple[float, float], ev
     desc = robot.description
     robot.close()
     return desc, np.array(poses), np.array(vs)
+
+
+class ClipCallback(RunCallback):
+    """A run callback that keeps the last ``keep_s`` simulated seconds of link poses (a frame
+    every ``every_s``) and, on each applied ``clip.now`` event (:mod:`sims.runner.events`),
+    writes a GIF of its last seconds into each robot's run dir: ``clip_t<seconds>s.gif``.
+
+    ``gso-run ... live=true`` adds it. The run waits while the GIF is drawn (a few seconds for
+    a clip of 30 s at the default 10 frames per second and 240 x 180 pixels).
+    """
+
+    def __init__(self, robot: Any, *, keep_s: float = 60.0, every_s: float = 0.1,
+                 width: int = 240, height: int = 180) -> None:
+        self.description = robot.description
+        self.every = max(1, int(round(every_s / float(robot.control_dt))))
+        self.fps = 1.0 / (self.every * float(robot.control_dt))
+        self.frames: deque[np.ndarray] = deque(maxlen=max(1, int(keep_s * self.fps)))
+        self.size = (width, height)
+        self.seen = 0
+        self.written: list[Path] = []
+
+    def on_start(self, run: RunView) -> None:
+        self.seen = len(run.controls)  # a resume's earlier clips are not drawn again
+
+    def on_step(self, run: RunView) -> None:
+        if run.step % self.every:
+            return
+        st = run.state
+        if st is not None:
+            self.frames.append(np.array(st.link_poses, copy=True))
+        if len(run.controls) > self.seen:
+            events = run.controls.events_since(self.seen)
+            self.seen += len(events)
+            for e in events:
+                if e["key"] == "clip.now" and self.frames:
+                    self.write(run, float(e["value"]))
+
+    def write(self, run: RunView, seconds: float) -> list[Path]:
+        """The last ``seconds`` of frames as one GIF per robot; returns the paths."""
+        n = max(1, min(len(self.frames), int(round(seconds * self.fps))))
+        poses = np.stack(list(self.frames)[-n:])  # [T, B, L, 7]
+        out = []
+        for b, d in enumerate(run.run_dirs):
+            path = Path(d) / f"clip_t{run.t:.1f}s.gif"
+            out.append(render_poses(self.description, poses[:, b], path, fps=self.fps,
+                                    width=self.size[0], height=self.size[1]))
+        self.written += out
+        return out
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -381,7 +381,9 @@ def finished_status(run_dir: Path) -> str | None:
     return status
 
 
-_IGNORED = {"resume", "progress", "hydra"}
+#: Keys a resume may change: how the run is watched, not what it does (``live.*``: a run steered
+#: from the page resumes without one; its events are in events.jsonl).
+_IGNORED = {"resume", "progress", "hydra", "live"}
 
 
 def config_differences(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:

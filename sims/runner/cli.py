@@ -27,6 +27,7 @@ import os
 import shutil
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -42,8 +43,10 @@ from sims.plots import plot_run
 
 from . import checkpoint as _ck
 from . import config as _config  # registers schemas and resolvers
+from . import events as _events
 from . import preflight as _preflight
 from .assemble import build, container, run_configs, run_spec
+from .callbacks import RunCallback
 from .demonstration import run_demonstration
 from .loop import simulate
 
@@ -118,7 +121,8 @@ def _one_torch_thread() -> None:
         torch.set_num_threads(1)
 
 
-def run(cfg: DictConfig, run_dir: str | Path, sweep_job: bool = False) -> dict[str, Any]:
+def run(cfg: DictConfig, run_dir: str | Path, sweep_job: bool = False,
+        callbacks: Sequence[RunCallback] = ()) -> dict[str, Any]:
     """Run the experiment described by ``cfg`` and write everything into ``run_dir``.
 
     With ``batch_size`` B > 1 robot b's outputs go into ``run_dir/b<b>/`` (config.yaml,
@@ -129,6 +133,8 @@ def run(cfg: DictConfig, run_dir: str | Path, sweep_job: bool = False) -> dict[s
         run_dir: Output directory (Hydra's run or job directory).
         sweep_job: A job of a multirun: the TensorBoard command is left to the sweep's end
             (:class:`ReportHint`, over the whole sweep dir).
+        callbacks: Run callbacks for the loop (:mod:`sims.runner.callbacks`), after the live
+            page's (``live.enabled``).
 
     Returns:
         The metrics of robot 0.
@@ -149,6 +155,7 @@ def run(cfg: DictConfig, run_dir: str | Path, sweep_job: bool = False) -> dict[s
         if _ck.checkpoint_files(run_dir):
             resume = _load_resume(cfg, run_dir)
     _ck.check_output_dir(run_dir, float(cfg.faults.min_free_mb))
+    replayed = _events.replay_events(Path(cfg.replay), container(cfg)) if cfg.get("replay") else []
     run_cfgs = run_configs(cfg, B)
     robot, agent, teacher = build(cfg)
     _note_idle_teacher(cfg, agent, teacher)
@@ -157,6 +164,11 @@ def run(cfg: DictConfig, run_dir: str | Path, sweep_job: bool = False) -> dict[s
         if resume is None:
             (d / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(c)))
     spec = run_spec(cfg, run_cfgs, run_dirs, checkpoint_dir=run_dir)
+    spec.replay = replayed
+    controls = _events.RunControls(B, has_teacher=teacher is not None,
+                                   has_k=teacher is not None and teacher.k_at(0) is not None)
+    if cfg.get("live") is not None and cfg.live.enabled:
+        callbacks = [*_live_callbacks(cfg, controls, run_dirs, robot), *callbacks]
     if resume is not None:
         log.info("resuming %s from step %d (t=%.2fs) of %s", run_dir, resume["step"],
                  resume["sim_seconds"], _ck.resume_note(resume))
@@ -165,7 +177,7 @@ def run(cfg: DictConfig, run_dir: str | Path, sweep_job: bool = False) -> dict[s
               f"(replaying {resume['step']} recorded motor steps first)")
     log.info("run dir %s: %d robot(s), %.0f simulated s", run_dir, B, spec.duration)
     try:
-        simulate(robot, agent, teacher, spec, resume=resume)
+        simulate(robot, agent, teacher, spec, resume=resume, callbacks=callbacks, controls=controls)
     finally:
         robot.close()
     m0 = json.loads((run_dirs[0] / "metrics.json").read_text())
@@ -178,6 +190,22 @@ def run(cfg: DictConfig, run_dir: str | Path, sweep_job: bool = False) -> dict[s
         print(f"Open TensorBoard: tensorboard --logdir {run_dir}")
     print(final_line(m0, B))
     return m0
+
+
+def _live_callbacks(cfg: DictConfig, controls: _events.RunControls, run_dirs: list[Path],
+                    robot: Any) -> list[RunCallback]:
+    """``live.enabled``: the page's callback (``sims.live.make_live_callback``) and the clip
+    callback (``sims.clips.ClipCallback``, for ``clip.now``).
+
+    Both modules sit above the runner (they import its callbacks and events), so they are
+    imported here by name when asked for, as Hydra instantiates a ``_target_``: with
+    ``live.enabled=false`` nothing of them is imported, and the runner has no import of them.
+    """
+    import importlib
+
+    live = importlib.import_module("sims.live")
+    clips = importlib.import_module("sims.clips")
+    return [live.make_live_callback(cfg.live, controls, run_dirs), clips.ClipCallback(robot)]
 
 
 def _load_resume(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:

@@ -34,10 +34,13 @@ from __future__ import annotations
 import json
 import math
 import threading
+import time
 from collections import deque
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from gso_torch.teachers import K_VALUES
 
@@ -54,6 +57,8 @@ __all__ = [
     "read_events",
     "schedule",
     "ReplayError",
+    "Steering",
+    "append_line",
 ]
 
 EVENTS_FILE = "events.jsonl"
@@ -110,10 +115,10 @@ def check_event(key: str, value: Any = None, *, batch_size: int = 1, has_teacher
     if key == "guidance.gamma":
         if isinstance(value, dict):
             b, g = value.get("robot"), value.get("value")
-            if set(value) != {"robot", "value"} or not (isinstance(b, int) and not isinstance(b, bool)) \
-                    or not 0 <= b < batch_size or not _number(g) or g < 0:
+            if set(value) != {"robot", "value"} or not isinstance(b, int) or isinstance(b, bool) \
+                    or not 0 <= b < batch_size or not _number(g) or float(g) < 0:  # type: ignore[arg-type]
                 raise _refuse(key, value, f" with b in [0, {batch_size})")
-            return {"robot": int(b), "value": float(g)}
+            return {"robot": int(b), "value": float(g)}  # type: ignore[arg-type]
         if not _number(value) or value < 0:
             raise _refuse(key, value)
         return float(value)
@@ -254,3 +259,193 @@ def append_line(f: Any, event: dict[str, Any]) -> None:
     """One event as a JSON line of an open ``events.jsonl``, flushed at once."""
     f.write(json.dumps(event, separators=(", ", ": ")) + "\n")
     f.flush()
+
+
+# ------------------------------------------------------------------------------ the loop's side
+
+
+def _tb_value(key: str, value: Any) -> float:
+    """An applied event as one TensorBoard scalar ``events/<key>``: γ, k, the step count, the
+    clip's seconds as they are; true/false as 1/0; ``run.speed`` 1 for realtime, 0 for fast;
+    ``teacher.switch`` the new k; ``checkpoint.now`` 1."""
+    if isinstance(value, dict):
+        return float(value.get("value", 1.0))
+    if isinstance(value, bool):
+        return float(value)
+    if isinstance(value, (int, float)):
+        return float(value)
+    if key == "run.speed":
+        return float(value == "realtime")
+    return 1.0
+
+
+class Steering:
+    """What the events set, applied by the loop at each control-step boundary.
+
+    Holds the state the events change that the agent does not hold itself (γ as logged, the
+    teacher on or off, pause, the steps left to advance while paused, the speed) and writes each
+    applied event to ``events.jsonl``, the controls' log and TensorBoard.
+
+    Args:
+        controls: The run's controls (what users submit).
+        agent: The agent (a ``GuidedAgent``: ``set_gamma``, ``set_teacher_enabled``).
+        teacher: Its teacher or None (``set_k``, ``switch``, ``k_at``).
+        gammas: γ per robot at the start (the configured ones).
+        path: The run's ``events.jsonl``.
+        recorders: One TensorBoard recorder per robot (``Recorder._writer``), or empty.
+        scheduled: Events to apply at their steps (a replay's, a resumed run's own after its
+            checkpoint), as :func:`schedule` gives them, in order.
+        keep: Events of ``path`` already applied before the start (a resume: they stay in the
+            file; the rest of it is rewritten as the run goes on).
+    """
+
+    def __init__(self, controls: RunControls, agent: Any, teacher: Any, gammas: Sequence[float],
+                 path: Path, recorders: Sequence[Any] = (),
+                 scheduled: Sequence[dict[str, Any]] = (), keep: Sequence[dict[str, Any]] = ()) -> None:
+        self.controls = controls
+        self.agent = agent
+        self.teacher = teacher
+        self.gammas = np.asarray(list(gammas), dtype=np.float64)
+        self.recorders = list(recorders)
+        self.scheduled = list(scheduled)
+        self._next = 0
+        self.teacher_enabled = bool(getattr(agent, "teacher_enabled", True))
+        self.paused = False
+        self.steps_left = 0
+        self.speed = "fast"
+        self.requests: list[tuple[str, Any]] = []
+        """The applied ``checkpoint.now`` / ``clip.now`` events the loop (or a callback) acts on."""
+        self._anchor: tuple[float, int] | None = None  # (wall, step) of realtime's start
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "w") as f:  # a resume keeps the events before its checkpoint
+            for e in keep:
+                f.write(json.dumps(e, separators=(", ", ": ")) + "\n")
+        self._file = open(path, "a")  # noqa: SIM115 - kept open for the run, closed by close()
+        controls.restore_log(keep)
+
+    @property
+    def count(self) -> int:
+        """Events applied so far (with a resume's earlier ones): the checkpoint stores it."""
+        return len(self.controls)
+
+    def k(self, step: int) -> int | None:
+        """The teacher's k at ``step`` (None without a k)."""
+        return None if self.teacher is None else self.teacher.k_at(step)
+
+    def rederive(self, events: Sequence[dict[str, Any]]) -> None:
+        """After a restore: the state the events before the checkpoint set and the agent's state
+        does not hold (k's changes, the teacher on or off, γ as logged; γ itself is the agent's)."""
+        for e in events:
+            if e["key"] in STATE_KEYS:
+                self._apply(int(e["step"]), e["key"], e["value"], agent_gamma=False)
+
+    def boundary(self, step: int, wall: float) -> None:
+        """Apply the events due at ``step``: the scheduled ones, then the submitted ones."""
+        while self._next < len(self.scheduled) and self.scheduled[self._next]["step"] <= step:
+            e = self.scheduled[self._next]
+            self._next += 1
+            if e["step"] < step:  # cannot happen: the schedule starts at the run's step
+                raise ReplayError(f"gso-run: the event {e} is due before step {step}")
+            self._record(step, e["key"], e["value"], wall, effective=e["effective"])
+        if self.controls.pending():
+            for key, value in self.controls.take():
+                self._record(step, key, value, wall, effective=True)
+
+    def _record(self, step: int, key: str, value: Any, wall: float, effective: bool) -> None:
+        logged = self._apply(step, key, value) if effective else value
+        event = {"step": step, "key": key, "value": logged, "wall": round(wall, 6)}
+        append_line(self._file, event)
+        self.controls.applied(event)
+        tb = _tb_value(key, logged if key != "teacher.switch" else self.k(step))
+        robot = value.get("robot") if isinstance(value, dict) else None
+        for b, rec in enumerate(self.recorders):
+            if robot is None or robot == b:
+                rec._writer.add_scalar(f"events/{key}", tb, global_step=step)
+
+    def _apply(self, step: int, key: str, value: Any, agent_gamma: bool = True) -> Any:
+        """One event's change; returns its value as recorded."""
+        if key == "guidance.gamma":
+            robot, g = (value["robot"], value["value"]) if isinstance(value, dict) else (None, value)
+            if agent_gamma:
+                self.agent.set_gamma(g, robot)
+            if robot is None:
+                self.gammas[:] = g
+            else:
+                self.gammas[robot] = g
+        elif key == "teacher.k":
+            self.teacher.set_k(value, step)
+        elif key == "teacher.switch":
+            self.teacher.switch(step)
+        elif key == "teacher.enabled":
+            self.agent.set_teacher_enabled(value)
+            self.teacher_enabled = bool(value)
+        elif key == "run.pause":
+            self.paused, self.steps_left, self._anchor = bool(value), 0, None
+        elif key == "run.step":
+            self.steps_left += int(value)
+        elif key == "run.speed":
+            self.speed, self._anchor = str(value), None
+        else:  # checkpoint.now, clip.now
+            self.requests.append((key, value))
+        return value
+
+    def hold(self, step: int, wall: Any, stopped: Any) -> None:
+        """Before control step ``step``: wait while paused (polling the controls every 50 ms,
+        applying what comes, serving ``run.step``), and at realtime speed sleep until the wall
+        clock reaches the simulated time. ``wall()``: seconds since the start; ``stopped()``:
+        a stop was asked for (SIGINT/SIGTERM), stop waiting."""
+        if self.paused:
+            while self.paused and self.steps_left == 0 and not stopped():
+                self.controls.wait(0.05)
+                self.boundary(step, wall())
+            if self.paused and self.steps_left > 0:
+                self.steps_left -= 1
+            self._anchor = None
+        if self.speed == "realtime" and not stopped():
+            now = wall()
+            if self._anchor is None:
+                self._anchor = (now, step)
+            ahead = self._anchor[0] + (step - self._anchor[1]) * self.dt - now
+            if ahead > 1e-3:
+                time.sleep(ahead)
+
+    dt: float = 0.01
+    """The control period, s (set by the loop)."""
+
+    def close(self) -> None:
+        self._file.close()
+
+
+#: Config keys a replay may change: how the run is watched and how long it goes, not what it does.
+REPLAY_FREE = {"resume", "progress", "hydra", "live", "replay", "duration", "figure_every",
+               "checkpoint_every", "experiment_name"}
+
+
+def replay_events(run_dir: Path, config: dict[str, Any]) -> list[dict[str, Any]]:
+    """``replay=RUN_DIR``: the state-changing events of that run, to apply at their steps.
+
+    Raises:
+        ReplayError: One line: the directory or its ``events.jsonl`` is missing, or the run was
+            made with a config that differs in a key that changes the trajectory (its
+            checkpoint's config against ``config``; :data:`REPLAY_FREE` may differ).
+    """
+    from .checkpoint import CHECKPOINT, PREVIOUS, config_differences, load_newest
+
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise ReplayError(f"gso-run: replay={run_dir}: no such directory (give the run dir that "
+                          f"holds {EVENTS_FILE})")
+    path = run_dir / EVENTS_FILE
+    if not path.is_file():
+        raise ReplayError(f"gso-run: replay={run_dir}: it holds no {EVENTS_FILE} (a run of this "
+                          "gso-run writes one in its run dir, beside checkpoint.pt)")
+    if not any((run_dir / f).is_file() for f in (CHECKPOINT, PREVIOUS)):
+        raise ReplayError(f"gso-run: replay={run_dir}: it holds no {CHECKPOINT} (its config is "
+                          "read from there)")
+    old = load_newest(run_dir).get("config") or {}
+    diff = [d for d in config_differences(old, config) if d.split(".")[0].split(":")[0] not in REPLAY_FREE]
+    if diff:
+        raise ReplayError(f"gso-run: replay={run_dir}: that run had another config "
+                          f"({'; '.join(diff[:5])}); give its overrides (only "
+                          f"{', '.join(sorted(REPLAY_FREE - {'hydra'}))} may differ)")
+    return schedule(read_events(path), state_only=True)

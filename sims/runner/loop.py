@@ -40,6 +40,7 @@ from sims import metrics as M
 from sims._stdio import quiet_fds
 from sims.robots.protocol import RobotLike, RobotState
 
+from .callbacks import CallbackList, RunCallback, RunView
 from .checkpoint import (
     CHECKPOINT,
     LAST_GOOD,
@@ -51,6 +52,7 @@ from .checkpoint import (
     set_rng_state,
     write_checkpoint,
 )
+from .events import EVENTS_FILE, RunControls, Steering, read_events, schedule
 from .faults import FaultBounds, FaultChecks, agent_tensor, freeze_diverged
 from .recorder import Recorder, write_json, write_npz
 from .series import SERIES_DIR, Column
@@ -86,6 +88,9 @@ class RunSpec:
     faults: FaultBounds = field(default_factory=FaultBounds)
     device: str | None = None
     """The agent's torch device (``controller.device``); None: the device of its state."""
+    replay: list[dict[str, Any]] = field(default_factory=list)
+    """Events of another run to apply at their control steps (``replay=RUN_DIR``:
+    :func:`sims.runner.events.schedule` of its ``events.jsonl``)."""
 
 
 @dataclass
@@ -180,7 +185,8 @@ def floor_ranges(bounds: tuple[float, float, float, float] | None) -> Floor | No
 
 
 def simulate(robot: RobotLike, agent: AgentLike, teacher: TeacherLike | None, spec: RunSpec,
-             resume: dict[str, Any] | None = None) -> Series:
+             resume: dict[str, Any] | None = None, callbacks: Sequence[RunCallback] = (),
+             controls: RunControls | None = None) -> Series:
     """Run the closed loop for ``spec.duration`` simulated seconds and write all outputs.
 
     Args:
@@ -189,7 +195,12 @@ def simulate(robot: RobotLike, agent: AgentLike, teacher: TeacherLike | None, sp
         teacher: The agent's teacher (or ``None``); its ``k_at(t)`` is logged if not ``None``.
         spec: Durations, output directories (one per robot) and logging settings.
         resume: A checkpoint payload (``checkpoint.pt`` of this run): the world is rebuilt and the
-            recorded motor commands replayed, then the loop goes on from its step.
+            recorded motor commands replayed, then the loop goes on from its step; the run's own
+            events (``events.jsonl``) before it are re-derived, those after it applied again.
+        callbacks: Run callbacks (:mod:`sims.runner.callbacks`), called in order after the
+            loop's own (figures, periodic checkpoints) at each of their points.
+        controls: Where changes are submitted while the run goes on (:mod:`sims.runner.events`);
+            None: the run makes its own (``RunView.controls``).
 
     Returns:
         The filled :class:`Series`; metrics.json, timeseries.npz, tb/ and checkpoint.pt have
@@ -198,13 +209,26 @@ def simulate(robot: RobotLike, agent: AgentLike, teacher: TeacherLike | None, sp
     SIGINT and SIGTERM (main thread only) stop the loop at the end of the current step; the
     checkpoint, metrics.json (status ``interrupted at t=...``) and TensorBoard are written.
     """
-    r = _Run.start(robot, agent, teacher, spec, resume)
+    r = _Run.start(robot, agent, teacher, spec, resume, controls)
+    cb = CallbackList([_Periodic(r), *callbacks])
+    view = RunView(r)
     stop = _StopSignals()
+    stopped = lambda: stop.signum is not None  # noqa: E731
+    wall = lambda: time.perf_counter() - r.wall0  # noqa: E731
     try:
         stop.install()
+        cb.on_start(view)
         for t in range(r.s.steps, r.T):
+            r.steer.boundary(t, wall())
+            if r.steer.requests:
+                _requests(r)
+            r.steer.hold(t, wall, stopped)
+            if stopped():
+                break
             _control_step(r, t)
-            if not _decimated(r) or stop.signum is not None:
+            going = _decimated(r, cb, view)
+            cb.on_step(view)
+            if not going or stopped():
                 break
     except KeyboardInterrupt:  # a SIGINT that reached us outside the handler (not main thread)
         stop.signum = signal.SIGINT
@@ -214,7 +238,11 @@ def simulate(robot: RobotLike, agent: AgentLike, teacher: TeacherLike | None, sp
         stop.restore()
         if r.bar is not None:
             r.bar.close()
-    _finish(r, stop.signum)
+    try:
+        _finish(r, stop.signum)
+    finally:
+        r.steer.close()
+    cb.on_end(view)
     return r.s
 
 
@@ -227,6 +255,7 @@ class _Run:
 
     robot: RobotLike
     agent: AgentLike
+    teacher: TeacherLike | None
     k_source: TeacherLike | None
     """The teacher if it has a direction signal k(t), else None."""
     spec: RunSpec
@@ -259,10 +288,19 @@ class _Run:
     """The step the figures were last drawn at (the end draws them only if that is not it)."""
     ckpt_steps: int = 0
     """Control steps between checkpoints (0: at the end only)."""
+    steer: Steering = None  # type: ignore[assignment]
+    """The events' side of the loop: what they set, applied at each boundary."""
+    ended: bool = False
+    """Every robot was stopped at a dump: the loop ends (the end writes figures and checkpoint)."""
+    start_step: int = 0
+    """The step this process started from (a resume's checkpoint step)."""
+    wall_resumed: float = 0.0
+    """``perf_counter`` when this process's loop started (the real-time factor's origin)."""
 
     @classmethod
     def start(cls, robot: RobotLike, agent: AgentLike, teacher: TeacherLike | None,
-              spec: RunSpec, resume: dict[str, Any] | None) -> _Run:
+              spec: RunSpec, resume: dict[str, Any] | None,
+              controls: RunControls | None = None) -> _Run:
         """Allocate the series, reset (or rebuild and replay) the robot, open the outputs."""
         B, dt = robot.batch_size, float(robot.control_dt)
         T = max(1, int(round(spec.duration / dt)))
@@ -287,7 +325,8 @@ class _Run:
                 for i, d in enumerate(spec.run_dirs)]
         motors = MotorLog(spec.checkpoint_dir / MOTORS, B, robot.n_motors,
                           capacity=max(spec.log_every, 1), start=s.steps)
-        r = cls(robot=robot, agent=agent, k_source=teacher if has_k else None, spec=spec, s=s,
+        r = cls(robot=robot, agent=agent, teacher=teacher, k_source=teacher if has_k else None,
+                spec=spec, s=s,
                 T=T, floor=floor, stats=stats, alive=alive, motors=motors,
                 recs=recs,
                 checks=FaultChecks(agent, B, spec.faults), x=x, device=_agent_device(agent, spec.device),
@@ -297,7 +336,10 @@ class _Run:
         r.mark_dead()
         if r.bar is not None and s.steps:
             r.bar.n = round(s.steps * dt, 2)
-        r.wall0 = time.perf_counter() - wall_before
+        r.steer = _steering(r, controls, resume)
+        r.start_step = s.steps
+        r.wall_resumed = time.perf_counter()
+        r.wall0 = r.wall_resumed - wall_before
         return r
 
     def mark_dead(self) -> None:
@@ -411,9 +453,9 @@ RELEASE_EVERY = 2000
 RELEASE_KEEP = 8000
 
 
-def _decimated(r: _Run) -> bool:
-    """Logs, running measures and fault checks every ``log_every`` steps; figures and checkpoints
-    at their periods. False: every robot is stopped, the run ends."""
+def _decimated(r: _Run, cb: RunCallback, view: RunView) -> bool:
+    """Logs, running measures and fault checks every ``log_every`` steps, then the callbacks'
+    ``on_dump``. False: every robot is stopped, the run ends."""
     n = r.s.steps
     if n % r.spec.log_every == 0 or n == r.T:
         diag = _dump(r, r.last_dump, n)
@@ -421,16 +463,60 @@ def _decimated(r: _Run) -> bool:
         r.motors.flush(n)
         if _check_faults(r, diag) and not r.alive.any():
             log.error("all robots stopped at t=%.2fs; ending the run", n * r.s.dt)
+            r.ended = True
             return False
         if r.bar is not None:
             _update_bar(r)
-    if r.fig_steps and n % r.fig_steps == 0:
-        _figures(r)
-    if r.ckpt_steps and n % r.ckpt_steps == 0:
-        _checkpoint(r)
+        cb.on_dump(view, diag)
     if n % RELEASE_EVERY == 0:
         r.s.release(n - RELEASE_KEEP)
     return True
+
+
+class _Periodic(RunCallback):
+    """The loop's own callback: the figures and the checkpoints at their periods (after the
+    step's dump; none once the loop ends: the end writes them)."""
+
+    def __init__(self, r: _Run) -> None:
+        self.r = r
+
+    def on_step(self, run: RunView) -> None:
+        r, n = self.r, self.r.s.steps
+        if r.ended:
+            return
+        if r.fig_steps and n % r.fig_steps == 0:
+            _figures(r)
+        if r.ckpt_steps and n % r.ckpt_steps == 0:
+            _checkpoint(r)
+
+
+def _requests(r: _Run) -> None:
+    """The applied ``checkpoint.now`` events: a checkpoint at this boundary (``clip.now`` is the
+    clip callback's, which reads the events)."""
+    for key, _ in r.steer.requests:
+        if key == "checkpoint.now":
+            _checkpoint(r)
+    r.steer.requests.clear()
+
+
+def _steering(r: _Run, controls: RunControls | None, resume: dict[str, Any] | None) -> Steering:
+    """The run's :class:`~sims.runner.events.Steering`: a replay's events scheduled; on a resume
+    the run's own events before the checkpoint re-derived and those after it scheduled again."""
+    spec, B = r.spec, r.robot.batch_size
+    if controls is None:
+        controls = RunControls(B, has_teacher=r.teacher is not None, has_k=r.k_source is not None)
+    path = spec.checkpoint_dir / EVENTS_FILE
+    head: list[dict[str, Any]] = []
+    scheduled = list(spec.replay)
+    if resume is not None:
+        own = read_events(path) if path.is_file() else []
+        n = int(resume.get("events", 0))
+        head, tail = own[:n], own[n:]
+        scheduled = [e for e in schedule(tail, state_only=False) if e["step"] >= r.s.steps]
+    st = Steering(controls, r.agent, r.teacher, spec.gammas, path, r.recs, scheduled, keep=head)
+    st.dt = r.s.dt
+    st.rederive(head)
+    return st
 
 
 def _dump(r: _Run, a: int, b: int) -> dict[str, np.ndarray]:
@@ -469,11 +555,12 @@ def _dump(r: _Run, a: int, b: int) -> dict[str, np.ndarray]:
 
 
 def _gamma_update(r: _Run, v: np.ndarray, b: int) -> np.ndarray:
-    """γ per robot: the configured one, or, with an adaptive γ (``agent.gamma_schedule``,
-    docs/adaptive_gamma.md), its update from this dump's slice ``v`` of speeds."""
+    """γ per robot: the one in force (configured, or set by a ``guidance.gamma`` event), or, with
+    an adaptive γ (``agent.gamma_schedule``, docs/adaptive_gamma.md), its update from this
+    dump's slice ``v`` of speeds."""
     sched = getattr(r.agent, "gamma_schedule", None)
     if sched is None:
-        return np.asarray(r.spec.gammas, dtype=np.float64)
+        return r.steer.gammas.copy()
     D = float(M.direction_signal(r.s.k[b - 1:b])[0]) if r.s.k is not None else float(sched.direction)
     return np.asarray(sched.update(getattr(r.agent, "agent", r.agent), D * v.mean(0), v.shape[0] * r.s.dt))
 
@@ -541,6 +628,7 @@ def _checkpoint(r: _Run, end: np.ndarray | None = None, final: bool = False) -> 
         "status": list(s.status),
         "wall_seconds": r.wall,
         "rng": rng_state(),
+        "events": r.steer.count,
         **spec.extra_checkpoint,
     }
     write_checkpoint(spec.checkpoint_dir / CHECKPOINT, payload)
