@@ -8,19 +8,28 @@ Per engine, for ARMBAND m = 13 and 40 at B = 1, 16, 64 (``--quick``: m = 13, B =
 - ``closed``: robot + batched SeMoX agent + cross-motor teacher + series/metrics + TensorBoard
   logging, i.e. :func:`sims.runner.loop.simulate` with the experiment's settings, writing to a
   temp dir;
-- their ratio; rates are simulated seconds of all B robots per wall second, one thread.
+- their ratio; rates are simulated seconds of all B robots per wall second, one thread (MuJoCo
+  ``threads=1``: the per-core rate).
+
+:func:`mujoco_threads` (``--threads``): MuJoCo ARMBAND m = 13 at B = 16 and 64, the default
+integrator and ``implicitfast``, on 1 thread and on every core of the machine: the closed-loop
+rate, the rate per core, the scaling, and where a robot-step's time goes (physics = ``mj_step``,
+robot = the rest of ``robot.step``, agent = ``agent.step``, loop = metrics, series, logs), with
+``os.getloadavg()`` beside it (the machine may be shared).
 
 :func:`reproduction_hours` extrapolates the wall time of each paper figure at full size from the
 measured closed-loop rates (one process per core). Run:
-``python -m benchmarks.bench_closed_loop [--quick] [--seconds S] [--engines pybullet mujoco]``;
-``python -m benchmarks`` prints these tables with the goals.
+``python -m benchmarks.bench_closed_loop [--quick] [--seconds S] [--engines pybullet mujoco]
+[--threads]``; ``python -m benchmarks`` prints these tables with the goals.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -31,6 +40,7 @@ import torch
 from gso_torch import GuidedAgent, SeMoX
 from gso_torch.teachers import CrossMotorTeacher
 from sims.robots import Armband
+from sims.robots.engines.mujoco import machine_cores
 from sims.runner.loop import RunSpec, simulate
 
 ENGINES = ("pybullet", "mujoco")
@@ -46,8 +56,10 @@ FIGURES: list[tuple[str, list[int] | None, int, float]] = [
 
 
 def _timed_physics(robot: Any) -> list[float]:
-    """Shadow the engine's own stepping call with a timed one; returns the accumulator [s]."""
+    """Shadow the engine's own stepping call with a timed one; returns the accumulator [s] (with
+    MuJoCo's threads, the sum over the threads: the physics' time on all cores)."""
     spent = [0.0]
+    lock = threading.Lock()
     be = robot.backend
     if robot.engine == "pybullet":
         step_simulation = be.client.stepSimulation
@@ -69,16 +81,44 @@ def _timed_physics(robot: Any) -> list[float]:
             def mj_step(model: Any, data: Any, nstep: int = 1) -> None:
                 t = time.perf_counter()
                 mj.mj_step(model, data, nstep=nstep)
-                spent[0] += time.perf_counter() - t
+                dt = time.perf_counter() - t
+                with lock:
+                    spent[0] += dt
 
         be.mujoco = _Timed()
     return spent
 
 
+def _timed(obj: Any, name: str) -> list[float]:
+    """Shadow ``obj.name`` (a method) with a timed call on the instance; returns the accumulator [s]."""
+    spent = [0.0]
+    call = getattr(obj, name)
+
+    def timed(*args: Any, **kwargs: Any) -> Any:
+        t = time.perf_counter()
+        out = call(*args, **kwargs)
+        spent[0] += time.perf_counter() - t
+        return out
+
+    setattr(obj, name, timed)
+    return spent
+
+
 def run_closed(robot: Any, agent: Any, gamma: float, seconds: float) -> tuple[float, float]:
     """(bare, closed) simulated seconds of all robots per wall second of ``simulate``'s loop."""
+    parts = closed_parts(robot, agent, gamma, seconds)
+    return parts["bare"], parts["closed"]
+
+
+def closed_parts(robot: Any, agent: Any, gamma: float, seconds: float) -> dict[str, float]:
+    """``simulate``'s loop timed by part: ``bare`` and ``closed`` (sim-s/s of all robots, as
+    :func:`run_closed`), and µs per robot-step of ``physics`` (the engine's stepping, summed over
+    threads), ``robot`` (the rest of ``robot.step``), ``agent`` and ``loop`` (all else: metrics,
+    series, logs), and ``wall`` (s)."""
     B = robot.batch_size
     spent = _timed_physics(robot)
+    in_robot = _timed(robot, "step")
+    in_agent = _timed(agent, "step")
     with tempfile.TemporaryDirectory() as tmp:
         dirs = [Path(tmp) / f"b{b}" for b in range(B)]
         for d in dirs:
@@ -88,15 +128,63 @@ def run_closed(robot: Any, agent: Any, gamma: float, seconds: float) -> tuple[fl
         simulate(robot, agent, getattr(agent, "teacher", None), spec)
         loop_wall = json.loads((dirs[0] / "metrics.json").read_text())["wall_seconds"]
     robot.close()
-    return seconds * B / spent[0], seconds * B / loop_wall
+    us = 1e6 / (round(seconds / robot.control_dt) * B)  # per robot-step
+    threads = getattr(robot.backend, "threads", 1)
+    physics_wall = spent[0] / threads  # the threads' physics ran side by side
+    return {
+        "bare": seconds * B / spent[0], "closed": seconds * B / loop_wall,
+        "physics": spent[0] * us, "robot": max(in_robot[0] - physics_wall, 0.0) * us,
+        "agent": in_agent[0] * us, "loop": max(loop_wall - in_robot[0] - in_agent[0], 0.0) * us,
+        "wall": loop_wall,
+    }
 
 
-def armband_rates(m: int, B: int, seconds: float, engine: str = "pybullet") -> tuple[float, float]:
-    """(bare, closed) of ARMBAND m, B rings under SeMoX + cross-motor coupling (γ 0.003, k 1)."""
-    robot = Armband(segments=m, batch_size=B, engine=engine)
-    agent = GuidedAgent(SeMoX(m, m, c_init=0.5, gamma_cont=0.005, gamma_teach=0.003, batch_size=B),
-                        CrossMotorTeacher(m, k=1))
-    return run_closed(robot, agent, 0.003, seconds)
+def _armband_agent(m: int, B: int) -> Any:
+    return GuidedAgent(SeMoX(m, m, c_init=0.5, gamma_cont=0.005, gamma_teach=0.003, batch_size=B),
+                       CrossMotorTeacher(m, k=1))
+
+
+def armband_rates(m: int, B: int, seconds: float, engine: str = "pybullet",
+                  threads: int | None = 1) -> tuple[float, float]:
+    """(bare, closed) of ARMBAND m, B rings under SeMoX + cross-motor coupling (γ 0.003, k 1);
+    MuJoCo on ``threads`` threads (1: the per-core rate)."""
+    robot = Armband(segments=m, batch_size=B, engine=engine, threads=threads)
+    return run_closed(robot, _armband_agent(m, B), 0.003, seconds)
+
+
+def mujoco_threads(batches: Sequence[int] = (16, 64), seconds: float | None = None,
+                   integrators: Sequence[str | None] = (None, "implicitfast"), repeats: int = 1,
+                   report: Callable[[str], None] = print) -> dict[tuple[int, str, int], dict[str, float]]:
+    """{(B, integrator, threads): :func:`closed_parts`} of MuJoCo ARMBAND m = 13 on 1 thread and
+    on every core, each printed as measured, then the scaling per B and integrator."""
+    cores = machine_cores()
+    rows: dict[tuple[int, str, int], dict[str, float]] = {}
+    report(f"{'B':>3s} {'integrator':12s} {'thr':>3s} {'closed sim-s/s':>14s} {'per core':>8s} "
+           f"{'physics':>8s} {'robot':>6s} {'agent':>6s} {'loop':>6s}  µs per robot-step   load")
+    for B in batches:
+        sec = seconds or default_seconds(13, B)
+        for integ in integrators:
+            name = integ or "implicit"
+            for threads in sorted({1, cores}):
+                def once(B: int = B, threads: int = threads, integ: str | None = integ,
+                         sec: float = sec) -> dict[str, float]:
+                    robot = Armband(segments=13, batch_size=B, engine="mujoco", threads=threads,
+                                    integrator=integ)
+                    return closed_parts(robot, _armband_agent(13, B), 0.003, sec)
+
+                r = max((once() for _ in range(repeats)), key=lambda p: p["closed"])
+                rows[(B, name, threads)] = r
+                load = " ".join(f"{x:.1f}" for x in os.getloadavg())
+                report(f"{B:3d} {name:12s} {threads:3d} {r['closed']:14.1f} "
+                       f"{r['closed'] / threads:8.1f} {r['physics']:8.0f} {r['robot']:6.0f} "
+                       f"{r['agent']:6.0f} {r['loop']:6.0f}  {'':18s} {load}")
+    if cores > 1:
+        for B in batches:
+            for integ in integrators:
+                name = integ or "implicit"
+                up = rows[(B, name, cores)]["closed"] / rows[(B, name, 1)]["closed"]
+                report(f"scaling B={B} {name}: {cores} threads {up:.2f}x one thread")
+    return rows
 
 
 def twowheeled_rates(B: int, seconds: float, engine: str = "pybullet") -> tuple[float, float]:
@@ -104,7 +192,7 @@ def twowheeled_rates(B: int, seconds: float, engine: str = "pybullet") -> tuple[
     from gso_torch import PairwiseTeacher, Sox
     from sims.robots import TwoWheeled
 
-    robot = TwoWheeled(batch_size=B, engine=engine)
+    robot = TwoWheeled(batch_size=B, engine=engine, threads=1)
     agent = GuidedAgent(Sox(2, 2, teaching=True, gamma=0.01, batch_size=B), PairwiseTeacher())
     return run_closed(robot, agent, 0.01, seconds)
 
@@ -178,8 +266,13 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--quick", action="store_true", help="m = 13 only, B = 1 and 16")
     p.add_argument("--seconds", type=float, default=None, help="simulated seconds per measurement")
     p.add_argument("--engines", nargs="+", default=list(ENGINES), choices=ENGINES)
+    p.add_argument("--threads", action="store_true",
+                   help="only MuJoCo's thread scaling and integrators (mujoco_threads)")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
+    if args.threads:
+        mujoco_threads([16] if args.quick else [16, 64], args.seconds)
+        return
     sizes = [13] if args.quick else [13, 40]
     batches = [1, 16] if args.quick else [1, 16, 64]
     rows = measure(args.engines, sizes, batches, args.seconds)

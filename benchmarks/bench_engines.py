@@ -7,7 +7,8 @@ For ARMBAND m = 13 and 40 at B = 1 and 16, in each engine at its default step
 - ``closed``: the closed loop robot + SeMoX with cross-motor coupling (γ 0.003, k = 1), batched
   torch agent, ``x = robot.step(agent.step(x))``.
 
-Rates count simulated seconds of all B robots (B × simulated time) per wall second, one thread.
+Rates count simulated seconds of all B robots (B × simulated time) per wall second, one thread
+(MuJoCo ``threads=1``, the per-core rate; ``--threads N`` steps MuJoCo's batch on N threads).
 A summary line gives MuJoCo's speed-up over PyBullet per case. ``--physics-dt DT`` runs both
 engines at one step instead (e.g. MuJoCo's 0.00125 s against its former 0.0025 s). Run:
 ``python -m benchmarks.bench_engines [--seconds 5] [--batches 1 16] [--segments 13 40]
@@ -30,10 +31,12 @@ ENGINES = ("pybullet", "mujoco")
 
 
 def rates(engine: str, m: int, batch: int, seconds: float,
-          physics_dt: float | None = None) -> tuple[float, float]:
-    """(bare, closed) simulated robot-seconds per wall second (physics_dt None: the default)."""
+          physics_dt: float | None = None, threads: int | None = 1) -> tuple[float, float]:
+    """(bare, closed) simulated robot-seconds per wall second (physics_dt None: the default;
+    MuJoCo on ``threads`` threads)."""
     steps = max(1, int(seconds / 0.01))
-    robot = Armband(segments=m, batch_size=batch, engine=engine, physics_dt=physics_dt)
+    robot = Armband(segments=m, batch_size=batch, engine=engine, physics_dt=physics_dt,
+                    threads=threads)
     robot.reset(seed=0)
     robot.step(np.zeros((batch, m)))
     t0 = time.perf_counter()
@@ -60,6 +63,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--batches", type=int, nargs="+", default=[1, 16])
     ap.add_argument("--segments", type=int, nargs="+", default=[13, 40])
     ap.add_argument("--physics-dt", type=float, default=None, help="one step for both engines, s")
+    ap.add_argument("--threads", type=int, default=1, help="MuJoCo's threads (1: per core)")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     print(
@@ -70,7 +74,7 @@ def main(argv: list[str] | None = None) -> None:
     for m in args.segments:
         for b in args.batches:
             pb = rates("pybullet", m, b, args.seconds, args.physics_dt)
-            mj = rates("mujoco", m, b, args.seconds, args.physics_dt)
+            mj = rates("mujoco", m, b, args.seconds, args.physics_dt, args.threads)
             ups_bare.append(mj[0] / pb[0])
             ups_closed.append(mj[1] / pb[1])
             print(

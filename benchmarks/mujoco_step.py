@@ -7,11 +7,17 @@ wave at 0.25 Hz (D = +1) and 0.5 Hz (D = -1), mean speed over 20-40 s, and the b
 Speeds are given against the first variant named. docs/performance.md, "A larger MuJoCo step".
 
 Run: ``python -m benchmarks.mujoco_step SECONDS [VARIANT ...]`` (variants: the keys of ``V``).
+
+``python -m benchmarks.mujoco_step rollout [B] [STEPS]``: the batch's stepping on the backend's
+thread pool against ``mujoco.rollout`` on as many threads (ARMBAND m = 13, random commands, the
+same reads after each control step), µs per robot-step, with the load average (docs/mujoco.md,
+"Every core in one run").
 """
 
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from typing import Any
@@ -22,7 +28,9 @@ from sims.robots import Armband
 
 #: name -> physics_dt, integrator, hinge armature (kg m^2), weld solref
 V: dict[str, dict[str, Any]] = {
-    "dt0.005 implicit (default)": dict(dt=0.005),
+    "dt0.00125 implicit (default)": dict(dt=0.00125),
+    "dt0.00125 implicitfast": dict(dt=0.00125, integ="implicitfast"),
+    "dt0.005 implicit": dict(dt=0.005),
     "dt0.01 implicit": dict(dt=0.01),
     "dt0.01 implicitfast": dict(dt=0.01, integ="implicitfast"),
     "dt0.01 armature 0.002": dict(dt=0.01, arm=0.002),
@@ -95,7 +103,59 @@ def bare(v: dict[str, Any], seconds: float = 20.0) -> float:
     return seconds / wall
 
 
+def pool_vs_rollout(B: int = 16, steps: int = 200, threads: int = 2) -> tuple[float, float]:
+    """µs per robot-step of the backend's pool and of ``mujoco.rollout`` (``threads`` each).
+
+    ``rollout`` takes the state in and hands it out at every call (a control step: 8 physics
+    steps with one command); its data are per thread, so each robot's state is set back into its
+    own data for the reads, which the pool does in place. ``rollout`` here starts every call
+    without the solver's warm start, so its trajectory is not the pool's either.
+    """
+    import mujoco
+    from mujoco import rollout
+
+    ys = np.random.default_rng(0).uniform(-1, 1, (steps, B, 13))
+    r = Armband(segments=13, batch_size=B, engine="mujoco", threads=threads, speed_cap=None)
+    be, n = r.backend, r.physics.substeps
+    r.reset(seed=0)
+    t0 = time.perf_counter()
+    for y in ys:
+        be.step(r.targets(y), n)
+        be.links()
+    pool = time.perf_counter() - t0
+    r.reset(seed=0)
+    model, datas = be.model, be.datas
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty((B, mujoco.mj_stateSize(model, spec)))
+    for b, d in enumerate(datas):
+        mujoco.mj_getState(model, d, state[b], spec)
+    out = np.empty((B, n, state.shape[1]))
+    with rollout.Rollout(nthread=threads) as ro:
+        t0 = time.perf_counter()
+        for y in ys:
+            ctrl = np.repeat(r.targets(y)[:, None, :], n, axis=1)
+            ro.rollout([model] * B, datas[:threads], state, ctrl, nstep=n, skip_checks=True,
+                       state=out, control_spec=mujoco.mjtState.mjSTATE_CTRL.value)
+            state = np.ascontiguousarray(out[:, -1])
+            for b in range(B):
+                mujoco.mj_setState(model, datas[b], state[b], spec)
+                be._sync(b)
+            be._links_now = None
+            be.links()
+        roll = time.perf_counter() - t0
+    r.close()
+    return 1e6 * pool / (steps * B), 1e6 * roll / (steps * B)
+
+
 def main(argv: list[str]) -> None:
+    if argv and argv[0] == "rollout":
+        B = int(argv[1]) if len(argv) > 1 else 16
+        steps = int(argv[2]) if len(argv) > 2 else 200
+        for _ in range(2):  # the second pair: both warm
+            pool, roll = pool_vs_rollout(B, steps)
+        print(f"B={B}, 2 threads: pool {pool:.0f} µs per robot-step, rollout {roll:.0f} "
+              f"(load {' '.join(f'{x:.1f}' for x in os.getloadavg())})")
+        return
     secs = float(argv[0]) if argv else 600.0
     ref: dict[tuple[float, int], float] | None = None
     for name in argv[1:] or list(V):
