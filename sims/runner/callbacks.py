@@ -12,9 +12,10 @@
 Each hook gets the same :class:`RunView`, a read-only view of the running loop. A callback may
 read anything there and submit changes through ``run.controls`` (applied at the next control-step
 boundary and recorded, :mod:`sims.runner.events`); it must not change the robot, the agent or the
-series itself, or the run is no longer what its events say. The loop's own TensorBoard dumps,
-figures and checkpoints are written at these points too; the loop calls the list in order and
-a callback that raises stops the run like an error of the robot (its data is kept).
+series itself, or the run is no longer what its events say. The loop's own figures and
+periodic checkpoints are a callback on the same list, first; the TensorBoard dump comes just
+before ``on_dump``. A callback that raises a ``ValueError`` or ``RuntimeError`` stops the run like
+an error of the robot (status ``error at t=...``, its data kept: fault injection in tests).
 
 The live page (``live=true``, ``sims.live``) is one such callback; tests inject their own
 (``simulate(..., callbacks=[...])`` or ``sims.runner.cli.run(cfg, dir, callbacks=[...])``).
@@ -55,7 +56,8 @@ class RunView:
         y: ``[B, n_motors]`` float64, the motor values of the last step (zeros before the first).
         v: ``[B]``, the velocity of the last step (m/s; zeros before the first).
         gammas: ``[B]``, γ in force now.
-        k: The cross-motor shift k in force now, or None (no teacher with a k).
+        k: The cross-motor shift k in force now (the next control step's), or None (no
+            teacher with a k).
         teacher_enabled: Whether the teacher's targets are used (``teacher.enabled``).
         paused: The loop waits at a control-step boundary (``run.pause``).
         speed: ``"fast"`` (as fast as it goes) or ``"realtime"`` (simulated time follows the wall
@@ -66,9 +68,9 @@ class RunView:
         checkpoint_dir: The run directory (``checkpoint.pt``, ``events.jsonl``).
         series: The run's ``Series`` (``sims.runner.loop``): ``series.v[:step]``,
             ``series.com_xy[:step]``, ``series.omega_z[:step]``, ``series.k[:step]`` (or None)
-            at full rate, ``series.x``/``series.y`` every ``series.every`` steps. Only the
-            trailing rows are valid: rows before ``step - 8000`` may have been released from
-            memory (read as zeros), so take windows of at most 8000 steps (80 s at 100 Hz).
+            at full rate, ``series.x``/``series.y`` every ``series.every`` steps. The rows
+            ``[:step]`` are valid; rows before ``step - 8000`` may have been released from
+            memory (a read maps them in again from the file, slower): read trailing windows.
     """
 
     __slots__ = ("_r",)
