@@ -99,6 +99,11 @@ def _task(name: str, cost: float, figure: str = "figX", robots: int = 1) -> Task
 class _Clock:
     def __init__(self) -> None:
         self.t = 0.0
+        self.polls = 0
+
+    def polled(self) -> None:
+        self.polls += 1
+        assert self.polls < 100_000, "the scheduler polls without waiting (spins)"
 
     def __call__(self) -> float:
         return self.t
@@ -115,6 +120,7 @@ class _Fake:
         self.interrupted = False
 
     def poll(self) -> int | None:
+        self.clock.polled()
         return 0 if self.clock.t >= self.end else None
 
     def interrupt(self) -> None:
