@@ -41,6 +41,7 @@ from gso_torch.linalg import mv, outer
 from gso_torch.losses import loop_jacobian, time_loop_error
 from gso_torch.optim import motor_space_metric, sensor_space_metric
 from gso_torch.protocols import AgentLike
+from sims.runner.callbacks import RunCallback, RunView
 
 F64 = torch.float64
 
@@ -440,24 +441,13 @@ def test_controller_deep_run_interrupted_and_resumed_is_bitwise(tmp_path, monkey
     args = ("robot=fake_ring", *RUN, "teacher=cross_motor", "guidance.gamma=0.01", "duration=2",
             "seed=2", "checkpoint_every=0.5")
     R.run(cfg(*args), tmp_path / "ref")
-    orig = R.build
 
-    def killing_build(c):
-        robot, agent, teacher = orig(c)
-        step, n = robot.step, [0]
-
-        def counted(y):
-            n[0] += 1
-            if n[0] == 123:
+    class Interrupt(RunCallback):  # fault injection as a run callback: SIGINT after step 123
+        def on_step(self, run: RunView) -> None:
+            if run.step == 123:
                 os.kill(os.getpid(), signal.SIGINT)
-            return step(y)
 
-        robot.step = counted
-        return robot, agent, teacher
-
-    monkeypatch.setattr(R, "build", killing_build)
-    R.run(cfg(*args), tmp_path / "run")
-    monkeypatch.setattr(R, "build", orig)
+    R.run(cfg(*args), tmp_path / "run", callbacks=[Interrupt()])
     assert json.loads((tmp_path / "run" / "metrics.json").read_text())["status"].startswith("interrupted")
     R.run(cfg(*args, "resume=true"), tmp_path / "run")
     ref, run = (Path(tmp_path / d) for d in ("ref", "run"))

@@ -25,6 +25,7 @@ from hydra.core.config_store import ConfigStore
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 import sims.runner.cli as R
+from sims.runner.callbacks import RunCallback, RunView
 from sims.runner.checkpoint import (
     CHECKPOINT,
     PREVIOUS,
@@ -195,31 +196,25 @@ def test_resume_without_checkpoint_starts_fresh(tmp_path) -> None:
     assert json.loads((tmp_path / "new" / "metrics.json").read_text())["status"] == "completed"
 
 
-def test_armband_interrupted_and_resumed_is_bitwise(tmp_path, monkeypatch) -> None:
+class SignalAt(RunCallback):
+    """Fault injection as a run callback: the process gets ``sig`` after control step ``step``."""
+
+    def __init__(self, step: int, sig: int) -> None:
+        self.step, self.sig = step, sig
+
+    def on_step(self, run: RunView) -> None:
+        if run.step == self.step:
+            os.kill(os.getpid(), self.sig)
+
+
+def test_armband_interrupted_and_resumed_is_bitwise(tmp_path) -> None:
     """The real physics: PyBullet rebuilt by reset(seed) and replayed gives the same run."""
-    orig = R.build
-
-    def killing_build(c):
-        robot, agent, teacher = orig(c)
-        step, n = robot.step, [0]
-
-        def counted(y):
-            n[0] += 1
-            if n[0] == 83:
-                os.kill(os.getpid(), signal.SIGINT)
-            return step(y)
-
-        robot.step = counted
-        return robot, agent, teacher
-
     args = ("robot=armband", "robot.segments=6", "teacher.k=1", "guidance.gamma=0.003",
             "duration=1.5", "seed=3", "figure_every=0", "progress=false", "checkpoint_every=0.5")
     R.run(cfg(*args), tmp_path / "ref")
-    monkeypatch.setattr(R, "build", killing_build)
-    R.run(cfg(*args), tmp_path / "run")
+    R.run(cfg(*args), tmp_path / "run", callbacks=[SignalAt(83, signal.SIGINT)])
     st = json.loads((tmp_path / "run" / "metrics.json").read_text())["status"]
     assert st == "interrupted at t=0.83s (SIGINT)"
-    monkeypatch.setattr(R, "build", orig)
     R.run(cfg(*args, "resume=true"), tmp_path / "run")
     assert_same_run(tmp_path / "ref", tmp_path / "run")
 
