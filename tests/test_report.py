@@ -203,7 +203,7 @@ def test_report_from_a_real_sweep(tmp_path: Path) -> None:
     assert "pybullet build time" not in r.stdout + r.stderr and "argv[0]" not in r.stdout
     runs = load_runs(sweep)
     assert len(runs) == 4 and all(run.overrides for run in runs)
-    assert {run.path.name for run in runs} == {f"duration=2,gamma={g},seed={s}"
+    assert {run.path.name for run in runs} == {f"seed={s},gamma={g},duration=2"  # seed, γ first
                                                for g in ("0", "0.01") for s in (1, 2)}
     r = subprocess.run([sys.executable, "-m", "sims.report", str(sweep)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
@@ -214,7 +214,7 @@ def test_report_from_a_real_sweep(tmp_path: Path) -> None:
     rows = list(csv.DictReader(open(sweep / "report" / "summary.csv")))
     assert [float(x["value"]) for x in rows] == [0.0, 0.01]
     for row, g in zip(rows, ("0", "0.01"), strict=True):  # the runs' own numbers
-        vs = [json.loads((sweep / f"duration=2,gamma={g},seed={s}" / "metrics.json").read_text())
+        vs = [json.loads((sweep / f"seed={s},gamma={g},duration=2" / "metrics.json").read_text())
               ["mean_v"] for s in (1, 2)]
         assert float(row["mean_v_mean"]) == pytest.approx(np.mean(vs), rel=1e-9)
 
