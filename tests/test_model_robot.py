@@ -106,6 +106,29 @@ def test_one_joint_at_its_limit_moves_exactly_one_sensor_to_one(file: str, engin
     robot.close()
 
 
+def test_both_engines_read_a_urdf_alike() -> None:
+    """MuJoCo and PyBullet map the same joints and links: at the same joint angles every link
+    frame has the same orientation (the kinematics; the positions differ by the links MuJoCo
+    fuses), and the sensors at rest are the same."""
+    from sims.robots.geometry import quat_to_mats
+
+    q = None
+    rots, xs = [], []
+    for engine in ("mujoco", "pybullet"):
+        robot = ModelRobot(URDF, engine=engine, wiring=False)
+        xs.append(robot.reset(seed=0).numpy())
+        if q is None:
+            lo = np.array([x.low for x in robot.model.motors])
+            hi = np.array([x.high for x in robot.model.motors])
+            q = np.random.default_rng(3).uniform(lo, hi)[None]
+        robot.set_joint_angles(q)
+        rot = quat_to_mats(robot.state().link_poses[0, :, 3:])
+        rots.append(np.einsum("ji,ljk->lik", rot[0], rot))  # each link relative to the root
+        robot.close()
+    np.testing.assert_allclose(xs[0], xs[1], atol=1e-6)
+    np.testing.assert_allclose(rots[0], rots[1], atol=1e-6)
+
+
 def test_servo_defaults_follow_the_subtree_inertia() -> None:
     """kp = (2π·5 Hz)² I, kd = 1.4 / (2π·5 Hz), per joint; robot.servo_kp etc. set every joint."""
     robot = ModelRobot(URDF)
