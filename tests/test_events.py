@@ -324,3 +324,58 @@ def test_live_true_is_short_for_live_enabled() -> None:
     check_command_line(expand_shorthands(["live=true"]), CONF)
     with pytest.raises(ConfigError, match="live.port"):
         check_command_line(["live.port=0"], CONF)
+
+
+# ------------------------------------------------------------------ the library's live API
+
+
+def test_cross_motor_teacher_set_k_and_switch_keep_k_at_consistent() -> None:
+    from gso_torch._checks import ArgumentError
+    from gso_torch.teachers import CrossMotorTeacher, PairwiseTeacher
+
+    t = CrossMotorTeacher(6, k=1)
+    t.set_k(-1, 100)
+    assert [t.k_at(s) for s in (0, 99, 100, 500)] == [1, 1, -1, -1]  # the old k before 100
+    assert t.switch(200) == 0 and t.k_at(199) == -1 and t.k_at(200) == 0  # k_sequence (0, 1)
+    assert t.sources(250)[0] == [3]  # pi(0) = (0 + k + m // 2) mod m with k = 0
+    with pytest.raises(ArgumentError, match="^k must be one of"):
+        t.set_k(2, 300)
+    with pytest.raises(ArgumentError, match="^t must be"):
+        t.set_k(1, 150)  # before the last change
+    s = CrossMotorTeacher(6, switch_every=50, k_sequence=(0, 1))
+    s.set_k(1, 120)  # switching goes on from 120, from k = 1's place
+    assert [s.k_at(x) for x in (119, 120, 169, 170, 220)] == [0, 1, 1, 0, 1]
+    with pytest.raises(ArgumentError, match="explicit perm"):
+        PairwiseTeacher().set_k(1, 0)
+
+
+def test_guided_agent_sets_gamma_per_robot_and_the_teacher_off() -> None:
+    import torch
+
+    from gso_torch import GuidedAgent, SeMoX, Sox
+    from gso_torch._checks import ArgumentError
+    from gso_torch.teachers import CrossMotorTeacher
+
+    g = GuidedAgent(SeMoX(4, 4, batch_size=3), CrossMotorTeacher(4))
+    g.set_gamma(0.01)
+    assert g.agent.gamma_teach.tolist() == [0.01] * 3
+    g.set_gamma(0.5, robot=2)
+    assert g.agent.gamma_teach.tolist() == [0.01, 0.01, 0.5]
+    assert g.guidance_factor() is g.agent.gamma_teach  # in place: the kernels' views stay valid
+    with pytest.raises(ArgumentError, match="^gamma must be a finite number >= 0"):
+        g.set_gamma(-1.0)
+    with pytest.raises(ArgumentError, match="^robot must be"):
+        g.set_gamma(0.1, robot=3)
+    sox = GuidedAgent(Sox(4, 4, batch_size=1, teaching=False), CrossMotorTeacher(4))
+    sox.set_gamma(0.01)
+    assert sox.agent.teaching and float(sox.agent.gamma[0]) == 0.01
+    g.set_teacher_enabled(False)
+    x = torch.zeros(3, 4, dtype=torch.float64)
+    for _ in range(3):
+        g.step(x)
+    assert not g.agent.teach_pending.any()  # no targets while off
+    g.set_teacher_enabled(True)
+    g.step(x)
+    assert g.agent.teach_pending.all()
+    with pytest.raises(ArgumentError, match="^enabled must be true or false"):
+        g.set_teacher_enabled(1)  # type: ignore[arg-type]
