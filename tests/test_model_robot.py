@@ -211,6 +211,13 @@ def test_runs_under_every_controller(controller: str) -> None:
     assert y.shape == (1, 2) and np.isfinite(y).all() and np.abs(y).max() <= 1.0
 
 
+@pytest.mark.parametrize("teacher", sorted(p.stem for p in (CONF / "teacher").glob("*.yaml")))
+def test_runs_with_every_teacher(teacher: str) -> None:
+    y, _ = _drive(cfg("robot=model", f"robot.file={MJCF}", f"teacher={teacher}", "guidance.gamma=0.01",
+                      "robot.sensors=angles+velocities"), steps=30)
+    assert y.shape == (1, 2) and np.isfinite(y).all()
+
+
 def test_cross_motor_teacher_takes_an_explicit_map_or_the_robots_default() -> None:
     from sims.runner.assemble import build
 
