@@ -47,7 +47,7 @@ class Spy(RunCallback):
         self.v.append(run.v.copy())
         assert np.array_equal(run.series.v[run.step - 1], run.v)  # the series row of this step
         self.k.append(run.k)
-        if (run.step - 1) % run.series.every == 0:
+        if (run.step - 1) % run.series.every in (0, 9):  # 9: the steps of a dump, too
             self.y[run.step - 1] = run.y.copy()
         assert run.gammas.tolist() == [0.01] * run.batch_size and run.teacher_enabled
 
@@ -79,7 +79,10 @@ def test_a_callback_sees_every_step_in_order(tmp_path: Path) -> None:
         assert np.array_equal(np.array(spy.v)[:, b], ts["v"])
         assert spy.k[:-1] == ts["k"][1:].tolist()  # the k of the next step, as logged then
         for t, y in spy.y.items():  # the motor values the step sent, as decimated
-            assert np.array_equal(y[b].astype(np.float32), ts["y"][t // 10])
+            if t % 10 == 0:
+                assert np.array_equal(y[b].astype(np.float32), ts["y"][t // 10])
+        for t, y in spy.y.items():  # FakeRobot: v = mean(y) of the step
+            assert np.mean(y[b]) == pytest.approx(ts["v"][t], abs=1e-12)
 
 
 def test_the_run_is_the_same_with_and_without_callbacks(tmp_path: Path) -> None:

@@ -120,11 +120,10 @@ class RunView:
 
     @property
     def y(self) -> np.ndarray:
-        r = self._r
-        i = r.s.steps - 1 - r.motors.start
-        if r.s.steps == 0 or i < 0:
-            return np.zeros((self.batch_size, r.robot.n_motors))
-        return r.motors.buf[i]
+        y = self._r.y
+        if y is None:
+            return np.zeros((self.batch_size, self._r.robot.n_motors))
+        return y.detach().numpy()
 
     @property
     def v(self) -> np.ndarray:

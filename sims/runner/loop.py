@@ -271,6 +271,8 @@ class _Run:
     device: torch.device = CPU
     """The agent's device: the sensors go there, the motors come back from it."""
     st: RobotState | None = None
+    y: torch.Tensor | None = None
+    """The motor values the last step sent (after the stopped robots' zeros)."""
     dead: torch.Tensor | None = None
     """bool [B, 1] once a robot is stopped: its motors are held at zero."""
     last_dump: int = 0
@@ -433,6 +435,7 @@ def _control_step(r: _Run, t: int) -> None:
     if r.dead is not None:
         y = y.masked_fill(r.dead, 0.0)
     r.motors.buf[t - r.motors.start] = y.detach().numpy()
+    r.y = y
     r.x = r.robot.step(y)
     st = r.st = r.robot.state()
     s.v[t] = st.v
