@@ -224,7 +224,7 @@ def test_resume_keeps_finished_runs_and_continues_unfinished(tmp_path: Path) -> 
 
 @pytest.mark.parametrize("argv, words", [
     (["--figures", "fig3"], ["fig3", "fig2, fig4, fig5, fig6a, fig6b"]),
-    (["--figures", "fig4,fig6c", "--dry-run"], ["fig6c", "allowed: fig2"]),
+    (["--figures", "fig4,fig6c"], ["fig6c", "allowed: fig2"]),
     (["--scale", "0"], ["--scale=0", "(0, 1]"]),
     (["--scale", "1.5"], ["--scale=1.5", "(0, 1]"]),
     (["--scale", "abc"], ["--scale=abc", "(0, 1]"]),
@@ -234,8 +234,8 @@ def test_resume_keeps_finished_runs_and_continues_unfinished(tmp_path: Path) -> 
 ])
 def test_bad_options_are_one_line(argv: list[str], words: list[str], tmp_path: Path,
                                   capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(SystemExit) as e:
-        cli.main([*argv, "--out", str(tmp_path / "o")])
+    with pytest.raises(SystemExit) as e:  # (--dry-run: broken checks print a plan, never run)
+        cli.main([*argv, "--dry-run", "--out", str(tmp_path / "o")])
     assert e.value.code == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("gso-reproduce: "), err
