@@ -146,21 +146,26 @@ def test_a_batch_gets_one_robots_gamma(tmp_path) -> None:
 
 @pytest.mark.parametrize("from_prev", [False, True], ids=["at-interrupt", "earlier-checkpoint"])
 def test_resume_with_events_equals_the_uninterrupted_run(tmp_path, from_prev) -> None:
-    """Killed at step 150 (SIGTERM: a checkpoint there, the one of step 100 kept as previous);
-    resumed from either: the events before it re-derived, those after it applied again."""
+    """Killed at step 150 (SIGTERM: a checkpoint there; the one of checkpoint.now at step 125,
+    between two dumps, kept as previous); resumed from either: the events before it re-derived,
+    those after it applied again, TensorBoard's events/ and guidance/gamma as in one run."""
     plan = {k: v for k, v in PLAN.items() if k < 150}
+    plan[125] = [("checkpoint.now", None)]
     R.run(cfg(*BASE), tmp_path / "ref", callbacks=[Steer(plan)])
     run = tmp_path / "run"
     R.run(cfg(*BASE), run, callbacks=[Steer(plan), SignalAt(150)])
     assert json.loads((run / "metrics.json").read_text())["status"].startswith("interrupted at t=1.50s")
-    if from_prev:  # as if the process died before its last checkpoint: resume from step 100
+    if from_prev:  # as if the process died before its last checkpoint: resume from step 125
         (run / CHECKPOINT).unlink()
     R.run(cfg(*BASE, "resume=true"), run)  # no browser, no callbacks: the events file alone
     assert json.loads((run / "metrics.json").read_text())["status"] == "completed"
     same_series(tmp_path / "ref", run)
     assert events(run) == events(tmp_path / "ref")
     sa, sb = scalars(tmp_path / "ref" / "tb"), scalars(run / "tb")
-    assert sa["guidance/gamma"] == sb["guidance/gamma"]
+    assert "events/checkpoint.now" in sa and "events/teacher.switch" in sa
+    for tag in sa:
+        if tag.startswith(("events/", "guidance/")):
+            assert sa[tag] == sb[tag], tag
 
 
 def test_pause_step_and_realtime_change_no_trajectory(tmp_path) -> None:

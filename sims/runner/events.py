@@ -356,7 +356,14 @@ class Steering:
         event = {"step": step, "key": key, "value": logged, "wall": round(wall, 6)}
         append_line(self._file, event)
         self.controls.applied(event)
-        tb = _tb_value(key, logged if key != "teacher.switch" else self.k(step))
+        self.tensorboard(event)
+
+    def tensorboard(self, event: dict[str, Any]) -> None:
+        """An applied event as the scalar ``events/<key>`` at its step (a per-robot γ in that
+        robot's log only). A resume calls it again for the events its TensorBoard purge drops
+        (after the last dump before the checkpoint)."""
+        key, value, step = event["key"], event["value"], int(event["step"])
+        tb = _tb_value(key, value if key != "teacher.switch" else self.k(step))
         robot = value.get("robot") if isinstance(value, dict) else None
         for b, rec in enumerate(self.recorders):
             if robot is None or robot == b:

@@ -519,6 +519,9 @@ def _steering(r: _Run, controls: RunControls | None, resume: dict[str, Any] | No
     st = Steering(controls, r.agent, r.teacher, spec.gammas, path, r.recs, scheduled, keep=head)
     st.dt = r.s.dt
     st.rederive(head)
+    for e in head:
+        if e["step"] > r.last_dump:  # TensorBoard drops the steps after the last dump on resume
+            st.tensorboard(e)
     return st
 
 
