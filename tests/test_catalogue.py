@@ -122,8 +122,10 @@ def test_teacher_maps():
     assert snake_teacher_map(13, 8)[0] == 8
     m = hexapod_teacher_map()
     assert sorted(m) == list(range(18))
-    # two tripod cycles: back right -> front right -> middle left -> back right, and the others
-    assert [m[3 * leg] // 3 for leg in range(6)] == list(TRIPOD_LEG_MAP)
+    # the authors' map (legs back to front, right = even): two tripod cycles, back right -> front
+    # right -> middle left -> back right and back left -> front left -> middle right -> back left
+    assert TRIPOD_LEG_MAP == (4, 5, 1, 0, 3, 2)
+    assert [m[3 * leg] // 3 for leg in range(6)] == [4, 5, 1, 0, 3, 2]
     assert all(m[3 * leg + j] % 3 == j for leg in range(6) for j in range(3))
 
 
@@ -175,6 +177,10 @@ def test_robot_builds_steps_and_stays_on_the_ground(name, engine):
     assert robot.file.endswith(".xml" if engine == "mujoco" else ".urdf")
     ys = np.random.default_rng(1).uniform(-1, 1, (150, 1, m))
     xs, states = _trajectory(robot, ys, 3)
+    if engine == "mujoco":  # the ground contacts take the spec's friction (not MuJoCo's larger of two)
+        data = robot.backend._datas[0]
+        assert data.ncon > 0
+        np.testing.assert_allclose(data.contact.friction[:data.ncon, 0], robot.spec.friction)
     robot.close()
     assert np.isfinite(xs).all() and np.isfinite(states).all()
     assert np.abs(xs).max() <= 1.0 + 1e-12 and np.ptp(xs[:, 0], axis=0).min() > 0.01  # every sensor moves
