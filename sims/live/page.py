@@ -260,8 +260,13 @@ class LivePage(RunCallback):
         arena = getattr(getattr(run.robot, "backend", None), "arena", None)
         srv.scene.set_up_direction("+z")
         gui.configure_theme(show_share_button=False)  # no public tunnel around the token
-        srv.initial_camera.position = (2.5, -5.0, 2.5)
-        srv.initial_camera.look_at = (0.0, 0.0, 0.6)
+        # Plain lights, no environment map and no shadows: cheap enough for a software-rendered
+        # browser (headless, remote desktops) and the robot's colours stay saturated.
+        scene.configure_environment_map(hdri=None)
+        scene.configure_default_lights(enabled=True, cast_shadow=False)
+        scene.add_light_ambient("/ambient", intensity=0.8)
+        srv.initial_camera.position = (2.0, -4.5, 2.0)
+        srv.initial_camera.look_at = (0.0, 0.0, 0.7)
         scene.add_grid("/ground", width=40.0, height=40.0, cell_size=1.0, position=(0, 0, 0.0))
         self._world = scene.add_frame("/world", show_axes=False)
         for i, s in enumerate(arena_shapes(arena)):
@@ -328,7 +333,7 @@ class LivePage(RunCallback):
         run_tab = tabs.add_tab("Run", viser.Icon.PLAYER_PLAY)
         with run_tab:
             self._pause = gui.add_button("pause", hint="run.pause: stop / go on at a step boundary")
-            self._pause.on_click(lambda e: self._submit("run.pause", not self._paused_shown))
+            self._pause.on_click(lambda e: self._toggle_pause())
             one = gui.add_button("single step", hint="run.step: one control step while paused")
             one.on_click(lambda e: self._submit("run.step", 1))
             self._speed = gui.add_button_group("speed", ("fast", "realtime"),
@@ -371,7 +376,9 @@ class LivePage(RunCallback):
         scene = self.server.scene
         rgb = tuple(int(255 * c) for c in s.rgba[:3])
         wxyz = tuple(quat_xyzw_to_wxyz(np.asarray(s.quat)))
-        kw = dict(position=s.pos, wxyz=wxyz)
+        # No shadows: a software-rendered browser (headless, a remote desktop) keeps up.
+        kw: dict[str, Any] = dict(position=s.pos, wxyz=wxyz, cast_shadow=False,
+                                  receive_shadow=False)
         if s.kind in ("box", "mesh"):
             scene.add_box(name, color=rgb, dimensions=s.size[:3], **kw)
         elif s.kind == "sphere":
@@ -381,10 +388,10 @@ class LivePage(RunCallback):
             scene.add_cylinder(name, radius=r, height=h, color=rgb, **kw)
             if s.kind == "capsule":
                 for end, sign in (("a", 1.0), ("b", -1.0)):
-                    frame = scene.add_frame(f"{name}_{end}", show_axes=False, **kw)
+                    scene.add_frame(f"{name}_{end}", show_axes=False, position=s.pos, wxyz=wxyz)
                     scene.add_icosphere(f"{name}_{end}/cap", radius=r, color=rgb,
-                                        position=(0.0, 0.0, sign * h / 2))
-                    del frame
+                                        position=(0.0, 0.0, sign * h / 2), cast_shadow=False,
+                                        receive_shadow=False)
 
     def _submit(self, key: str, value: Any = None) -> None:
         try:
@@ -392,6 +399,13 @@ class LivePage(RunCallback):
             self._message.content = f"`{key}` = `{value}` at the next control step"
         except ValueError as exc:
             self._message.content = f"**refused:** {exc}"
+
+    def _toggle_pause(self) -> None:
+        """Pause or resume; the label follows at once (a paused loop draws no new step)."""
+        want = not self._paused_shown
+        self._submit("run.pause", want)
+        self._paused_shown = want
+        self._pause.label = "resume" if want else "pause"
 
     def _submit_gamma(self, g: float) -> None:
         """γ of the robot the page follows (of the one robot at B = 1)."""
@@ -404,11 +418,13 @@ class LivePage(RunCallback):
     # ------------------------------------------------------------------ the publisher thread
     def _publish_loop(self) -> None:
         while not self._stop:
-            self._wake.wait(1.0)
+            self._wake.wait(0.5)
             self._wake.clear()
+            if not self.viewers():
+                continue  # the mail waits: a browser that connects later sees the latest state
             with self._mail_lock:
                 snap, self._mail = self._mail, None
-            if snap is None or not self.viewers():
+            if snap is None:
                 continue
             try:
                 self._draw(snap)

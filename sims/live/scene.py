@@ -49,8 +49,8 @@ class Shape:
     rgba: tuple[float, float, float, float] = (0.8, 0.5, 0.2, 1.0)
 
 
-_PLATE0 = (0.2, 0.4, 0.85, 1.0)  # plate 0 stands out, so rolling shows
-_PLATE = (0.85, 0.45, 0.15, 1.0)
+_PLATE0 = (0.1, 0.3, 0.85, 1.0)  # plate 0 stands out, so rolling shows
+_PLATE = (0.85, 0.35, 0.05, 1.0)
 _BODY = (0.2, 0.5, 0.9, 1.0)
 _WHEEL = (0.15, 0.15, 0.15, 1.0)
 #: z to x: a quarter turn about y (xyzw).
