@@ -35,6 +35,8 @@ MAY_IMPORT = {
     "sims.runner": ("gso_torch", "sims._stdio", "sims.metrics", "sims.robots", "sims.plots",
                     "sims.runner"),
     "sims.report": ("sims.report", "sims.metrics", "sims.plots", "sims.robots"),
+    # the live page (a run callback, on top of the runner: gso-run loads it by name, live=true)
+    "sims.live": ("sims.live", "sims.runner", "sims.robots", "sims.metrics"),
 }
 
 
