@@ -37,6 +37,7 @@ reproduce: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks
+	$(BIN)/python -m benchmarks.bench_reproduce
 
 lint: $(STAMP)
 	$(BIN)/ruff check gso_torch sims tests benchmarks
