@@ -38,6 +38,7 @@ reproduce: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks
 	$(BIN)/python -m benchmarks.bench_reproduce
+	$(BIN)/python -m benchmarks.bench_live
 
 lint: $(STAMP)
 	$(BIN)/ruff check gso_torch sims tests benchmarks

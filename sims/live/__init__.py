@@ -13,8 +13,11 @@ from __future__ import annotations
 
 import contextlib
 import io
+import logging
 import secrets
 from typing import TYPE_CHECKING, Any
+
+from sims.runner.config import ConfigError
 
 if TYPE_CHECKING:
     from .page import LivePage
@@ -22,9 +25,9 @@ if TYPE_CHECKING:
 __all__ = ["make_live_callback", "LiveError"]
 
 
-class LiveError(ValueError):
-    """The page cannot be served (a port in use, a host that cannot be bound): one line; the run
-    does not start."""
+class LiveError(ConfigError, ValueError):
+    """The page cannot be served (a port in use, a host that cannot be bound): one line (gso-run
+    prints only the message, as for a bad config value); the run does not start."""
 
 
 def _get(cfg: Any, key: str, default: Any) -> Any:
@@ -62,6 +65,8 @@ def make_live_callback(live_cfg: Any, controls: Any, run_dirs: Any = None,
     update_hz = float(_get(live_cfg, "update_hz", 20.0))
     if token is None and not is_loopback(host):
         token = secrets.token_urlsafe(18)
+    # websockets logs every connection at INFO (Hydra's log level): only its warnings
+    logging.getLogger("websockets").setLevel(logging.WARNING)
     # viser itself only on this machine, on a port the OS picks; the gate is the door.
     with contextlib.redirect_stdout(io.StringIO()):  # viser's banner names its inner port
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
@@ -73,9 +78,9 @@ def make_live_callback(live_cfg: Any, controls: Any, run_dirs: Any = None,
             server.stop()
         why = "the port is in use" if getattr(exc, "errno", None) == 98 else (
             f"cannot bind it ({exc.strerror or exc})")
-        raise LiveError(
-            f"gso-run: live.host={host} live.port={port}: {why}; choose another live.port "
-            "(or live.host=127.0.0.1)") from None
+        hint = "choose another live.port" if is_loopback(host) else (
+            "choose another live.port, or live.host=127.0.0.1")
+        raise LiveError(f"gso-run: live.host={host} live.port={port}: {why}; {hint}") from None
     shown = "localhost" if host in ("127.0.0.1", "localhost") else host
     if host in ("0.0.0.0", "::"):
         import socket

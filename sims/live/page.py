@@ -141,6 +141,8 @@ class LivePage(RunCallback):
         self._user_gamma_at = 0.0
         self._batch_size = 1
         self._paused_shown = False
+        #: Page updates drawn (the benchmark's frames per second).
+        self.frames = 0
         #: Errors of the publisher thread (drawing never stops the run; tests read this).
         self.errors: list[str] = []
         self._rho_hist: list[tuple[float, float, float, float]] = []  # t, rho, gamma, tle
@@ -428,6 +430,7 @@ class LivePage(RunCallback):
                 continue
             try:
                 self._draw(snap)
+                self.frames += 1
             except Exception as exc:  # a closed browser mid-update must not stop the run
                 self.errors.append(repr(exc))
                 self._message.content = f"page update failed: {exc!r}"[:200]
