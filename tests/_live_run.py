@@ -29,6 +29,9 @@ BASE = ("robot=armband", "teacher=cross_motor", "guidance.gamma=0", "progress=fa
 
 def compose_run(*overrides: str) -> Any:
     """The composed config (no hydra node) of ``BASE`` plus ``overrides``."""
+    from sims.runner.config import register
+
+    register()  # the schemas (conftest does it too; outside pytest nobody else does)
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         return compose(config_name="config", overrides=[*BASE, *overrides])
 
