@@ -38,7 +38,7 @@ import math
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -163,6 +163,9 @@ class ModelDescription:
         wiring: Sensor wiring.
         physics: Engine numbers.
     """
+
+    #: Which backends build it (:func:`sims.robots.engines.backend_class`): the model-file ones.
+    backend_kind: ClassVar[str] = "model"
 
     file: str
     format: str

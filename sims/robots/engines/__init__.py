@@ -16,7 +16,6 @@ from typing import Any, Protocol
 import numpy as np
 
 from ..description import ArmbandDescription, TwoWheeledDescription
-from ..modelfile import ModelDescription
 
 __all__ = [
     "ENGINES",
@@ -153,7 +152,8 @@ def backend_class(engine: str, description: Any = None) -> Any:
     Raises:
         ValueError: For an unknown ``engine``.
     """
-    modules = MODEL_ENGINES if isinstance(description, ModelDescription) else ENGINES
+    # the description says which (sims.robots.modelfile imports the engines, not the reverse)
+    modules = MODEL_ENGINES if getattr(description, "backend_kind", None) == "model" else ENGINES
     return importlib.import_module(modules[check_engine(engine)]).Backend
 
 
