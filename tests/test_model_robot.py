@@ -243,6 +243,7 @@ SITE_ACTUATOR = """<mujoco><worldbody><body pos="0 0 1"><freejoint/><geom type="
 @pytest.mark.parametrize(
     ("args", "start", "allowed"),
     [
+        ([], "invalid value robot.file='': no model file given", "allowed: an MJCF (.xml) or URDF (.urdf) file"),
         (["robot.file=no/such/robot.urdf"], "invalid value robot.file='no/such/robot.urdf': no such file", ""),
         ([f"robot.file={MJCF}", "robot.engine=pybullet"], "invalid value robot.file=", "engine=mujoco for this file"),
         (["robot.file=model.txt"], "invalid value robot.file=", "allowed: .xml (MJCF) or .urdf (URDF)"),

@@ -207,7 +207,8 @@ def resolve_file(file: Any) -> Path:
         ValueError: One line naming robot.file when the package or the file does not exist.
     """
     if not isinstance(file, (str, Path)) or not str(file):
-        raise ValueError(f"robot.file must name an MJCF (.xml) or URDF (.urdf) file, got {file!r}")
+        raise ValueError(f"robot.file={file!r}: no model file given; allowed: an MJCF (.xml) or URDF "
+                         "(.urdf) file, as pkg://<installed package>/<path> or a file path")
     text = str(file)
     if text.startswith("pkg://"):
         package, _, rest = text[len("pkg://"):].partition("/")
