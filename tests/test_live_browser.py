@@ -68,7 +68,7 @@ def _orange_pixels(png: Path, width: int) -> int:
     """Pixels of the plates' orange in the 3D view (left of the GUI panel) of a screenshot."""
     from PIL import Image
 
-    img = np.asarray(Image.open(png).convert("RGB")).astype(int)[:, : width - 340]
+    img = np.asarray(Image.open(png).convert("RGB")).astype(int)[:, : width - 360]
     r, g, b = img[..., 0], img[..., 1], img[..., 2]
     return int(((r - b > 70) & (r > 120) & (g > b)).sum())
 
@@ -109,6 +109,8 @@ def test_page_shows_the_robot_and_plots_and_the_gamma_slider_steers_the_run(
             lap("status drawn")
             assert page.locator("canvas").count() >= 1
             assert page.locator(".uplot").count() >= 3  # v, ρ(v,k) and γ, TLE and coverage
+            # viser's "software WebGL" toast has an orange bar: hide it, count only the scene
+            page.add_style_tag(content="[class*='Notification']{display:none !important}")
             page.wait_for_timeout(500)
             page.screenshot(path=str(shot), timeout=60_000)
             kept = ARTEFACTS / shot.name
@@ -116,7 +118,9 @@ def test_page_shows_the_robot_and_plots_and_the_gamma_slider_steers_the_run(
             shutil.copyfile(shot, kept)
             lap("screenshot")
             print(f"\nlive page screenshot: {shot} (and {kept})")
-            assert _orange_pixels(shot, width) > 200, "no robot in the 3D view"
+            orange = _orange_pixels(shot, width)
+            lap(f"{orange} orange pixels")
+            assert orange > 2000, "no robot in the 3D view"
 
             slider = page.get_by_role("slider").first
             assert slider.get_attribute("aria-valuenow") == "-5"  # γ = 0, the lowest position

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -77,6 +78,7 @@ class Snapshot:
     coverage: float | None = None
     traj: np.ndarray | None = None  # [T, 2]
     slow: bool = False  # carries the slow parts (heat maps, TLE, ρ, coverage, trajectory)
+    hist: np.ndarray | None = None  # [T, 5] t, ρ, γ × 100, TLE, coverage over the window
 
     def as_json(self) -> dict[str, Any]:
         """The API's ``GET /api/state``."""
@@ -145,7 +147,10 @@ class LivePage(RunCallback):
         self.frames = 0
         #: Errors of the publisher thread (drawing never stops the run; tests read this).
         self.errors: list[str] = []
-        self._rho_hist: list[tuple[float, float, float, float]] = []  # t, rho, gamma, tle
+        #: The slow measures at SLOW_HZ over the trailing window (kept whether or not a browser
+        #: watches, so a page opened late shows the window): t, ρ, γ × 100, TLE, coverage.
+        self._hist: deque[tuple[float, float, float, float, float]] = deque(
+            maxlen=int(WINDOW_S * SLOW_HZ) + 4)
         self._links: list[Any] = []
         #: Set by :func:`sims.live.make_live_callback`: the gate, the address, the token.
         self.gate: Any = None
@@ -241,6 +246,13 @@ class LivePage(RunCallback):
                 bounds = getattr(run.robot, "arena_bounds", None)
                 if bounds is not None and snap.traj.size:
                     snap.coverage = M.area_coverage(snap.traj, bounds[:2], bounds[2:], boxes=300)
+        if slow:
+            nan = float("nan")
+            self._hist.append((
+                snap.t, nan if snap.rho is None else float(snap.rho),
+                100.0 * float(snap.gammas[b]), nan if tle is None else tle,
+                nan if snap.coverage is None else float(snap.coverage)))
+            snap.hist = np.asarray(self._hist, dtype=np.float64)
         self._latest = snap
         with self._mail_lock:
             old = self._mail
@@ -248,6 +260,7 @@ class LivePage(RunCallback):
                 # keep the slow parts of a snapshot the publisher has not drawn yet
                 snap.C, snap.tle, snap.traj = old.C, old.tle, old.traj
                 snap.rho, snap.coverage, snap.slow = old.rho, old.coverage, True
+                snap.hist = old.hist
             self._mail = snap
         self._wake.set()
 
@@ -289,6 +302,7 @@ class LivePage(RunCallback):
             @pick.on_update
             def _(e: Any) -> None:
                 self._robot = int(pick.value)
+                self._hist.clear()  # the window's measures were the other robot's
 
         self._follow = gui.add_checkbox("follow the robot", True)
         tabs = gui.add_tab_group()
@@ -360,7 +374,6 @@ class LivePage(RunCallback):
             C0 = _controller_matrix(run.agent, 0)
             self._img_c = gui.add_image(_heat(np.zeros((m, run.robot.n_sensors)) if C0 is None
                                               else C0, lim=2.0), label="C (red > 0, blue < 0)")
-        self._cov_hist: list[float] = []
         self._built = True
 
     def _uplot(self, title: str, labels: tuple[str, str]) -> Any:
@@ -464,17 +477,10 @@ class LivePage(RunCallback):
             if s.v_win.size:
                 self._plot_v.data = (s.t_win, s.v_win, np.abs(s.v_win))
             if s.slow:
-                rho = np.nan if s.rho is None else float(s.rho)
-                cov = np.nan if s.coverage is None else float(s.coverage)
-                tle = np.nan if s.tle is None else float(s.tle)
-                self._rho_hist.append((s.t, rho, g * 100.0, tle))
-                self._cov_hist.append(cov)
-                keep = [i for i, h in enumerate(self._rho_hist) if h[0] >= s.t - WINDOW_S]
-                self._rho_hist = [self._rho_hist[i] for i in keep]
-                self._cov_hist = [self._cov_hist[i] for i in keep]
-                h = np.asarray(self._rho_hist)
-                self._plot_r.data = (h[:, 0], h[:, 1], h[:, 2])
-                self._plot_e.data = (h[:, 0], h[:, 3], np.asarray(self._cov_hist))
+                h = s.hist  # t, ρ, γ × 100, TLE, coverage (NaN: not defined yet)
+                if h is not None and len(h):
+                    self._plot_r.data = (h[:, 0], h[:, 1], h[:, 2])
+                    self._plot_e.data = (h[:, 0], h[:, 3], h[:, 4])
                 self._img_y.image = _heat(s.y[None, :])
                 if s.C is not None:
                     self._img_c.image = _heat(s.C, lim=max(1.0, float(np.abs(s.C).max())))
