@@ -1,15 +1,14 @@
 """The live page's server without a browser (sims.live; docs/live.md): its HTTP API, the access
 token, the one-line errors, and a run steered through the API rerun bit for bit by ``replay=``.
 
-The browser itself is tests/test_live_browser.py.
+The browser itself is tests/test_live_browser.py; that ``live=false`` imports nothing of
+sims.live is tests/test_events.py's.
 """
 
 from __future__ import annotations
 
 import json
 import socket
-import subprocess
-import sys
 import urllib.error
 import urllib.request
 from pathlib import Path
@@ -23,8 +22,6 @@ pytest.importorskip("viser", reason="the live page needs viser (pip install -e '
 from sims.live import LiveError, make_live_callback  # noqa: E402
 from sims.live.scene import arena_shapes, link_shapes  # noqa: E402
 from sims.runner.events import RunControls  # noqa: E402
-
-REPO = Path(__file__).resolve().parent.parent
 
 
 def _request(url: str, body: dict[str, Any] | None = None,
@@ -147,14 +144,6 @@ def test_shapes_from_the_descriptions() -> None:
     assert arena_shapes(None) == [] and arena_shapes(ArenaSpec(kind="plane")) == []
     with pytest.raises(ValueError, match="the live page draws"):
         link_shapes(object())
-
-
-def test_live_false_imports_nothing_of_sims_live() -> None:
-    code = ("import sys, sims.runner.cli, sims.runner.loop; "
-            "print([m for m in sys.modules if m.startswith('sims.live') or m == 'viser'])")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO,
-                         check=True).stdout
-    assert out.strip() == "[]"
 
 
 def test_an_api_event_lands_in_events_jsonl_and_replay_reruns_the_run_bit_for_bit(
