@@ -34,7 +34,7 @@ class Spy(RunCallback):
         self.k: list[int | None] = []
         self.y: dict[int, np.ndarray] = {}
         self.diag: list[set[str]] = []
-        self.end_files: list[str] = []
+        self.end_files: list[list[str]] = []
 
     def on_start(self, run: RunView) -> None:
         self.calls.append(("start", run.step))
@@ -57,7 +57,7 @@ class Spy(RunCallback):
 
     def on_end(self, run: RunView) -> None:
         self.calls.append(("end", run.step))
-        self.end_files = sorted(p.name for p in run.run_dirs[0].iterdir())
+        self.end_files.append(sorted(p.name for p in run.run_dirs[0].iterdir()))
 
 
 def test_a_callback_sees_every_step_in_order(tmp_path: Path) -> None:
@@ -73,7 +73,8 @@ def test_a_callback_sees_every_step_in_order(tmp_path: Path) -> None:
         i = spy.calls.index(("dump", s))
         assert spy.calls[i - 1] == ("step", s - 1) and spy.calls[i + 1] == ("step", s)
     assert all({"tle", "prediction_error"} <= d for d in spy.diag)
-    assert {"metrics.json", "timeseries.npz"} <= set(spy.end_files)  # on_end after the outputs
+    assert len(spy.end_files) == 1  # on_end once, after the outputs
+    assert {"metrics.json", "timeseries.npz"} <= set(spy.end_files[0])
     for b in range(2):
         ts = np.load(tmp_path / f"b{b}" / "timeseries.npz")
         assert np.array_equal(np.array(spy.v)[:, b], ts["v"])

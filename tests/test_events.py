@@ -206,7 +206,7 @@ def test_pause_step_and_realtime_change_no_trajectory(tmp_path) -> None:
         (100, "run.pause"), (100, "run.step"), (103, "run.speed"), (103, "run.pause")]
     assert ev[-1]["wall"] - ev[-2]["wall"] < 0.5
     m = json.loads((tmp_path / "run" / "metrics.json").read_text())
-    assert m["wall_seconds"] >= 0.47 * 0.99  # 47 steps at realtime: >= 0.47 s
+    assert m["wall_seconds"] - ev[-1]["wall"] >= 0.46  # the last 47 steps at realtime: 0.47 s
 
 
 def test_checkpoint_now_writes_a_checkpoint_at_that_step(tmp_path) -> None:
