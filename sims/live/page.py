@@ -78,7 +78,7 @@ class Snapshot:
     coverage: float | None = None
     traj: np.ndarray | None = None  # [T, 2]
     slow: bool = False  # carries the slow parts (heat maps, TLE, ρ, coverage, trajectory)
-    hist: np.ndarray | None = None  # [T, 5] t, ρ, γ × 100, TLE, coverage over the window
+    hist: np.ndarray | None = None  # [T, 5] t, ρ, γ × 100, TLE, coverage over the window (0: undefined)
 
     def as_json(self) -> dict[str, Any]:
         """The API's ``GET /api/state``."""
@@ -247,11 +247,12 @@ class LivePage(RunCallback):
                 if bounds is not None and snap.traj.size:
                     snap.coverage = M.area_coverage(snap.traj, bounds[:2], bounds[2:], boxes=300)
         if slow:
-            nan = float("nan")
+            # 0 where a measure is not defined (ρ before k changes, coverage on a plane): the
+            # browser's uPlot draws no line at all through a NaN.
             self._hist.append((
-                snap.t, nan if snap.rho is None else float(snap.rho),
-                100.0 * float(snap.gammas[b]), nan if tle is None else tle,
-                nan if snap.coverage is None else float(snap.coverage)))
+                snap.t, 0.0 if snap.rho is None else float(snap.rho),
+                100.0 * float(snap.gammas[b]), 0.0 if tle is None else tle,
+                0.0 if snap.coverage is None else float(snap.coverage)))
             snap.hist = np.asarray(self._hist, dtype=np.float64)
         self._latest = snap
         with self._mail_lock:
@@ -477,7 +478,7 @@ class LivePage(RunCallback):
             if s.v_win.size:
                 self._plot_v.data = (s.t_win, s.v_win, np.abs(s.v_win))
             if s.slow:
-                h = s.hist  # t, ρ, γ × 100, TLE, coverage (NaN: not defined yet)
+                h = s.hist  # t, ρ, γ × 100, TLE, coverage (0: not defined)
                 if h is not None and len(h):
                     self._plot_r.data = (h[:, 0], h[:, 1], h[:, 2])
                     self._plot_e.data = (h[:, 0], h[:, 3], h[:, 4])
