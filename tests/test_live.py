@@ -100,6 +100,23 @@ def test_token_required_off_localhost_and_a_request_without_it_changes_nothing()
         page.close_servers()
 
 
+def test_other_sites_and_foreign_hosts_are_refused() -> None:
+    controls = RunControls(batch_size=1)
+    page = _page(controls)
+    try:
+        base = f"http://127.0.0.1:{page.port}"
+        ev = {"key": "run.pause", "value": True}
+        assert _request(base + "/api/event", ev, {"Origin": "http://evil.example"})[0] == 403
+        assert _request(base + "/api/event", ev, {"Host": "evil.example"})[0] == 403  # rebinding
+        assert _request(base + "/", headers={"Host": "evil.example:80"})[0] == 403
+        assert controls.take() == []
+        same = {"Origin": f"http://127.0.0.1:{page.port}"}
+        assert _request(base + "/api/event", ev, same)[0] == 200
+        assert controls.take() == [("run.pause", True)]
+    finally:
+        page.close_servers()
+
+
 def test_a_given_token_is_required_on_localhost_too() -> None:
     controls = RunControls(batch_size=1)
     page = _page(controls, token="s3cret-s3cret-s3cret")

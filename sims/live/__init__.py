@@ -12,6 +12,7 @@ The parts: :mod:`sims.live.scene` (the shapes drawn, from the robots' descriptio
 from __future__ import annotations
 
 import contextlib
+import errno
 import io
 import logging
 import secrets
@@ -76,7 +77,7 @@ def make_live_callback(live_cfg: Any, controls: Any, run_dirs: Any = None,
     except OSError as exc:
         with contextlib.redirect_stdout(io.StringIO()):
             server.stop()
-        why = "the port is in use" if getattr(exc, "errno", None) == 98 else (
+        why = "the port is in use" if exc.errno == errno.EADDRINUSE else (
             f"cannot bind it ({exc.strerror or exc})")
         hint = "choose another live.port" if is_loopback(host) else (
             "choose another live.port, or live.host=127.0.0.1")

@@ -8,7 +8,9 @@ never needs to know about.
 
 Token: given as ``?token=...`` (the printed URL; the page then redirects to itself with a cookie,
 so the assets and the websocket carry it), the cookie ``gso_live_token``, or the header
-``X-Live-Token``. A request without it gets ``403`` and changes nothing.
+``X-Live-Token``. A request without it gets ``403`` and changes nothing. Always refused: a
+request whose ``Origin`` is another site (a web page steering the run through the user's
+browser), and, on a loopback bind, one whose ``Host`` is not this machine (DNS rebinding).
 
 API (JSON):
 
@@ -113,6 +115,7 @@ class Gate:
     ) -> None:
         self.upstream_port = upstream_port
         self.token = token
+        self.loopback = is_loopback(host)
         self._submit = submit
         self._state = state
         self._count_lock = threading.Lock()
@@ -148,6 +151,11 @@ class Gate:
                 conn.sendall(_response("431 Request Header Fields Too Large", b"", "text/plain"))
                 return
         req = _Request(raw)
+        if not self._same_origin(req):
+            conn.sendall(_response(
+                "403 Forbidden", b"gso-torch live: requests from other sites are refused\n",
+                "text/plain; charset=utf-8"))
+            return
         if self.token is not None and not self._authorised(req):
             conn.sendall(
                 _response(
@@ -167,6 +175,19 @@ class Gate:
             conn.sendall(_response("303 See Other", b"", "text/plain", extra))
             return
         self._pipe(conn, raw)
+
+    def _same_origin(self, req: _Request) -> bool:
+        """Refuse what another web site makes a browser send (a cross-site POST or websocket:
+        its ``Origin`` is not this page), and, on a loopback bind, a ``Host`` that is not this
+        machine (DNS rebinding)."""
+        host = req.headers.get("host", "")
+        origin = req.headers.get("origin")
+        if origin is not None and origin != "null" and urlsplit(origin).netloc != host:
+            return False
+        if self.loopback:
+            name = urlsplit(f"//{host}").hostname or ""
+            return name in ("localhost", "127.0.0.1", "::1") or name.startswith("127.")
+        return True
 
     def _authorised(self, req: _Request) -> bool:
         given = req.token()
