@@ -69,7 +69,7 @@ def _trend(rows: Sequence[Row], col: str, sign: int, where: Callable[[float], bo
     crit = f"Spearman ρ of {col}{what} with the value {'≥ 0.8' if sign > 0 else '≤ −0.8'}"
     if math.isnan(rho):
         return f"{crit}: too few values", None
-    return f"{crit}: {rho:+.2f} over {len(pts)} values", bool(rho * sign >= 0.8)
+    return f"{crit}: {rho:+.2f} over {len(pts)} values", bool(rho * sign >= 0.8 - 1e-9)  # ρ = 0.8 exactly at n = 4
 
 
 def _fmt(x: float) -> str:
