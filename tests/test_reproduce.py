@@ -357,3 +357,34 @@ def test_spearman() -> None:
     assert spearman([1, 2, 3, 4], [10, 20, 25, 100]) == pytest.approx(1.0)
     assert spearman([1, 2, 3, 4], [5, 3, 2, 1]) == pytest.approx(-1.0)
     assert math.isnan(spearman([1, 2], [1, 2])) and math.isnan(spearman([1, 2, 3], [1, 1, 1]))
+
+
+def test_a_second_reproduction_on_the_same_out_is_refused(tmp_path: Path) -> None:
+    import os
+
+    from sims.reproduce.plan import PlanError
+
+    out = tmp_path / "rep"
+    out.mkdir()
+    (out / ".gso-reproduce.lock").write_text(f"{os.getppid()}\n")  # a live process
+    with pytest.raises(PlanError, match="another gso-reproduce"):
+        cli._lock(out)
+    (out / ".gso-reproduce.lock").write_text("999999999\n")  # a dead one: taken over
+    assert cli._lock(out).read_text().strip() == str(os.getpid())
+
+
+def test_progress_bar_counts_runs_and_robot_hours() -> None:
+    import io
+
+    from sims.reproduce.schedule import Progress, Result
+
+    tasks = [_task("a", 3600.0, robots=5), _task("b", 1800.0, robots=5), _task("c", 7200.0)]
+    buf = io.StringIO()
+    p = Progress(tasks, [tasks[2]], cost=lambda t: t.robot_seconds, file=buf, bar=True)
+    p.tick([(tasks[0], 100.0)])
+    p.finished(Result(tasks[1], 0, 9000.0))
+    p.finished(Result(tasks[0], 3, 17000.0))
+    p.close()
+    text = buf.getvalue()
+    assert "runs 1/11, robot-h 2.0/9.5" in text and "runs 11/11, robot-h 9.5/9.5" in text
+    assert "FAILED (exit 3)" in text and [r.task.name for r in p.failed] == ["a"]
