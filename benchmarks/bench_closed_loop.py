@@ -56,18 +56,27 @@ FIGURES: list[tuple[str, list[int] | None, int, float]] = [
 
 
 def _timed_physics(robot: Any) -> list[float]:
-    """Shadow the engine's own stepping call with a timed one; returns the accumulator [s] (with
-    MuJoCo's threads, the sum over the threads: the physics' time on all cores)."""
-    spent = [0.0]
+    """Shadow the engine's own stepping call with a timed one; returns the accumulators [wall s,
+    CPU s, CPU s in the main thread] (with MuJoCo's threads, summed over the threads)."""
+    spent = [0.0, 0.0, 0.0]
     lock = threading.Lock()
+    main = threading.main_thread()
     be = robot.backend
+
+    def add(wall: float, cpu: float) -> None:
+        with lock:
+            spent[0] += wall
+            spent[1] += cpu
+            if threading.current_thread() is main:
+                spent[2] += cpu
+
     if robot.engine == "pybullet":
         step_simulation = be.client.stepSimulation
 
         def timed() -> None:
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.thread_time()
             step_simulation()
-            spent[0] += time.perf_counter() - t
+            add(time.perf_counter() - t, time.thread_time() - c)
 
         be.client.stepSimulation = timed
     else:
@@ -79,25 +88,25 @@ def _timed_physics(robot: Any) -> list[float]:
 
             @staticmethod
             def mj_step(model: Any, data: Any, nstep: int = 1) -> None:
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.thread_time()
                 mj.mj_step(model, data, nstep=nstep)
-                dt = time.perf_counter() - t
-                with lock:
-                    spent[0] += dt
+                add(time.perf_counter() - t, time.thread_time() - c)
 
         be.mujoco = _Timed()
     return spent
 
 
 def _timed(obj: Any, name: str) -> list[float]:
-    """Shadow ``obj.name`` (a method) with a timed call on the instance; returns the accumulator [s]."""
-    spent = [0.0]
+    """Shadow ``obj.name`` (a method) with a timed call on the instance; returns the accumulators
+    [wall s, CPU s of the calling thread]."""
+    spent = [0.0, 0.0]
     call = getattr(obj, name)
 
     def timed(*args: Any, **kwargs: Any) -> Any:
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.thread_time()
         out = call(*args, **kwargs)
         spent[0] += time.perf_counter() - t
+        spent[1] += time.thread_time() - c
         return out
 
     setattr(obj, name, timed)
@@ -111,14 +120,29 @@ def run_closed(robot: Any, agent: Any, gamma: float, seconds: float) -> tuple[fl
 
 
 def closed_parts(robot: Any, agent: Any, gamma: float, seconds: float) -> dict[str, float]:
-    """``simulate``'s loop timed by part: ``bare`` and ``closed`` (sim-s/s of all robots, as
-    :func:`run_closed`), and µs per robot-step of ``physics`` (the engine's stepping, summed over
-    threads), ``robot`` (the rest of ``robot.step``), ``agent`` and ``loop`` (all else: metrics,
-    series, logs), and ``wall`` (s)."""
+    """``simulate``'s loop timed by part.
+
+    Returns ``bare`` and ``closed`` (sim-s/s of all robots per wall second, as :func:`run_closed`),
+    ``cpu_rate`` (sim-s per CPU second of the process: the per-core rate that waiting for a
+    shared core does not lower), and CPU µs per robot-step of ``physics`` (the engine's stepping,
+    all threads), ``robot`` (the rest of ``robot.step`` in the calling thread), ``agent`` and
+    ``loop`` (all else: metrics, series, logs, the pool's reads), and ``wall`` (s).
+    """
     B = robot.batch_size
     spent = _timed_physics(robot)
     in_robot = _timed(robot, "step")
     in_agent = _timed(agent, "step")
+    marks: list[float] = []  # process CPU time at the first and after the last robot step
+    step = robot.step
+
+    def marked(y: Any) -> Any:
+        if not marks:
+            marks.append(time.process_time())
+        out = step(y)
+        marks[1:] = [time.process_time()]
+        return out
+
+    robot.step = marked
     with tempfile.TemporaryDirectory() as tmp:
         dirs = [Path(tmp) / f"b{b}" for b in range(B)]
         for d in dirs:
@@ -126,15 +150,15 @@ def closed_parts(robot: Any, agent: Any, gamma: float, seconds: float) -> dict[s
         spec = RunSpec(duration=seconds, seed=1, gammas=[gamma] * B, run_dirs=dirs,
                        checkpoint_dir=Path(tmp), progress=False, figure_every=0.0)
         simulate(robot, agent, getattr(agent, "teacher", None), spec)
+        cpu = marks[-1] - marks[0]  # the loop's steps, all threads (setup and teardown left out)
         loop_wall = json.loads((dirs[0] / "metrics.json").read_text())["wall_seconds"]
     robot.close()
     us = 1e6 / (round(seconds / robot.control_dt) * B)  # per robot-step
-    threads = getattr(robot.backend, "threads", 1)
-    physics_wall = spent[0] / threads  # the threads' physics ran side by side
+    rob = max(in_robot[1] - spent[2], 0.0)
     return {
         "bare": seconds * B / spent[0], "closed": seconds * B / loop_wall,
-        "physics": spent[0] * us, "robot": max(in_robot[0] - physics_wall, 0.0) * us,
-        "agent": in_agent[0] * us, "loop": max(loop_wall - in_robot[0] - in_agent[0], 0.0) * us,
+        "cpu_rate": seconds * B / cpu, "physics": spent[1] * us, "robot": rob * us,
+        "agent": in_agent[1] * us, "loop": max(cpu - spent[1] - rob - in_agent[1], 0.0) * us,
         "wall": loop_wall,
     }
 
@@ -160,7 +184,8 @@ def mujoco_threads(batches: Sequence[int] = (16, 64), seconds: float | None = No
     cores = machine_cores()
     rows: dict[tuple[int, str, int], dict[str, float]] = {}
     report(f"{'B':>3s} {'integrator':12s} {'thr':>3s} {'closed sim-s/s':>14s} {'per core':>8s} "
-           f"{'physics':>8s} {'robot':>6s} {'agent':>6s} {'loop':>6s}  µs per robot-step   load")
+           f"{'per CPU-s':>9s} | CPU µs per robot-step: {'physics':>7s} {'robot':>6s} {'agent':>6s} "
+           f"{'loop':>6s} | load")
     for B in batches:
         sec = seconds or default_seconds(13, B)
         for integ in integrators:
@@ -176,14 +201,20 @@ def mujoco_threads(batches: Sequence[int] = (16, 64), seconds: float | None = No
                 rows[(B, name, threads)] = r
                 load = " ".join(f"{x:.1f}" for x in os.getloadavg())
                 report(f"{B:3d} {name:12s} {threads:3d} {r['closed']:14.1f} "
-                       f"{r['closed'] / threads:8.1f} {r['physics']:8.0f} {r['robot']:6.0f} "
-                       f"{r['agent']:6.0f} {r['loop']:6.0f}  {'':18s} {load}")
+                       f"{r['closed'] / threads:8.1f} {r['cpu_rate']:9.1f} | {'':22s} "
+                       f"{r['physics']:7.0f} {r['robot']:6.0f} {r['agent']:6.0f} {r['loop']:6.0f} "
+                       f"| {load}")
     if cores > 1:
         for B in batches:
             for integ in integrators:
                 name = integ or "implicit"
-                up = rows[(B, name, cores)]["closed"] / rows[(B, name, 1)]["closed"]
-                report(f"scaling B={B} {name}: {cores} threads {up:.2f}x one thread")
+                one = rows[(B, name, 1)]
+                up = rows[(B, name, cores)]["closed"] / one["closed"]
+                total = one["physics"] + one["robot"] + one["agent"] + one["loop"]
+                ideal = total / (total - one["physics"] * (1 - 1 / cores))
+                report(f"scaling B={B} {name}: {cores} threads {up:.2f}x one thread (wall, measured); "
+                       f"{ideal:.2f}x on {cores} free cores if only the physics runs in parallel "
+                       f"(from the one-thread CPU split)")
     return rows
 
 

@@ -321,11 +321,14 @@ class Backend:
     batch is, bit for bit, the same robot alone in lane b, and the results do not depend on
     ``threads``.
 
-    Why a thread pool rather than ``mujoco.rollout``: measured here (ARMBAND m = 13, B = 16, 8
-    physics steps a control step, 2 threads) ``rollout`` sets and returns the full state of every
-    data at each call, which costs as much as a plain pool and still leaves the kinematics and the
-    reads to do; the pool steps each data and reads it in the same worker (docs/performance.md,
-    "Every core in one run").
+    Why a thread pool rather than ``mujoco.rollout``: ``rollout`` takes every robot's state in and
+    hands it out at each call, on data per thread rather than per robot, so each state must be set
+    back into its robot's data for the kinematics and the reads, and the solver's warm start must
+    travel too for the trajectory to stay the one ``mj_step`` on one data gives. Measured
+    (``python -m benchmarks.mujoco_step rollout 16``: ARMBAND m = 13, B = 16, 2 threads, the same
+    reads) at load 19 on 2 cores: 3551 (pool) against 2871 µs per robot-step, which that load
+    cannot tell apart; the pool keeps each robot's trajectory in its own data and steps and reads
+    it in the same worker (docs/performance.md, "Every core in one run").
 
     The model is compiled on first use; :meth:`build` restores each data's initial configuration
     (``mj_resetData``), which is the state a rebuild would give. After every change of state the
@@ -445,12 +448,16 @@ class Backend:
     def _advance(self, lo: int, hi: int, ctrl: np.ndarray | None, n: int) -> None:
         """Step robots lo … hi − 1 ``n`` physics steps (targets ``ctrl`` [B, J] or None) and read them."""
         mj, m = self.mujoco, self._model
+        step, kinematics, com_pos, com_vel = mj.mj_step, mj.mj_kinematics, mj.mj_comPos, mj.mj_comVel
         for b in range(lo, hi):
             d = self._datas[b]
             if ctrl is not None:
                 d.ctrl[:] = ctrl[b]
-            mj.mj_step(m, d, nstep=n)
-            self._sync(b)
+            step(m, d, nstep=n)
+            kinematics(m, d)  # as _sync(b), with the functions looked up once per range
+            com_pos(m, d)
+            com_vel(m, d)
+            self._gather(b)
 
     def _chunks(self) -> list[tuple[int, int]]:
         """Contiguous, nearly equal ranges of robots, one per thread."""
