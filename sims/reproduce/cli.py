@@ -51,7 +51,8 @@ REPO_DOCS = Path(__file__).resolve().parents[2] / "docs" / "reproduction"
 
 #: Keys the plan sets itself: ``--set`` may not give them.
 _PLANNED = ("experiment", "seed", "batch_size", "duration", "resume", "hydra", "progress",
-            "robot.lane_offset", "guidance.gamma", "teacher.connections", "robot.segments")
+            "robot.lane_offset", "guidance.gamma", "teacher.connections", "robot.segments",
+            "robot.threads")
 
 _LOCK = ".gso-reproduce.lock"
 

@@ -36,7 +36,10 @@ FIGURES = ("fig2", "fig4", "fig5", "fig6a", "fig6b")
 #: Overrides every run of a figure gets: the engine each figure is reproduced with
 #: (docs/reproduction/README.md, "The engine of each figure": Figs. 6a and 6b on MuJoCo at
 #: 0.0025 s, where the two engines agree at γ_S 0.003; the others on the default, PyBullet), no
-#: TensorBoard figures (the report draws its own) and no progress bar (the runs' output is a log).
+#: TensorBoard figures (the report draws its own), no progress bar (the runs' output is a log)
+#: and one thread per run (``robot.threads=1``: the scheduler runs one process per core, and a
+#: MuJoCo batch would otherwise start a thread per core in each; the results do not depend on
+#: it). None of them depends on ``--jobs``, so a rerun with other ``--jobs`` still resumes.
 FIGURE_OVERRIDES: dict[str, tuple[str, ...]] = {
     "fig2": (),
     "fig4": (),
@@ -44,7 +47,7 @@ FIGURE_OVERRIDES: dict[str, tuple[str, ...]] = {
     "fig6a": ("robot.engine=mujoco", "robot.physics_dt=0.0025"),
     "fig6b": ("robot.engine=mujoco", "robot.physics_dt=0.0025"),
 }
-_COMMON = ("figure_every=0", "progress=false")
+_COMMON = ("figure_every=0", "progress=false", "robot.threads=1")
 
 #: Where ``--write-docs`` puts each figure's report inside docs/reproduction/ (the directories
 #: its README cites for the paper-size runs).
