@@ -95,8 +95,10 @@ def main(argv: list[str] | None = None) -> None:
     pb = {B: rows[("pybullet", 13, B)] for B in batches}
     mj_rate = max(mj[B][1] for B in big)
     mj_ratio = min(mj[B][1] / mj[B][0] for B in big)
+    cpu_rate = max(threaded[(B, "implicit", 1)]["cpu_rate"] for B in big)
     print(_goal(mj_rate >= 60, f"MuJoCo ARMBAND m=13 guided, B>=16: {mj_rate:.1f} sim-s/s per "
-                               "core at the default settings (goal >= 60)"))
+                               f"core at the default settings, {cpu_rate:.1f} per CPU second "
+                               "(goal >= 60)"))
     if cores > 1:
         up = min(threaded[(B, "implicit", cores)]["closed"] / threaded[(B, "implicit", 1)]["closed"]
                  for B in big)
