@@ -5,6 +5,7 @@ factor of each run (its robots ``b0``, ``b1``, ... are the seeds, grouped by the
 distance travelled (metrics.json ``dist``, m, signed along the robot's +x), mean v and mean |v|
 (m/s), the largest |distance| of a seed, ρ(v, k) (n/a where k is fixed), and
 the centre of mass's net displacement and path length per second (:func:`path_measures`);
+``--track LABEL=LOG,LOG ...`` measures the authors' LPZRobots track files the same way;
 ``--plot OUT.png`` also draws every robot's centre-of-mass path (timeseries.npz ``com_xy``),
 one panel per run, unguided grey and guided coloured.
 """
@@ -87,7 +88,29 @@ def plot(out: Path, runs: list[tuple[str, Path]]) -> None:
     fig.savefig(out, dpi=90)
 
 
+def track_row(label: str, logs: list[Path]) -> str:
+    """One Markdown row of the authors' runs: their track files (``#C t x y z``, the robot's
+    centre), one per seed, measured as :func:`path_measures` (net displacement, path per second)."""
+    net, speed, secs = [], [], []
+    for log in logs:
+        a = np.loadtxt(log, comments="#")
+        t, xy = a[:, 0], a[:, 1:3]
+        step = max(1, round(1.0 / float(np.median(np.diff(t)))))
+        pts = xy[::step]
+        net.append(float(np.hypot(*(xy[-1] - xy[0]))))
+        speed.append(float(np.hypot(*np.diff(pts, axis=0).T).sum() / (t[-1] - t[0])))
+        secs.append(t[-1] - t[0])
+    return (f"| {label} | {len(logs)} | {np.mean(secs):.0f} | {np.mean(net):.2f} ± {np.std(net):.2f} | "
+            f"{np.mean(speed):.3f} |")
+
+
 def main(argv: list[str]) -> None:
+    if argv[:1] == ["--track"]:  # LABEL=LOG,LOG,... : the authors' track files
+        print("| run | seeds | s | net displacement, m | path speed, m/s |\n|---|---|---|---|---|")
+        for a in argv[1:]:
+            label, files = a.split("=", 1)
+            print(track_row(label, [Path(f) for f in files.split(",")]))
+        return
     out = None
     if argv[:1] == ["--plot"]:
         out, argv = Path(argv[1]), argv[2:]

@@ -50,7 +50,8 @@ def test_experiment_composes_and_validates(compose_cfg, name: str) -> None:
     if name.endswith("_quick"):
         assert cfg.duration <= 600  # simulated s: past the effect's onset, a few minutes of 2 cores
     robot = cfg.robot._target_
-    assert robot.lower().endswith("twowheeled" if base == "fig2" else "armband")
+    expected = {"fig2": "twowheeled", "snake_guided": "snake", "hexapod_guided": "hexapod"}
+    assert robot.lower().endswith(expected.get(base, "armband"))
 
 
 def test_paper_parameters(compose_cfg) -> None:
