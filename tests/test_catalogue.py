@@ -181,6 +181,10 @@ def test_robot_builds_steps_and_stays_on_the_ground(name, engine):
         data = robot.backend._datas[0]
         assert data.ncon > 0
         np.testing.assert_allclose(data.contact.friction[:data.ncon, 0], robot.spec.friction)
+    else:  # PyBullet: the file's friction on every link (times the ground's 1.0)
+        c, body = robot.backend.client, robot.backend.bodies[0]
+        for link in range(-1, c.getNumJoints(body)):
+            assert c.getDynamicsInfo(body, link)[1] == pytest.approx(robot.spec.friction)
     robot.close()
     assert np.isfinite(xs).all() and np.isfinite(states).all()
     assert np.abs(xs).max() <= 1.0 + 1e-12 and np.ptp(xs[:, 0], axis=0).min() > 0.01  # every sensor moves

@@ -11,7 +11,8 @@ a link the file joins with a fixed joint is part of its parent in MuJoCo and not
 Servos: the default velocity motors are switched off (force 0) and the ServoSpec law
 ``τ = clip(kp (θ* − θ − kd θ̇), ±max_torque)`` runs every physics step with TORQUE_CONTROL; the
 file's joint limits are the hard stops. Wheels: VELOCITY_CONTROL at ``ω*`` with force
-``max_torque``. Every link's friction is 1.0 on the ground's 1.0 (MuJoCo's default for a URDF).
+``max_torque``. Every link's friction is 1.0 on the ground's 1.0 (MuJoCo's default for a URDF),
+or the ``<contact><lateral_friction>`` the file gives the link (PyBullet multiplies the two).
 """
 
 from __future__ import annotations
@@ -28,6 +29,18 @@ from . import Links, World
 from .pybullet import camera_image
 
 __all__ = ["Backend"]
+
+
+def _urdf_friction(path: str) -> dict[str, float]:
+    """Link name -> the ``<contact><lateral_friction value>`` a URDF declares for it."""
+    import xml.etree.ElementTree as ET
+
+    out: dict[str, float] = {}
+    for link in ET.parse(path).getroot().iter("link"):
+        node = link.find("contact/lateral_friction")
+        if node is not None and node.get("value") is not None:
+            out[str(link.get("name"))] = float(node.get("value", "1.0"))
+    return out
 
 _ALL = 0x7FFFFFFF
 
@@ -96,9 +109,12 @@ class Backend:
             if b == 0:
                 self._map(body)
             group = 1 << (1 + b % 30)
+            friction = _urdf_friction(d.file)
+            names = [c.getBodyInfo(body)[0].decode()] + [
+                c.getJointInfo(body, j)[12].decode() for j in range(c.getNumJoints(body))]
             for link in range(-1, c.getNumJoints(body)):
                 c.setCollisionFilterGroupMask(body, link, group, 1 | group)
-                c.changeDynamics(body, link, lateralFriction=1.0)
+                c.changeDynamics(body, link, lateralFriction=friction.get(names[link + 1], 1.0))
             c.setJointMotorControlArray(body, self._movable, pybullet.VELOCITY_CONTROL,
                                         forces=[0.0] * len(self._movable))
         # PyBullet's centres of mass differ from MuJoCo's reading by the links MuJoCo fuses: put
