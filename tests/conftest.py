@@ -7,6 +7,10 @@ runner's loop, outputs and measures can be tested in milliseconds per simulated 
 from __future__ import annotations
 
 import os
+
+# MuJoCo fixes its OpenGL platform when mujoco is first imported, and a test module's collection
+# may import it (pytest.importorskip) before any engine code runs: headless EGL for every test.
+os.environ.setdefault("MUJOCO_GL", "egl")
 from collections.abc import Callable
 from pathlib import Path
 

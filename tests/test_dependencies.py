@@ -74,8 +74,8 @@ def test_every_third_party_import_is_declared() -> None:
     for module, files in sorted(imported_modules().items()):
         if module in sys.stdlib_module_names or module in OWN or module in NAMESPACES:
             continue
-        if module.startswith("test_") and any(f.startswith("tests/") for f in files):
-            continue  # one test module importing another (the test dir is on sys.path)
+        if module.startswith(("test_", "_")) and (REPO / "tests" / f"{module}.py").exists():
+            continue  # a test module or helper (tests/_x.py) importing another (tests/ is on sys.path)
         names = {canonicalize_name(d) for d in dists.get(module, [module])}
         if not names & declared.keys():
             missing.append(f"{module} ({', '.join(sorted(names))}; imported in {', '.join(sorted(files)[:3])})")

@@ -5,14 +5,12 @@ tests/test_robots.py. Skipped as a whole without ``mujoco``."""
 from __future__ import annotations
 
 import math
-import os
 import sys
 
 import numpy as np
 import pytest
 import torch
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: headless rendering
 pytest.importorskip("mujoco")
 
 from sims.render import rasterise_poses  # noqa: E402

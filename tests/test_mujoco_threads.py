@@ -5,14 +5,12 @@ the speed cap and rendering address the right robot. Skipped as a whole without 
 
 from __future__ import annotations
 
-import os
 import threading
 from typing import Any
 
 import numpy as np
 import pytest
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: headless rendering
 pytest.importorskip("mujoco")
 
 from sims.robots import Armband, TwoWheeled  # noqa: E402

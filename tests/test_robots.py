@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import importlib.util
 import math
-import os
 import re
 
 import numpy as np
@@ -29,7 +28,6 @@ from sims.robots import (
 from sims.robots.arena import ArenaSpec, obstacle_layout
 from sims.robots.base import quat_to_mats
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: headless rendering
 HAS_MUJOCO = importlib.util.find_spec("mujoco") is not None
 ENGINES = [
     "pybullet",
@@ -625,6 +623,6 @@ def test_unknown_kind_or_engine() -> None:
     with pytest.raises(ValueError, match="engine"):
         TwoWheeled(engine="ode")
     with pytest.raises(ValueError, match="kind"):
-        make_robot("hexapod")
+        make_robot("octopus")
     with pytest.raises(ValueError, match="integrator"):
         Armband(integrator="RK4")  # PyBullet has no integrator choice
