@@ -122,6 +122,18 @@ def test_page_shows_the_robot_and_plots_and_the_gamma_slider_steers_the_run(
             lap(f"{orange} orange pixels")
             assert orange > 2000, "no robot in the 3D view"
 
+            second = browser.new_page(viewport={"width": width, "height": height})
+            second.goto(run.page.url, timeout=60_000)
+            second.get_by_text("switch k now").wait_for(timeout=60_000)
+            t0 = time.monotonic()
+            while run.page.viewers() < 2 and time.monotonic() - t0 < 30:
+                time.sleep(0.05)
+            assert run.page.viewers() == 2  # a second tab is a second viewer of the same run
+            run.event("run.step", 2)
+            second.wait_for_function("document.body.innerText.includes('(step ')", timeout=30_000)
+            lap("second tab drawn")
+            second.close()
+
             slider = page.get_by_role("slider").first
             assert slider.get_attribute("aria-valuenow") == "-5"  # γ = 0, the lowest position
             slider.focus()
