@@ -91,6 +91,27 @@ def gl_backend() -> str:
     return "none"
 
 
+def offscreen_frame(mj: ModuleType, model: Any, data: Any, renderers: dict[tuple[int, int], Any],
+                    lookat: np.ndarray, distance: float, width: int, height: int, yaw: float,
+                    pitch: float) -> np.ndarray | None:
+    """An RGB frame [H, W, 3] of ``data`` from ``mujoco.Renderer`` (one per size, kept in
+    ``renderers``), the camera at ``lookat`` in the data's own frame, with PyBullet's yaw and pitch
+    (degrees; yaw 0 looks along +y); None on any GL failure (the robot then draws its poses)."""
+    try:
+        key = (int(width), int(height))
+        if key not in renderers:
+            renderers[key] = mj.Renderer(model, height=key[1], width=key[0])
+        cam = mj.MjvCamera()
+        cam.lookat[:] = lookat
+        cam.distance = distance
+        cam.azimuth, cam.elevation = yaw + 90.0, pitch
+        renderer = renderers[key]
+        renderer.update_scene(data, camera=cam)
+        return np.asarray(renderer.render(), dtype=np.uint8).copy()
+    except Exception:  # noqa: BLE001 - any GL failure: the caller falls back to the raster
+        return None
+
+
 def _f(x: float) -> str:
     return repr(float(x))
 
@@ -567,25 +588,12 @@ class Backend:
         if self.render_backend == "raster" or gl_backend() == "none":
             self.render_backend = "raster"
             return None
-        mj = self.mujoco
-        try:
-            key = (int(width), int(height))
-            if key not in self._renderers:
-                self._renderers[key] = mj.Renderer(self.model, height=key[1], width=key[0])
-            target = np.asarray(target, dtype=np.float64)
-            b = self._robot_at(target)
-            cam = mj.MjvCamera()
-            cam.lookat[:] = target - self.offsets[b]
-            cam.distance = distance
-            cam.azimuth, cam.elevation = yaw + 90.0, pitch  # PyBullet's yaw 0 looks along +y
-            renderer = self._renderers[key]
-            renderer.update_scene(self._datas[b], camera=cam)
-            frame = np.asarray(renderer.render(), dtype=np.uint8).copy()
-        except Exception:  # noqa: BLE001 - any GL failure: the robot draws the poses instead
-            self.render_backend = "raster"
-            return None
-        self.render_backend = "mujoco"
-        return frame if frame.std() > 0 else None
+        target = np.asarray(target, dtype=np.float64)
+        b = self._robot_at(target)
+        frame = offscreen_frame(self.mujoco, self.model, self._datas[b], self._renderers,
+                                target - self.offsets[b], distance, width, height, yaw, pitch)
+        self.render_backend = "raster" if frame is None else "mujoco"
+        return frame if frame is None or frame.std() > 0 else None
 
     def look_at(self, target: np.ndarray) -> None:
         """No interactive viewer: nothing to do."""

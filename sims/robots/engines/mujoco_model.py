@@ -26,7 +26,7 @@ import numpy as np
 
 from ..modelfile import ModelDescription, load_spec, set_collisions
 from . import Links, World
-from .mujoco import INTEGRATORS, gl_backend, require_mujoco
+from .mujoco import INTEGRATORS, gl_backend, offscreen_frame, require_mujoco
 
 __all__ = ["Backend", "model_of"]
 
@@ -206,25 +206,12 @@ class Backend:
         if self.render_backend == "raster" or gl_backend() == "none":
             self.render_backend = "raster"
             return None
-        mj, m = self.mujoco, self.model
         b = int(np.argmin(np.linalg.norm(self.origins[:, :2] - np.asarray(target)[:2], axis=1)))
-        try:
-            key = (int(width), int(height))
-            if key not in self._renderers:
-                self._renderers[key] = mj.Renderer(m, height=key[1], width=key[0])
-            cam = mj.MjvCamera()
-            cam.lookat[:] = np.asarray(target) - self._shift[b]
-            cam.distance = distance
-            cam.azimuth, cam.elevation = yaw + 90.0, pitch
-            renderer = self._renderers[key]
-            mj.mj_forward(m, self._datas[b])
-            renderer.update_scene(self._datas[b], camera=cam)
-            frame = np.asarray(renderer.render(), dtype=np.uint8).copy()
-        except Exception:  # noqa: BLE001 - any GL failure: the robot draws the poses instead
-            self.render_backend = "raster"
-            return None
-        self.render_backend = "mujoco"
-        return frame if frame.std() > 0 else None
+        self.mujoco.mj_forward(self.model, self._datas[b])
+        frame = offscreen_frame(self.mujoco, self.model, self._datas[b], self._renderers,
+                                np.asarray(target) - self._shift[b], distance, width, height, yaw, pitch)
+        self.render_backend = "raster" if frame is None else "mujoco"
+        return frame if frame is None or frame.std() > 0 else None
 
     def look_at(self, target: np.ndarray) -> None:
         """No interactive viewer."""

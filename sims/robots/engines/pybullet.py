@@ -86,31 +86,21 @@ def camera_image(
     return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
 
 
-class Backend:
-    """B robots of one description in one PyBullet client (see :class:`EngineBackend`)."""
+class ClientBackend:
+    """What every PyBullet backend does with its one client: connect it lazily, snapshot, draw,
+    close. Subclasses build the world and step it (see :class:`EngineBackend`)."""
 
     def __init__(self, world: World) -> None:
-        description, integrator = world.description, world.integrator
-        if integrator is not None:
+        if world.integrator is not None:
             raise ValueError(
-                f"integrator is an option of engine='mujoco' only (PyBullet has one), got {integrator!r}"
+                f"integrator is an option of engine='mujoco' only (PyBullet has one), got {world.integrator!r}"
             )
-        self.description = description
-        self.physics = description.physics
         self.origins = np.asarray(world.origins, dtype=np.float64)
-        self.arena: ArenaSpec | None = world.arena
         self.gui = world.gui and bool(os.environ.get("DISPLAY"))
         self.render_backend: str | None = None
-        self.is_ring = isinstance(description, ArmbandDescription)
         self._client: BulletClient | None = None
-        self.bodies: list[int] = []
-        self._links: list[int] = []  # link indices read by getLinkStates (base -1 read apart)
-        self._joints: list[int] = []
         self._steps = 0  # physics steps (and resets): keys the cache of joint reads
-        self._cache: tuple[int, tuple[np.ndarray, np.ndarray]] | None = None
-        self._external: list[list[list[float]]] | None = None  # [B][L] world torques, or None
 
-    # ------------------------------------------------------------------ world
     @property
     def client(self) -> BulletClient:
         """The PyBullet client (connected lazily)."""
@@ -118,6 +108,56 @@ class Backend:
             self._client = BulletClient(connection_mode=pybullet.GUI if self.gui else pybullet.DIRECT)
         return self._client
 
+    # ------------------------------------------------------------------ snapshot, view, close
+    def save(self) -> int:
+        """saveState id (valid in this process, for this world)."""
+        return int(self.client.saveState())
+
+    def restore(self, snapshot: Any) -> None:
+        """restoreState."""
+        self.client.restoreState(stateId=snapshot)
+        self._steps += 1
+
+    def render(
+        self, target: np.ndarray, distance: float, width: int, height: int, yaw: float, pitch: float
+    ) -> np.ndarray | None:
+        """TinyRenderer frame of the world (PyBullet's yaw convention)."""
+        self.render_backend = "pybullet"
+        return camera_image(self.client, target, distance, width=width, height=height, yaw=yaw, pitch=pitch)
+
+    def look_at(self, target: np.ndarray) -> None:
+        """GUI only: keep the camera on ``target``."""
+        if self.gui:
+            cam = self.client.getDebugVisualizerCamera()
+            self.client.resetDebugVisualizerCamera(cam[10], cam[8], cam[9], list(map(float, target)))
+
+    def close(self) -> None:
+        """Disconnect the client (idempotent)."""
+        if self._client is not None:
+            try:
+                self._client.disconnect()
+            except pybullet.error:
+                pass
+            self._client = None
+
+
+class Backend(ClientBackend):
+    """B robots of one description in one PyBullet client (see :class:`EngineBackend`)."""
+
+    def __init__(self, world: World) -> None:
+        super().__init__(world)
+        description = world.description
+        self.description = description
+        self.physics = description.physics
+        self.arena: ArenaSpec | None = world.arena
+        self.is_ring = isinstance(description, ArmbandDescription)
+        self.bodies: list[int] = []
+        self._links: list[int] = []  # link indices read by getLinkStates (base -1 read apart)
+        self._joints: list[int] = []
+        self._cache: tuple[int, tuple[np.ndarray, np.ndarray]] | None = None
+        self._external: list[list[list[float]]] | None = None  # [B][L] world torques, or None
+
+    # ------------------------------------------------------------------ world
     def build(self) -> None:
         """resetSimulation, then the ground, the arena copies and all B robots."""
         c = self.client
@@ -376,35 +416,3 @@ class Backend:
         js = c.getJointStates(body, self._joints)
         c.resetJointStatesMultiDof(body, self._joints, [[s[0]] for s in js], [[factor * s[1]] for s in js])
         self._steps += 1  # velocities changed: drop cached reads
-
-    # ------------------------------------------------------------------ snapshot, view, close
-    def save(self) -> int:
-        """saveState id (valid in this process, for this world)."""
-        return int(self.client.saveState())
-
-    def restore(self, snapshot: Any) -> None:
-        """restoreState."""
-        self.client.restoreState(stateId=snapshot)
-        self._steps += 1
-
-    def render(
-        self, target: np.ndarray, distance: float, width: int, height: int, yaw: float, pitch: float
-    ) -> np.ndarray | None:
-        """TinyRenderer frame of the world (PyBullet's yaw convention)."""
-        self.render_backend = "pybullet"
-        return camera_image(self.client, target, distance, width=width, height=height, yaw=yaw, pitch=pitch)
-
-    def look_at(self, target: np.ndarray) -> None:
-        """GUI only: keep the camera on ``target``."""
-        if self.gui:
-            cam = self.client.getDebugVisualizerCamera()
-            self.client.resetDebugVisualizerCamera(cam[10], cam[8], cam[9], list(map(float, target)))
-
-    def close(self) -> None:
-        """Disconnect the client (idempotent)."""
-        if self._client is not None:
-            try:
-                self._client.disconnect()
-            except pybullet.error:
-                pass
-            self._client = None

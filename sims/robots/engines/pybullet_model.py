@@ -17,16 +17,14 @@ or the ``<contact><lateral_friction>`` the file gives the link (PyBullet multipl
 
 from __future__ import annotations
 
-import os
 from typing import Any, cast
 
 import numpy as np
 import pybullet
-from pybullet_utils.bullet_client import BulletClient
 
 from ..modelfile import ModelDescription
 from . import Links, World
-from .pybullet import camera_image
+from .pybullet import ClientBackend
 
 __all__ = ["Backend"]
 
@@ -45,26 +43,18 @@ def _urdf_friction(path: str) -> dict[str, float]:
 _ALL = 0x7FFFFFFF
 
 
-class Backend:
+class Backend(ClientBackend):
     """B robots of one URDF :class:`ModelDescription` in one PyBullet client."""
 
     def __init__(self, world: World) -> None:
-        if world.integrator is not None:
-            raise ValueError(
-                f"integrator is an option of engine='mujoco' only (PyBullet has one), got {world.integrator!r}"
-            )
+        super().__init__(world)
         d = cast(ModelDescription, world.description)
         if d.format != "urdf":
             raise ValueError(f"robot.file={d.file!r}: engine=pybullet reads URDF files only; "
                              "allowed: engine=mujoco for this file")
         self.description = d
         self.physics = d.physics
-        self.origins = np.asarray(world.origins, dtype=np.float64)
-        self.gui = world.gui and bool(os.environ.get("DISPLAY"))
-        self.render_backend: str | None = None
-        self._client: BulletClient | None = None
         self.bodies: list[int] = []
-        self._steps = 0
         self._cache: tuple[int, tuple[np.ndarray, np.ndarray]] | None = None
         self._external: np.ndarray | None = None
         servo = [m.kind == "servo" for m in d.motors]
@@ -73,13 +63,6 @@ class Backend:
         self._kp = np.array([m.kp for m in d.motors])
         self._kd = np.array([m.kd for m in d.motors])
         self._tmax = np.array([m.max_torque for m in d.motors])
-
-    @property
-    def client(self) -> BulletClient:
-        """The PyBullet client (connected lazily)."""
-        if self._client is None:
-            self._client = BulletClient(connection_mode=pybullet.GUI if self.gui else pybullet.DIRECT)
-        return self._client
 
     # ------------------------------------------------------------------ world
     def build(self) -> None:
@@ -258,35 +241,3 @@ class Backend:
         for j, s in zip(self._movable, js, strict=True):
             c.resetJointState(body, j, s[0], factor * s[1])
         self._steps += 1
-
-    # ------------------------------------------------------------------ snapshot, view, close
-    def save(self) -> int:
-        """saveState id (this process, this world)."""
-        return int(self.client.saveState())
-
-    def restore(self, snapshot: Any) -> None:
-        """restoreState."""
-        self.client.restoreState(stateId=snapshot)
-        self._steps += 1
-
-    def render(
-        self, target: np.ndarray, distance: float, width: int, height: int, yaw: float, pitch: float
-    ) -> np.ndarray | None:
-        """TinyRenderer frame of the world."""
-        self.render_backend = "pybullet"
-        return camera_image(self.client, target, distance, width=width, height=height, yaw=yaw, pitch=pitch)
-
-    def look_at(self, target: np.ndarray) -> None:
-        """GUI only: keep the camera on ``target``."""
-        if self.gui:
-            cam = self.client.getDebugVisualizerCamera()
-            self.client.resetDebugVisualizerCamera(cam[10], cam[8], cam[9], list(map(float, target)))
-
-    def close(self) -> None:
-        """Disconnect the client (idempotent)."""
-        if self._client is not None:
-            try:
-                self._client.disconnect()
-            except pybullet.error:
-                pass
-            self._client = None
