@@ -100,6 +100,9 @@ class ClientBackend:
         self.render_backend: str | None = None
         self._client: BulletClient | None = None
         self._steps = 0  # physics steps (and resets): keys the cache of joint reads
+        self.bodies: list[int] = []
+        self._joints: list[int] = []  # the motor joints' indices, read by _joint_reads
+        self._cache: tuple[int, tuple[np.ndarray, np.ndarray]] | None = None
 
     @property
     def client(self) -> BulletClient:
@@ -107,6 +110,22 @@ class ClientBackend:
         if self._client is None:
             self._client = BulletClient(connection_mode=pybullet.GUI if self.gui else pybullet.DIRECT)
         return self._client
+
+    def _joint_reads(self) -> tuple[np.ndarray, np.ndarray]:
+        """Angles and velocities [B, J], cached until the next physics step (this runs every
+        physics step)."""
+        if self._cache is not None and self._cache[0] == self._steps:
+            return self._cache[1]
+        cid = self.client._client
+        bsz, nj = len(self.bodies), len(self._joints)
+        q = np.empty((bsz, nj))
+        qd = np.empty((bsz, nj))
+        for b, body in enumerate(self.bodies):
+            js = pybullet.getJointStates(body, self._joints, physicsClientId=cid)
+            q[b] = [s[0] for s in js]
+            qd[b] = [s[1] for s in js]
+        self._cache = (self._steps, (q, qd))
+        return q, qd
 
     # ------------------------------------------------------------------ snapshot, view, close
     def save(self) -> int:
@@ -151,10 +170,7 @@ class Backend(ClientBackend):
         self.physics = description.physics
         self.arena: ArenaSpec | None = world.arena
         self.is_ring = isinstance(description, ArmbandDescription)
-        self.bodies: list[int] = []
         self._links: list[int] = []  # link indices read by getLinkStates (base -1 read apart)
-        self._joints: list[int] = []
-        self._cache: tuple[int, tuple[np.ndarray, np.ndarray]] | None = None
         self._external: list[list[list[float]]] | None = None  # [B][L] world torques, or None
 
     # ------------------------------------------------------------------ world
@@ -363,22 +379,6 @@ class Backend(ClientBackend):
                 pybullet.applyExternalTorque(body, link, tv, pybullet.WORLD_FRAME, physicsClientId=cid)
 
     # ------------------------------------------------------------------ read
-    def _joint_reads(self) -> tuple[np.ndarray, np.ndarray]:
-        """Angles and velocities [B, J], cached until the next physics step (this runs every
-        physics step)."""
-        if self._cache is not None and self._cache[0] == self._steps:
-            return self._cache[1]
-        cid = self.client._client
-        bsz, nj = len(self.bodies), len(self._joints)
-        q = np.empty((bsz, nj))
-        qd = np.empty((bsz, nj))
-        for b, body in enumerate(self.bodies):
-            js = pybullet.getJointStates(body, self._joints, physicsClientId=cid)
-            q[b] = [s[0] for s in js]
-            qd[b] = [s[1] for s in js]
-        self._cache = (self._steps, (q, qd))
-        return q, qd
-
     def joints(self) -> tuple[np.ndarray, np.ndarray]:
         """Angles and velocities [B, J] of the actuated joints (the ring's closing one last)."""
         return self._joint_reads()

@@ -54,8 +54,6 @@ class Backend(ClientBackend):
                              "allowed: engine=mujoco for this file")
         self.description = d
         self.physics = d.physics
-        self.bodies: list[int] = []
-        self._cache: tuple[int, tuple[np.ndarray, np.ndarray]] | None = None
         self._external: np.ndarray | None = None
         servo = [m.kind == "servo" for m in d.motors]
         self._servo = np.flatnonzero(servo)
@@ -179,19 +177,6 @@ class Backend(ClientBackend):
                 pybullet.applyExternalTorque(body, link, tv, pybullet.WORLD_FRAME, physicsClientId=cid)
 
     # ------------------------------------------------------------------ read
-    def _joint_reads(self) -> tuple[np.ndarray, np.ndarray]:
-        if self._cache is not None and self._cache[0] == self._steps:
-            return self._cache[1]
-        cid = self.client._client
-        q = np.empty((len(self.bodies), len(self._joints)))
-        qd = np.empty_like(q)
-        for b, body in enumerate(self.bodies):
-            js = pybullet.getJointStates(body, self._joints, physicsClientId=cid)
-            q[b] = [s[0] for s in js]
-            qd[b] = [s[1] for s in js]
-        self._cache = (self._steps, (q, qd))
-        return q, qd
-
     def joints(self) -> tuple[np.ndarray, np.ndarray]:
         """Angles and velocities [B, J] of the motor joints."""
         return self._joint_reads()
