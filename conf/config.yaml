@@ -14,6 +14,7 @@ experiment_name: default
 duration: 60.0          # simulated seconds
 seed: 0
 batch_size: 1           # robots per process (one batched agent); robot i gets seed + i
+workers: null           # processes the batch is split over (null: one per core, 1 under -m; docs/running.md)
 guidance:
   gamma: ${gso_gamma_start:${guidance.adapt}}   # guidance factor γ (γ_S for ARMBAND), >= 0; not given: 0 (0.003 with guidance.adapt=true)
   gammas: null          # per-robot γ of a batched run (length batch_size)

@@ -364,26 +364,33 @@ def finished_status(run_dir: Path) -> str | None:
     """The status of a finished run in ``run_dir`` (None: absent, interrupted or unreadable).
 
     Finished = metrics.json exists and its status is not ``interrupted ...``; for a batched run
-    every ``b<i>/metrics.json`` must exist.
+    that holds for every ``b<i>/metrics.json`` (a run split over worker processes,
+    sims.runner.workers, may have one worker's robots finished and another's interrupted), and
+    the status returned is robot 0's.
     """
     p = _metrics_file(Path(run_dir))
     if p is None:
         return None
+    files = [p] if p.parent.name != "b0" else \
+        [q / "metrics.json" for q in p.parent.parent.glob("b*") if q.name[1:].isdigit()]
+    statuses = [_status(f) for f in files]
+    if any(st is None or st.startswith("interrupted") for st in statuses):
+        return None
+    return _status(p)
+
+
+def _status(metrics: Path) -> str | None:
+    """The status in a metrics.json (None: missing or unreadable)."""
     try:
-        status = str(json.loads(p.read_text())["status"])
+        return str(json.loads(metrics.read_text())["status"])
     except (OSError, ValueError, KeyError):
         return None
-    if status.startswith("interrupted"):
-        return None
-    if p.parent.name == "b0":
-        if not all((q / "metrics.json").is_file() for q in p.parent.parent.glob("b*")):
-            return None
-    return status
 
 
 #: Keys a resume may change: how the run is watched, not what it does (``live.*``: a run steered
-#: from the page resumes without one; its events are in events.jsonl).
-_IGNORED = {"resume", "progress", "hydra", "live"}
+#: from the page resumes without one; its events are in events.jsonl; ``workers``: the split is
+#: checked on its own, sims.runner.workers).
+_IGNORED = {"resume", "progress", "hydra", "live", "workers"}
 
 
 def config_differences(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:

@@ -45,6 +45,7 @@ from . import checkpoint as _ck
 from . import config as _config  # registers schemas and resolvers
 from . import events as _events
 from . import preflight as _preflight
+from . import workers as _workers
 from .assemble import build, container, run_configs, run_spec
 from .callbacks import RunCallback
 from .demonstration import run_demonstration
@@ -122,11 +123,14 @@ def _one_torch_thread() -> None:
 
 
 def run(cfg: DictConfig, run_dir: str | Path, sweep_job: bool = False,
-        callbacks: Sequence[RunCallback] = ()) -> dict[str, Any]:
+        callbacks: Sequence[RunCallback] = (), *,
+        robot_dirs: Sequence[Path] | None = None) -> dict[str, Any]:
     """Run the experiment described by ``cfg`` and write everything into ``run_dir``.
 
     With ``batch_size`` B > 1 robot b's outputs go into ``run_dir/b<b>/`` (config.yaml,
     metrics.json, timeseries.npz, tb/); the batched agent's checkpoint stays in ``run_dir``.
+    With ``workers`` W > 1 the batch is split over W processes (:mod:`sims.runner.workers`):
+    the same files, the checkpoints in ``run_dir/workers/<i>/``.
 
     Args:
         cfg: The composed config (validated again here).
@@ -135,6 +139,8 @@ def run(cfg: DictConfig, run_dir: str | Path, sweep_job: bool = False,
             (:class:`ReportHint`, over the whole sweep dir).
         callbacks: Run callbacks for the loop (:mod:`sims.runner.callbacks`), after the live
             page's (``live.enabled``).
+        robot_dirs: A worker of a split run (:mod:`sims.runner.workers`): its robots'
+            directories, whose config.yaml the parent wrote; ``run_dir`` is the worker's own.
 
     Returns:
         The metrics of robot 0.
@@ -146,6 +152,8 @@ def run(cfg: DictConfig, run_dir: str | Path, sweep_job: bool = False,
     run_dir = Path(run_dir)
     B = int(cfg.batch_size)
     run_dirs = [run_dir] if B == 1 else [run_dir / f"b{b}" for b in range(B)]
+    if robot_dirs is not None:
+        run_dirs = list(robot_dirs)
     resume = None
     if cfg.get("resume", False):
         done = _ck.finished_status(run_dir)
@@ -155,14 +163,21 @@ def run(cfg: DictConfig, run_dir: str | Path, sweep_job: bool = False,
         if _ck.checkpoint_files(run_dir):
             resume = _load_resume(cfg, run_dir)
     _ck.check_output_dir(run_dir, float(cfg.faults.min_free_mb))
+    if robot_dirs is None:
+        W, why = _workers.plan(cfg, run_dir, sweep_job, has_callbacks=bool(callbacks))
+        if why is not None:
+            print(why)
+        if W > 1:
+            return _run_split(cfg, run_dir, W, sweep_job)
     replayed = _events.replay_events(Path(cfg.replay), container(cfg)) if cfg.get("replay") else []
     run_cfgs = run_configs(cfg, B)
     robot, agent, teacher = build(cfg)
     _note_idle_teacher(cfg, agent, teacher)
-    for d, c in zip(run_dirs, run_cfgs, strict=True):
-        d.mkdir(parents=True, exist_ok=True)
-        if resume is None:
-            (d / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(c)))
+    if robot_dirs is None:
+        _write_robot_configs(run_dirs, run_cfgs, keep=resume is not None)
+    else:
+        for d in run_dirs:
+            d.mkdir(parents=True, exist_ok=True)
     spec = run_spec(cfg, run_cfgs, run_dirs, checkpoint_dir=run_dir)
     spec.replay = replayed
     controls = _events.RunControls(B, has_teacher=teacher is not None,
@@ -180,9 +195,40 @@ def run(cfg: DictConfig, run_dir: str | Path, sweep_job: bool = False,
         simulate(robot, agent, teacher, spec, resume=resume, callbacks=callbacks, controls=controls)
     finally:
         robot.close()
+    plots = [plot_run(d) for d in run_dirs]
+    if robot_dirs is not None:  # a worker: the parent prints the run's last lines
+        m0: dict[str, Any] = json.loads((run_dirs[0] / "metrics.json").read_text())
+        log.info("done: status %s (robot %s)", m0["status"], run_dirs[0].name)
+        return m0
+    return _report(run_dir, run_dirs, plots, sweep_job)
+
+
+def _write_robot_configs(run_dirs: Sequence[Path], run_cfgs: Sequence[dict[str, Any]],
+                         keep: bool) -> None:
+    """Each robot's directory and its config.yaml (the config it has alone: ``workers``, how a
+    batch is split, changes nothing in it); ``keep``: a resume keeps those written."""
+    for d, c in zip(run_dirs, run_cfgs, strict=True):
+        d.mkdir(parents=True, exist_ok=True)
+        if not keep:
+            (d / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create({**c, "workers": None})))
+
+
+def _run_split(cfg: DictConfig, run_dir: Path, workers: int, sweep_job: bool) -> dict[str, Any]:
+    """:func:`run` of a batch split over ``workers`` processes (:mod:`sims.runner.workers`)."""
+    B = int(cfg.batch_size)
+    run_dirs = [run_dir / f"b{b}" for b in range(B)]
+    resumed = cfg.get("resume", False) and all((d / "config.yaml").is_file() for d in run_dirs)
+    _write_robot_configs(run_dirs, run_configs(cfg, B), keep=resumed)
+    _workers.run_split(cfg, run_dir, workers)
+    return _report(run_dir, run_dirs, [d / "run.png" for d in run_dirs], sweep_job)
+
+
+def _report(run_dir: Path, run_dirs: Sequence[Path], plots: Sequence[Path],
+            sweep_job: bool) -> dict[str, Any]:
+    """The last lines of a run (its files, robot 0's measures); returns robot 0's metrics."""
+    B = len(run_dirs)
     m0 = json.loads((run_dirs[0] / "metrics.json").read_text())
     log.info("done: status %s", m0["status"])
-    plots = [plot_run(d) for d in run_dirs]
     print(f"TensorBoard logs: {run_dir}" + ("/tb" if B == 1 else "/b*/tb"))
     print(f"Plot: {plots[0]}" + (f" (and {len(plots) - 1} more)" if B > 1 else ""))
     print(f"Metrics: {run_dirs[0] / 'metrics.json'}")

@@ -218,6 +218,9 @@ class RunConfig:
     """Seed of the run (robot i of a batch gets seed + i)."""
     batch_size: int = 1
     """Robots simulated together in one process with one batched agent."""
+    workers: int | None = None
+    """Processes a batch is split over (sims.runner.workers); None: one per core for a single
+    run (at most batch_size), 1 in a multirun job."""
     log_every: int = 10
     """Control steps between two TensorBoard dumps (10 = 0.1 s)."""
     figure_every: float = 60.0
@@ -520,6 +523,9 @@ def validate(cfg: DictConfig) -> None:
     check_keys(cfg)
     for key in ("batch_size", "log_every", "timeseries_every"):
         _checked(key, positive_int, cfg[key])
+    workers = cfg.get("workers")
+    if workers is not None and (not _integer(workers) or workers < 1):
+        _fail("workers", workers, "null (one per core, at most batch_size) or an integer >= 1")
     if not _integer(cfg.seed) or not 0 <= cfg.seed <= 2**32 - cfg.batch_size:
         _fail("seed", cfg.seed, f"an integer in 0 … 2**32 - batch_size = {2**32 - cfg.batch_size}")
     for key in ("figure_every", "checkpoint_every"):
