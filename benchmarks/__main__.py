@@ -1,133 +1,219 @@
-"""``python -m benchmarks`` (``make bench``): every speed number of docs/performance.md in one run,
-and the goals, each printed met or not met.
+"""``python -m benchmarks`` (``make bench``): issue 28's numbers in one run, then its goals, each
+met or not met with where the time goes.
 
-1. Per engine, bare and closed-loop sim-s/s of ARMBAND m = 13 and 40 at B = 1, 16, 64 and
-   TWOWHEELED at B = 64, and their ratios (:mod:`benchmarks.bench_closed_loop`).
-2. µs per robot-step of the agent (SeMoX + cross-motor coupling, n = m = 13) at B = 1, 16, 256
-   against plain numpy (:mod:`benchmarks.numpy_reference`, :mod:`benchmarks.bench_agents`).
-   The deep agent (DeepSox with its default MLPs) against that SeMoX at B = 1 and 64
-   (:func:`benchmarks.bench_neural.deep_vs_semox`).
-3. MuJoCo's batch on every core: ARMBAND m = 13 at B = 16 and 64 on one thread and on all of
-   the machine's, the default integrator and ``implicitfast``, with where a robot-step's time
-   goes (:func:`benchmarks.bench_closed_loop.mujoco_threads`).
-4. The extrapolated wall time of the full reproduction at the paper's sizes on 2 cores, per
-   engine, and with the fastest faithful engine (MuJoCo: the engine whose ring rolls under
-   guidance as configured, docs/fidelity.md).
+(a) One core: per engine, ARMBAND m = 13 closed loop (``simulate`` with SeMoX + cross-motor
+    coupling, γ 0.003, k = 1) at B = 16 on one thread at the code's default settings (the
+    integrator and physics step it used are printed): sim-s/s per core (wall) and per CPU
+    second, and the CPU µs of a robot-step by part (physics / robot / agent / loop,
+    :func:`benchmarks.bench_closed_loop.closed_parts`).
+(b) Scaling over the machine's cores at B = 16 and 64 (``--quick``: 16): MuJoCo
+    ``robot.threads`` = cores (in one process), and ``workers`` = cores (``gso-run`` split over
+    processes) for both engines, each as a ratio to its own one-core run measured just before it
+    in this bench run, with the cores the run got and the load.
+(c) The reproduction command's estimate (``gso-reproduce --estimate``: a calibration run of each
+    kind of run, then the predicted wall time per figure; ``--quick``: 2 simulated s each).
+(d) Issue 28's goals from (a)–(c) (:mod:`benchmarks.goals`).
 
-``--quick``: m = 13 at B = 1 and 16 (the goals at B ≥ 16 then read B = 16), shorter runs, one
-repeat. Ratios come from the same run; the machine may be shared, so rates are lower bounds.
+Then the older tables: the agent against plain numpy and the deep agent against SeMoX
+(``--skip-agents`` leaves them out); ``--all`` adds the closed loop against the bare physics for
+m = 13 and 40 at B = 1, 16, 64 per engine (:func:`benchmarks.bench_closed_loop.measure`).
+The machine may be shared: every section prints the load average; the goals read CPU-time rates
+where a rate is per core and ratios measured back to back where they compare.
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime as dt
 import os
+import tempfile
 import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
 
 import torch
 
-from benchmarks import bench_agents, bench_closed_loop, bench_neural
+from benchmarks import bench_agents, bench_closed_loop, bench_neural, goals
+from sims.robots.engines.mujoco import machine_cores
 
-#: The engine the reproduction is extrapolated with (docs/fidelity.md: faithful as configured).
-FAITHFUL = "mujoco"
+#: The issue's robot and batch of the per-core numbers.
+SEGMENTS, BATCH = 13, 16
 
 
-def _goal(ok: bool, text: str) -> str:
-    return f"  [{'met' if ok else 'NOT met':7s}] {text}"
+def load() -> str:
+    return " ".join(f"{x:.1f}" for x in os.getloadavg())
+
+
+def _best(runs: list[tuple[str, dict[str, float]]]) -> tuple[str, dict[str, float]]:
+    return max(runs, key=lambda r: r[1]["cpu_rate"])
+
+
+def one_core(engines: list[str], seconds: Mapping[str, float], repeats: int
+             ) -> dict[str, tuple[str, dict[str, float]]]:
+    """(a): {engine: (settings, parts)} at B = 16, one thread, best of ``repeats`` by CPU rate."""
+    print(f"\n# (a) one core: ARMBAND m = {SEGMENTS} closed loop, B = {BATCH}, threads=1 workers=1, "
+          f"the default settings (best of {repeats}; load {load()})")
+    print(f"{'settings':28s} {'sim-s/s per core':>16s} {'per CPU-s':>9s} | CPU µs per robot-step: "
+          f"{'physics':>7s} {'robot':>6s} {'agent':>6s} {'loop':>6s} {'total':>6s} | load")
+    rows = {}
+    for eng in engines:
+        name, p = _best([bench_closed_loop.one_core_parts(eng, BATCH, seconds[eng])
+                         for _ in range(repeats)])
+        rows[eng] = (name, p)
+        print(f"{name:28s} {p['closed']:16.1f} {p['cpu_rate']:9.1f} | {'':22s} {p['physics']:7.0f} "
+              f"{p['robot']:6.0f} {p['agent']:6.0f} {p['loop']:6.0f} {goals.robot_step_us(p):6.0f} "
+              f"| {load()}")
+    return rows
+
+
+def scaling(batches: list[int], cores: int, threads_seconds: Mapping[int, float],
+            run_seconds: Mapping[tuple[str, int], float], engines: list[str]
+            ) -> tuple[list[goals.Scaling], dict[int, dict[str, float]]]:
+    """(b): the ways of using ``cores`` cores against their one-core runs; also returns MuJoCo's
+    one-thread parts per B (for the per-core goal)."""
+    print(f"\n# (b) scaling over the machine's {cores} cores: ARMBAND m = {SEGMENTS}, each way's "
+          f"rate on {cores} cores over its one-core run just before it (wall; load {load()})")
+    rows: list[goals.Scaling] = []
+    mujoco_one: dict[int, dict[str, float]] = {}
+    if cores < 2:
+        print("one core: nothing to scale over")
+        return rows, mujoco_one
+    has_workers = bench_closed_loop.workers_available()
+    print(f"{'way':22s} {'B':>3s} {'1 core':>8s} {f'{cores} cores':>8s} {'ratio':>6s} "
+          f"{'cores got':>9s} {'bound':>6s} (sim-s/s) | load")
+
+    def show(way: str, B: int, one: float, many: float, used: float, bound: float | None) -> None:
+        avg = os.getloadavg()[0]
+        rows.append(goals.Scaling(way, B, cores, many / one, used, bound, avg))
+        b = f"{bound:6.2f}" if bound is not None else f"{'-':>6s}"
+        print(f"{way:22s} {B:3d} {one:8.1f} {many:8.1f} {many / one:6.2f} {used:9.2f} {b} | {load()}",
+              flush=True)
+
+    for B in batches:
+        if "mujoco" in engines:
+            _, p1 = bench_closed_loop.one_core_parts("mujoco", B, threads_seconds[B])
+            _, pn = bench_closed_loop.one_core_parts("mujoco", B, threads_seconds[B], threads=cores)
+            mujoco_one[B] = p1
+            show(f"mujoco threads={cores}", B, p1["closed"], pn["closed"],
+                 pn["closed"] / pn["cpu_rate"], bench_closed_loop.threads_bound(p1, cores))
+        for eng in engines:
+            way = f"{eng} workers={cores}"
+            if not has_workers:
+                print(f"{way:22s} {B:3d} workers: not available (no top-level key 'workers' in "
+                      "conf/config.yaml)")
+                continue
+            sec = run_seconds[(eng, B)]
+            r1 = bench_closed_loop.gso_run_rate(eng, B, sec, workers=1)
+            rn = bench_closed_loop.gso_run_rate(eng, B, sec, workers=cores)
+            show(way, B, r1["rate"], rn["rate"], rn["cores_used"], None)
+    print("(ratio: wall rate over the one-core run's; cores got: CPU time over wall time of the "
+          f"{cores}-core run (the workers' start-up included); bound: the most threads can give "
+          "on free cores, only the physics running in parallel, from the one-thread CPU split)")
+    return rows, mujoco_one
+
+
+def reproduction_estimate(calibration_seconds: float, out: Path, jobs: int
+                          ) -> dict[str, Any] | None:
+    """(c): ``gso-reproduce --estimate --recalibrate`` on ``jobs`` workers, printed; its result
+    (:func:`sims.reproduce.calibrate.estimate`), None where it failed (the reason printed)."""
+    from sims.reproduce import calibrate as cal
+    from sims.reproduce import cli
+    from sims.reproduce.plan import build_plan, parse_figures
+
+    print(f"\n# (c) the reproduction command's estimate (gso-reproduce --estimate --recalibrate, "
+          f"{calibration_seconds:g} simulated s per calibration run, {jobs} workers; load {load()})")
+    tasks = build_plan(parse_figures(None))
+    try:
+        factors = cli._calibrate(tasks, out, jobs, calibration_seconds, recalibrate=True)
+    except Exception as e:  # a failed calibration is reported, the rest of the bench goes on
+        print(f"not measured: the calibration failed: {e}")
+        return None
+    est = cal.estimate(tasks, factors, jobs)
+    print(cal.format_estimate(est, factors))
+    return est
+
+
+def closure() -> goals.Goal:
+    """PyBullet's fast mode (issue 28): not run by make bench; docs/fidelity.md has the probe's
+    measurements (benchmarks/pybullet_closure.py)."""
+    return goals.closure_goal(None, "not measured by make bench: see docs/fidelity.md "
+                              "(python -m benchmarks.pybullet_closure)")
+
+
+def older_tables(quick: bool) -> None:
+    """The agent against numpy and the deep agent against SeMoX (docs/performance.md)."""
+    print(f"\n# agent: SeMoX + cross-motor coupling, n = m = 13, µs per robot-step (load {load()})")
+    print(f"{'B':>4s} {'gso_torch':>10s} {'numpy':>8s} {'ratio':>6s}")
+    for B in [1, 16] if quick else [1, 16, 256]:
+        tt, tn = bench_agents.bench("semox", 13, B, 30 if quick or B == 256 else 100)
+        print(f"{B:4d} {tt:10.1f} {tn:8.1f} {tt / tn:6.2f}")
+    print("\n# deep agent: DeepSox (MLPController [32], MLPForwardModel 32) vs SeMoX + coupling, "
+          f"n = m = 13, µs per robot-step (load {load()})")
+    print(f"{'B':>4s} {'DeepSox':>10s} {'SeMoX':>8s} {'ratio':>6s}")
+    for B in (1, 64):
+        steps = (10 if quick else 40) if B == 1 else (3 if quick else 10)
+        td, ts = bench_neural.deep_vs_semox(B, steps, rounds=2 if quick else 5)
+        print(f"{B:4d} {td:10.1f} {ts:8.1f} {td / ts:6.2f}")
 
 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--quick", action="store_true", help="m = 13, B = 1 and 16, shorter runs")
-    p.add_argument("--repeats", type=int, default=None, help="best of N per case (default 2; quick 1)")
+    p.add_argument("--quick", action="store_true",
+                   help="scaling at B = 16 only, shorter runs, one repeat, a 2-s calibration")
+    p.add_argument("--repeats", type=int, default=None, help="best of N in (a) (default 2; quick 1)")
+    p.add_argument("--calibration-seconds", type=float, default=None,
+                   help="simulated s per calibration run of (c) (default 5; quick 2)")
+    p.add_argument("--skip-estimate", action="store_true", help="leave (c) out")
+    p.add_argument("--skip-agents", action="store_true", help="leave the agents' tables out")
+    p.add_argument("--all", action="store_true",
+                   help="also the closed loop against the bare physics, m = 13/40, B = 1/16/64")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     t0 = time.perf_counter()
     quick = args.quick
-    sizes = [13] if quick else [13, 40]
-    batches = [1, 16] if quick else [1, 16, 64]
-    repeats = args.repeats or (1 if quick else 2)
-    seconds = 2.0 if quick else None
+    cores = machine_cores()
     engines = list(bench_closed_loop.ENGINES)
-    print(f"# closed loop vs bare physics (best of {repeats}; {os.cpu_count()} cores, one thread; "
-          f"load {' '.join(f'{x:.1f}' for x in os.getloadavg())})")
-    rows = bench_closed_loop.measure(engines, sizes, batches, seconds, repeats)
+    repeats = args.repeats or (1 if quick else 2)
+    print(f"# make bench (issue 28){' --quick' if quick else ''}: "
+          f"{dt.datetime.now(dt.timezone.utc):%Y-%m-%d %H:%M} UTC, {cores} cores, load {load()}")
 
-    big = [B for B in batches if B >= 16]
-    cores = bench_closed_loop.machine_cores()
-    print(f"\n# MuJoCo ARMBAND m = 13 on 1 and {cores} threads (best of {repeats})")
-    threaded = bench_closed_loop.mujoco_threads(big, seconds, repeats=repeats)
+    rows = one_core(engines, {"mujoco": 2.0 if quick else 4.0, "pybullet": 1.0 if quick else 2.0},
+                    repeats)
 
-    print("\n# agent: SeMoX + cross-motor coupling, n = m = 13, µs per robot-step")
-    print(f"{'B':>4s} {'gso_torch':>10s} {'numpy':>8s} {'ratio':>6s}")
-    agent_batches = [1, 16] if quick else [1, 16, 256]
-    agent = {}
-    for B in agent_batches:
-        steps = 30 if quick else (100 if B < 256 else 30)
-        tt, tn = bench_agents.bench("semox", 13, B, steps)
-        agent[B] = (tt, tn)
-        print(f"{B:4d} {tt:10.1f} {tn:8.1f} {tt / tn:6.2f}")
+    batches = [BATCH] if quick else [BATCH, 64]
+    run_seconds = {("mujoco", 16): 5.0 if quick else 8.0, ("mujoco", 64): 3.0,
+                   ("pybullet", 16): 2.0 if quick else 3.0, ("pybullet", 64): 1.0}
+    scaled, mujoco_one = scaling(batches, cores, {16: 2.0 if quick else 4.0, 64: 1.5}, run_seconds,
+                                 engines)
 
-    print("\n# deep agent: DeepSox (MLPController [32], MLPForwardModel 32) vs SeMoX + coupling, "
-          "n = m = 13, µs per robot-step")
-    print(f"{'B':>4s} {'DeepSox':>10s} {'SeMoX':>8s} {'ratio':>6s}")
-    deep = {}
-    for B in (1, 64):
-        td, ts = bench_neural.deep_vs_semox(B, (10 if quick else 40) if B == 1 else (3 if quick else 10),
-                                            rounds=2 if quick else 5)
-        deep[B] = td / ts
-        print(f"{B:4d} {td:10.1f} {ts:8.1f} {td / ts:6.2f}")
+    est = None
+    if not args.skip_estimate:
+        seconds = args.calibration_seconds or (2.0 if quick else 5.0)
+        if quick:  # a short calibration must not replace the cache make reproduce reads
+            with tempfile.TemporaryDirectory(prefix="bench-reproduce-") as tmp:
+                est = reproduction_estimate(seconds, Path(tmp), cores)
+        else:
+            est = reproduction_estimate(seconds, Path("outputs/reproduce"), cores)
 
-    Bs = max(batches)
-    print(f"\n# full reproduction at the paper's sizes, 2 cores (one process each), B = {Bs}")
-    totals = {}
-    for eng in engines:
-        figs = bench_closed_loop.reproduction_hours(rows, eng, Bs, 2)
-        totals[eng] = sum(f[2] for f in figs)
-        print(f"{eng}:")
-        for name, sim_h, wall_h in figs:
-            print(f"  {name:40s} {sim_h:7.1f} sim-h  {wall_h:6.2f} h wall")
-        print(f"  {'full reproduction':40s} {sum(f[1] for f in figs):7.1f} sim-h  "
-              f"{totals[eng]:6.2f} h wall")
+    one = {B: p for B, p in mujoco_one.items()}
+    if "mujoco" in rows:
+        a = rows["mujoco"][1]
+        one[BATCH] = max((a, one.get(BATCH, a)), key=lambda q: q["cpu_rate"])
+    print(f"\n# GOALS (issue 28; load {load()})")
+    for goal in (goals.per_core_goal(one), goals.scaling_goal(scaled, cores),
+                 goals.reproduction_goal(est), closure()):
+        print("\n".join(goal.lines()))
+    print("  [tests  ] nothing less faithful: docs/fidelity.md section 5 (the targets at the "
+          "default settings); tests/test_reference.py, test_run.py (batched == alone, bitwise "
+          "resume), test_reliability.py")
 
-    print("\n# goals")
-    mj = {B: rows[("mujoco", 13, B)] for B in batches}
-    pb = {B: rows[("pybullet", 13, B)] for B in batches}
-    mj_rate = max(mj[B][1] for B in big)
-    mj_ratio = min(mj[B][1] / mj[B][0] for B in big)
-    cpu_rate = max(threaded[(B, "implicit", 1)]["cpu_rate"] for B in big)
-    print(_goal(mj_rate >= 60, f"MuJoCo ARMBAND m=13 guided, B>=16: {mj_rate:.1f} sim-s/s per "
-                               f"core at the default settings, {cpu_rate:.1f} per CPU second "
-                               "(goal >= 60)"))
-    if cores > 1:
-        up = min(threaded[(B, "implicit", cores)]["closed"] / threaded[(B, "implicit", 1)]["closed"]
-                 for B in big)
-        print(_goal(up >= 0.9 * cores, f"MuJoCo ARMBAND m=13, B>=16 on {cores} threads: {up:.2f}x one "
-                                       f"thread (goal >= {0.9 * cores:.1f}x)"))
-    if mj_rate < 60:
-        B = big[0]
-        p1 = threaded[(B, "implicit", 1)]
-        print(f"    where a robot-step goes (B={B}, one thread): physics {p1['physics']:.0f} µs, robot "
-              f"{p1['robot']:.0f}, agent {p1['agent']:.0f}, loop {p1['loop']:.0f}; 60 sim-s/s is "
-              f"{1e6 * 0.01 / 60:.0f} µs")
-    print(_goal(mj_ratio >= 0.8, f"MuJoCo closed/bare at B>=16: {mj_ratio:.2f} (goal >= 0.8)"))
-    r1 = pb[1][1] / pb[1][0]
-    print(_goal(r1 >= 0.7, f"PyBullet closed/bare at B=1: {r1:.2f} (goal >= 0.7)"))
-    rb = min(pb[B][1] / pb[B][0] for B in big)
-    print(_goal(rb >= 0.85, f"PyBullet closed/bare at B>=16: {rb:.2f} (goal >= 0.85)"))
-    a1 = agent[1][0] / agent[1][1]
-    print(_goal(a1 <= 1.5, f"agent at B=1: {a1:.2f}x plain numpy (goal <= 1.5x)"))
-    Ba = max(agent_batches)
-    print(_goal(agent[Ba][0] <= 5.0, f"agent at B={Ba}: {agent[Ba][0]:.1f} µs per robot-step "
-                                     "(goal <= 5 at B=256)"))
-    print(_goal(deep[1] <= 4.0, f"deep agent at B=1: {deep[1]:.2f}x SeMoX per robot-step (goal <= 4x)"))
-    print(_goal(deep[64] <= 2.0, f"deep agent at B=64: {deep[64]:.2f}x SeMoX per robot-step "
-                                 "(goal <= 2x)"))
-    print(_goal(totals[FAITHFUL] <= 1.5, f"full reproduction with {FAITHFUL}: "
-                                         f"{totals[FAITHFUL]:.2f} h on 2 cores (goal <= 1.5 h)"))
-    print("  [tests  ] nothing slower / same results: tests/test_reference.py, test_reliability.py, "
-          "test_run.py")
-    print(f"(benchmark wall time {time.perf_counter() - t0:.0f} s)")
+    if not args.skip_agents:
+        older_tables(quick)
+    if args.all:
+        print(f"\n# closed loop vs bare physics (best of {repeats}; one thread; load {load()})")
+        bench_closed_loop.measure(engines, [13, 40], [1, 16, 64], None, repeats)
+    print(f"\n(benchmark wall time {time.perf_counter() - t0:.0f} s; load {load()})")
 
 
 if __name__ == "__main__":

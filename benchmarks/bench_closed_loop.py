@@ -28,6 +28,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -210,12 +212,82 @@ def mujoco_threads(batches: Sequence[int] = (16, 64), seconds: float | None = No
                 name = integ or "implicit"
                 one = rows[(B, name, 1)]
                 up = rows[(B, name, cores)]["closed"] / one["closed"]
-                total = one["physics"] + one["robot"] + one["agent"] + one["loop"]
-                ideal = total / (total - one["physics"] * (1 - 1 / cores))
+                ideal = threads_bound(one, cores)
                 report(f"scaling B={B} {name}: {cores} threads {up:.2f}x one thread (wall, measured); "
                        f"{ideal:.2f}x on {cores} free cores if only the physics runs in parallel "
                        f"(from the one-thread CPU split)")
     return rows
+
+
+def settings(robot: Any) -> str:
+    """The engine settings a robot runs with: the engine, its integrator (MuJoCo) and physics
+    step, as the code's defaults gave them."""
+    integ = getattr(robot.backend, "integrator", None) if robot.engine == "mujoco" else None
+    return f"{robot.engine} {integ or '-'} dt={robot.physics.physics_dt:g}"
+
+
+def one_core_parts(engine: str, B: int, seconds: float, m: int = 13,
+                   threads: int = 1) -> tuple[str, dict[str, float]]:
+    """(:func:`settings`, :func:`closed_parts`) of ARMBAND m, B rings under SeMoX + cross-motor
+    coupling (γ 0.003, k 1) at the code's default settings, MuJoCo on ``threads`` threads."""
+    robot = Armband(segments=m, batch_size=B, engine=engine, threads=threads)
+    return settings(robot), closed_parts(robot, _armband_agent(m, B), 0.003, seconds)
+
+
+def workers_available(config: Path | None = None) -> bool:
+    """Whether gso-run has the top-level key ``workers`` (conf/config.yaml)."""
+    import yaml
+
+    path = config or Path(__file__).resolve().parents[1] / "conf" / "config.yaml"
+    return "workers" in (yaml.safe_load(path.read_text()) or {})
+
+
+def _gso_run_command() -> list[str]:
+    exe = Path(sys.executable).with_name("gso-run")
+    return [str(exe)] if exe.is_file() else [sys.executable, "-c",
+                                             "from sims.runner.cli import main; main()"]
+
+
+def gso_run_rate(engine: str, B: int, seconds: float, workers: int | None, m: int = 13,
+                 threads: int = 1) -> dict[str, float]:
+    """``gso-run`` as a user runs it, in a subprocess: ARMBAND m, B rings, SeMoX + cross-motor
+    coupling (γ 0.003, k 1), the default settings, ``workers`` processes (None: the key left out,
+    for a gso-run without it), MuJoCo on ``threads`` threads per process.
+
+    Returns ``rate`` (sim-s of all robots per wall second of the loop: the longest
+    ``wall_seconds`` of the robots' metrics.json, i.e. the slowest worker's loop, start-up left
+    out), ``loop_wall``, ``process_wall`` (s, start-up and the end included), ``cpu`` (CPU s of
+    the process and its workers) and ``cores_used`` (``cpu`` / ``process_wall``).
+    """
+    import resource
+
+    with tempfile.TemporaryDirectory(prefix="bench-gso-run-") as tmp:
+        run = Path(tmp) / "run"
+        cmd = [*_gso_run_command(), "robot=armband", f"robot.engine={engine}",
+               f"robot.segments={m}", f"batch_size={B}", f"duration={seconds:g}",
+               "guidance.gamma=0.003", f"robot.threads={threads}", "progress=false",
+               "figure_every=0", "checkpoint_every=0", f"hydra.run.dir={run}"]
+        if workers is not None:
+            cmd.append(f"workers={workers}")
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if proc.returncode != 0:
+            tail = "\n".join((proc.stderr or proc.stdout).strip().splitlines()[-5:])
+            raise RuntimeError(f"gso-run exited {proc.returncode}: {' '.join(cmd)}\n{tail}")
+        loop = max(json.loads(p.read_text())["wall_seconds"] for p in run.glob("b*/metrics.json"))
+    cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    return {"rate": B * seconds / loop, "loop_wall": loop, "process_wall": wall, "cpu": cpu,
+            "cores_used": cpu / wall}
+
+
+def threads_bound(one_thread: dict[str, float], threads: int) -> float:
+    """The most ``threads`` free cores can give over one thread when only the physics (its share
+    of the one-thread run's CPU split) runs in parallel: 1 / (1 − p + p / threads)."""
+    total = one_thread["physics"] + one_thread["robot"] + one_thread["agent"] + one_thread["loop"]
+    return total / (total - one_thread["physics"] * (1 - 1 / threads))
 
 
 def twowheeled_rates(B: int, seconds: float, engine: str = "pybullet") -> tuple[float, float]:

@@ -1,0 +1,116 @@
+"""``make bench``'s goals (benchmarks/goals.py) judged on fabricated numbers: met / not met and
+the "where the time goes" text. No timing here."""
+
+from __future__ import annotations
+
+import pytest
+
+from benchmarks import goals
+
+
+def _parts(physics: float, robot: float, agent: float, loop: float, closed: float = 20.0,
+           control_dt: float = 0.01) -> dict[str, float]:
+    total = physics + robot + agent + loop
+    return {"physics": physics, "robot": robot, "agent": agent, "loop": loop, "closed": closed,
+            "cpu_rate": 1e6 * control_dt / total}
+
+
+def test_per_core_met_at_60_per_cpu_second() -> None:
+    g = goals.per_core_goal({16: _parts(100, 30, 20, 10)})  # 160 µs: 62.5 sim-s/s
+    assert g.met is True
+    assert "62.5 per CPU second at B = 16" in g.measured
+    assert g.where == ""
+    assert g.lines()[0].startswith("  [met    ]")
+
+
+def test_per_core_not_met_says_what_the_physics_leaves() -> None:
+    g = goals.per_core_goal({16: _parts(156, 45, 32, 10)})  # 243 µs: 41.2 sim-s/s
+    assert g.met is False
+    assert "41.2 per CPU second" in g.measured
+    assert "physics 156 µs of 243 per robot-step (robot 45, agent 32, loop 10)" in g.where
+    assert "at 167 µs (= 60 sim-s/s) the physics alone would leave 11 µs for the rest, now 87" \
+        in g.where
+    lines = g.lines()
+    assert lines[0].startswith("  [NOT met]") and "where:" in lines[1]
+
+
+def test_per_core_not_met_when_the_physics_alone_is_over_the_budget() -> None:
+    g = goals.per_core_goal({16: _parts(256, 46, 31, 57)})
+    assert g.met is False
+    assert "the physics alone is 89 µs above it" in g.where
+    assert "leave" not in g.where
+
+
+def test_per_core_reads_the_best_batch_of_at_least_16() -> None:
+    fast_b1 = _parts(50, 10, 10, 10)  # 80 µs at B = 1 does not count
+    g = goals.per_core_goal({1: fast_b1, 16: _parts(200, 40, 30, 30), 64: _parts(130, 20, 5, 10)})
+    assert g.met is True and "at B = 64" in g.measured
+    assert goals.per_core_goal({1: fast_b1}).met is None
+
+
+def _row(way: str, B: int, ratio: float, used: float | None = None,
+         bound: float | None = None) -> goals.Scaling:
+    return goals.Scaling(way, B, 2, ratio, used, bound, load=3.5)
+
+
+def test_scaling_met_when_the_best_way_reaches_it_at_every_batch() -> None:
+    rows = [_row("mujoco threads=2", 16, 1.4, 1.5, 1.45), _row("mujoco workers=2", 16, 1.85, 1.9),
+            _row("mujoco threads=2", 64, 1.5, 1.6, 1.55), _row("mujoco workers=2", 64, 1.9, 2.0)]
+    g = goals.scaling_goal(rows, cores=2)
+    assert g.met is True
+    assert "B = 16: 1.85x (mujoco workers=2)" in g.measured
+    assert "B = 64: 1.90x (mujoco workers=2)" in g.measured
+
+
+def test_scaling_not_met_says_what_each_way_reached_and_why() -> None:
+    rows = [_row("mujoco threads=2", 16, 1.35, 1.42, 1.41), _row("mujoco workers=2", 16, 1.62, 1.7),
+            _row("mujoco workers=2", 64, 1.95, 2.0)]
+    g = goals.scaling_goal(rows, cores=2)
+    assert g.met is False
+    assert "workers=2 at B = 16: 1.62x, the run got 1.70 of 2 cores at load 3.5" in g.where
+    assert "threads=2 at B = 16: 1.35x" in g.where
+    assert "at most 1.41x on free cores" in g.where
+    assert "B = 64" not in g.where  # met there
+
+
+def test_scaling_not_measurable_on_one_core_and_target_per_core() -> None:
+    assert goals.scaling_goal([], cores=1).met is None
+    g = goals.scaling_goal([goals.Scaling("mujoco workers=4", 16, 4, 3.5)], cores=4)
+    assert ">= 3.6x" in g.name and g.met is False
+
+
+def _estimate(free_h: float) -> dict[str, object]:
+    fig = lambda w, longest: {"worker_seconds": w * 3600, "longest_seconds": longest * 60}  # noqa: E731
+    return {"jobs": 2,
+            "total": {"wall_seconds_free": free_h * 3600, "wall_seconds": 1.5 * free_h * 3600,
+                      "worker_seconds": 2 * free_h * 3600},
+            "figures": {"fig2": fig(0.5, 20), "fig4": fig(3.0, 40), "fig6a": fig(1.5, 10)}}
+
+
+def test_reproduction_goal_met_and_not_met() -> None:
+    assert goals.reproduction_goal(_estimate(1.9)).met is True
+    g = goals.reproduction_goal(_estimate(4.1))
+    assert g.met is False
+    assert "predicted 4.10 h on 2 free cores" in g.measured
+    assert g.where.index("fig4 3.00 worker-h (longest run 40 min)") < g.where.index("fig6a") \
+        < g.where.index("fig2")
+    assert "2 h on 2 cores is 4 worker-h, the plan needs 8.20" in g.where
+    assert goals.reproduction_goal(None).met is None
+
+
+@pytest.mark.parametrize(("cap", "gap", "met", "where"), [
+    (0.005, 0.003, True, ""),
+    (0.13, 0.003, False, "the cap acts at 13.0 %"),
+    (0.0, 0.015, False, "the ring opens by 15.0 mm"),
+])
+def test_closure_goal(cap: float, gap: float, met: bool, where: str) -> None:
+    g = goals.closure_goal({"cap_share": cap, "gap": gap})
+    assert g.met is met
+    assert where in g.where
+
+
+def test_closure_not_measured_says_where_it_is() -> None:
+    g = goals.closure_goal(None)
+    assert g.met is None
+    assert g.lines() == ["  [-      ] PyBullet fast mode: speed cap < 1 % of control steps, "
+                         "closure gap < 5 mm: not measured by make bench: see docs/fidelity.md"]
