@@ -267,7 +267,7 @@ def test_estimate_comes_from_the_measured_calibration(tmp_path: Path,
             d = task_dir(out, t)
             m = dict(sim_seconds=t.duration, wall_seconds=scale * loop_wall[t.cost_class] * t.robots * t.duration)
             for b in range(t.robots):
-                _metrics(d / f"b{b}", **m)
+                _metrics(d / f"b{b}", "completed", **m)
             h = _Fake(clock, m["wall_seconds"] + 7.0, [], t.name)  # 7 s of start-up
             h.cpu_seconds = (m["wall_seconds"] + 7.0) / scale  # type: ignore[attr-defined]
             return h
@@ -388,3 +388,142 @@ def test_progress_bar_counts_runs_and_robot_hours() -> None:
     text = buf.getvalue()
     assert "runs 1/11, robot-h 2.0/9.5" in text and "runs 11/11, robot-h 9.5/9.5" in text
     assert "FAILED (exit 3)" in text and [r.task.name for r in p.failed] == ["a"]
+
+
+def test_each_figure_engine_in_one_table_printed_with_its_reason(
+        full_plan: list[Task], tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from sims.reproduce import plan as plan_mod
+
+    for t in full_plan:
+        engine = plan_mod.FIGURE_ENGINES[t.figure]
+        assert all(o in t.overrides for o in engine.overrides), t.name
+        assert dict(t.engine)["robot.engine"] == ("mujoco" if engine.overrides else "pybullet")
+    cli.main(["--dry-run", "--out", str(tmp_path / "o")])
+    text = capsys.readouterr().out
+    for fig, engine in plan_mod.FIGURE_ENGINES.items():
+        assert f"{fig} engine: {engine.describe()}" in text
+        assert engine.reason in engine.describe()
+    assert "fig6a engine: robot.engine=mujoco robot.physics_dt=0.0025: " in text
+    # Figs. 4 and 5 on MuJoCo at its default step: one entry each
+    monkeypatch.setitem(plan_mod.FIGURE_ENGINES, "fig4", plan_mod.MUJOCO_DEFAULT)
+    (t,) = [t for t in build_plan(("fig4",)) if t.name == "gamma=0.01,seeds=1-5"]
+    assert "robot.engine=mujoco" in t.overrides and "robot.physics_dt=0.0025" not in t.overrides
+    assert dict(t.engine) == {"robot.engine": "mujoco", "robot.physics_dt": "null",
+                              "robot.integrator": "null"}
+    assert "mujoco" in t.cost_class
+
+
+def _disk_config(d: Path, engine: str, dt: object = None) -> None:
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "config.yaml").write_text(yaml.safe_dump(
+        {"robot": {"engine": engine, "physics_dt": dt, "integrator": None},
+         "controller": {"eps_c": 0.1}}))
+
+
+@pytest.mark.parametrize("figure_engine, disk, sets, refused", [
+    ("fig4", ("pybullet", None), [], None),
+    ("fig4", ("mujoco", None), [], "robot.engine=mujoco on disk, pybullet planned"),
+    ("fig6a", ("mujoco", 0.0025), [], None),
+    ("fig6a", ("mujoco", None), [], "robot.physics_dt=null on disk, 0.0025 planned"),
+    ("fig4", ("pybullet", None), ["--set", "controller.eps_c=0.2"],
+     "controller.eps_c=0.1 on disk, 0.2 planned"),
+])
+def test_resume_refuses_runs_made_with_another_engine(
+        figure_engine: str, disk: tuple[str, object], sets: list[str], refused: str | None,
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "rep"
+    plan = build_plan((figure_engine,), extra=tuple(sets[1::2]))
+    done, partial = plan[0], plan[1]
+    for b in range(done.robots):
+        _metrics(task_dir(out, done) / f"b{b}")
+        _disk_config(task_dir(out, done) / f"b{b}", *disk)
+    (task_dir(out, partial) / "checkpoint.pt").parent.mkdir(parents=True)
+    (task_dir(out, partial) / "checkpoint.pt").write_bytes(b"x")
+    _disk_config(task_dir(out, partial) / "b0", *disk)
+    argv = ["--figures", figure_engine, *sets, "--dry-run", "--out", str(out)]
+    if refused is None:
+        cli.main(argv)
+        assert "1 done, 1 to resume" in capsys.readouterr().out
+        return
+    with pytest.raises(SystemExit) as e:
+        cli.main(argv)
+    err = capsys.readouterr().err
+    assert e.value.code == 1 and err.count("\n") == 1 and err.startswith("gso-reproduce: "), err
+    assert refused in err and str(task_dir(out, done)) in err and "(and 1 more runs)" in err
+    # --estimate reads nothing of the runs: not refused
+    assert not (out / cal.CALIBRATION_FILE).exists()
+
+
+def test_calibration_runs_one_rolling_run_per_engine(full_plan: list[Task]) -> None:
+    ctasks = cal.calibration_tasks(full_plan, 5.0, 70.0)
+    assert len(ctasks) == len({t.cost_class for t in full_plan}) == 11
+    rolling = {t.cost_class: t for t in ctasks if t.duration == 70.0}
+    assert set(rolling) == {"twowheeled pybullet dt=0.01 B=5", "armband m=13 pybullet dt=default B=5",
+                            "armband m=13 mujoco dt=0.0025 B=10"}
+    gammas = {c: [o for o in t.overrides if o.startswith("guidance.gamma=")] for c, t in rolling.items()}
+    assert gammas == {"twowheeled pybullet dt=0.01 B=5": ["guidance.gamma=0.1"],
+                      "armband m=13 pybullet dt=default B=5": ["guidance.gamma=0.03"],
+                      "armband m=13 mujoco dt=0.0025 B=10": ["guidance.gamma=0.01"]}
+    for t in ctasks:
+        assert t.overrides[-2:] == (f"duration={t.duration:g}", "checkpoint_every=0")
+        assert sum(o.startswith("duration=") for o in t.overrides) == 1
+    assert {t.duration for t in cal.calibration_tasks(full_plan, 5.0, 0.0)} == {5.0}
+    # swept values all below ROLLING_GAMMA: raised to it, so the window is past the onset
+    low = [Task("f", f"g{g}", ("experiment=f", f"guidance.gamma={g}", "batch_size=2"),
+                (("guidance.gamma", g),), (1, 2), 600.0, "armband m=13 e B=2") for g in ("0", "0.003")]
+    (r,) = cal.calibration_tasks(low, 5.0, 70.0)
+    assert r.overrides == ("experiment=f", "batch_size=2", "guidance.gamma=0.01", "duration=70",
+                           "checkpoint_every=0")
+
+
+def _tb_events(d: Path, walls: list[tuple[int, float]]) -> None:
+    from torch.utils.tensorboard import SummaryWriter
+
+    w = SummaryWriter(str(d / "tb"))
+    for step, wall in walls:
+        w.add_scalar("x", 1.0, global_step=step, walltime=wall)
+    w.close()
+
+
+def test_rolling_window_timed_by_cpu_time_past_the_onset(tmp_path: Path) -> None:
+    """A fake rolling run: 70 s of 5 robots, dumps every 0.1 s; its process used 1 CPU-s per
+    simulated s up to 40 s and 3 after (the ring rolling), and had half a core (wall = 2 × CPU).
+    The window (50–70 s) costs 3 / 5 CPU-s per robot-s, 3 × its first 5 s; the group's other
+    class (a short run) is scaled by that ratio."""
+    t0, dt = 1.0e9, 0.01
+    cpu_at = lambda t: t if t <= 40 else 40 + 3 * (t - 40)  # noqa: E731
+    steps = list(range(0, 7001, 10))
+    walls = [(s, t0 + 2 * cpu_at(s * dt)) for s in steps]
+    samples = tuple((t0 + 2 * cpu_at(t / 2), cpu_at(t / 2)) for t in range(0, 141))  # every 1 s
+    w = cal.window_cost(walls, samples, dt, 5, 50.0, 70.0)
+    assert w is not None and (w.t0, w.t1) == (50.0, 70.0)
+    assert w.cpu_factor == pytest.approx(3 / 5) and w.wall_factor == pytest.approx(6 / 5)
+    early = cal.window_cost(walls, samples, dt, 5, 0.0, 5.0)
+    assert early is not None and early.cpu_factor == pytest.approx(1 / 5)
+    assert cal.window_cost(walls, samples[:1], dt, 5, 50.0, 70.0) is None
+
+    from sims.reproduce.schedule import Result
+
+    roll = Task("_calibration", "r", (), (), tuple(range(5)), 70.0, "armband m=13 mujoco dt=0.0025 B=5")
+    short = Task("_calibration", "s", (), (), tuple(range(5)), 5.0, "armband m=40 mujoco dt=0.0025 B=5")
+    other = Task("_calibration", "o", (), (), tuple(range(5)), 5.0, "armband m=13 pybullet dt=default B=5")
+    dirs = {t.cost_class: tmp_path / t.name for t in (roll, short, other)}
+    for b in range(5):
+        _metrics(dirs[roll.cost_class] / f"b{b}", sim_seconds=70.0, wall_seconds=2 * cpu_at(70))
+        _metrics(dirs[short.cost_class] / f"b{b}", sim_seconds=5.0, wall_seconds=10.0)
+        _metrics(dirs[other.cost_class] / f"b{b}", sim_seconds=5.0, wall_seconds=10.0)
+    _tb_events(dirs[roll.cost_class] / "b0", walls)
+    results = [Result(roll, 0, 2 * cpu_at(70) + 8.0, cpu_at(70) + 4.0, samples),
+               Result(short, 0, 18.0, 9.0), Result(other, 0, 18.0, 9.0)]
+    f = cal.factors_from_runs(results, dirs, seconds=5.0, window=20.0)
+    r = f[roll.cost_class]
+    assert r.rolling == pytest.approx(3.0) and r.early == pytest.approx(2 * cpu_at(70) / 350)
+    assert r.factor / r.contention == pytest.approx(3 / 5)  # on a free core: the window's CPU cost
+    assert r.contention == pytest.approx(2.0) and r.overhead == pytest.approx(8.0)
+    s = f[short.cost_class]
+    assert s.factor == pytest.approx(3 * 10.0 / 25) and s.early == pytest.approx(10.0 / 25)
+    assert f[other.cost_class].rolling == 1.0  # another engine: not scaled
+    assert f[other.cost_class].factor == pytest.approx(10.0 / 25)
+    cal.save_cache(tmp_path, f, 2, 5.0)
+    assert cal.load_cache(tmp_path) == f

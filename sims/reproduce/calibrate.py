@@ -2,12 +2,25 @@
 
 A task's cost (seconds of one worker) is ``factor × robot-seconds + overhead``, per cost class
 (:attr:`sims.reproduce.plan.Task.cost_class`: robot kind, size, engine, physics step, batch
-size). Both numbers are measured, never assumed: :func:`calibration_tasks` makes one short run
-per class (``seconds`` simulated seconds, the class's batch size, its first task's config), run
-on the same number of workers as the reproduction itself (so under the same contention for the
-cores), and :func:`factors_from_runs` reads ``factor = wall_seconds / (B · sim_seconds)`` from
-each run's ``metrics.json`` (the closed loop's own wall time) and ``overhead`` = the process's
-wall time beyond it (start-up: imports, building the world; the end: plots). They are cached in
+size). Both numbers are measured, never assumed, by :func:`calibration_tasks`' runs, on the same
+number of workers as the reproduction itself (so under the same contention for the cores):
+
+- one short run per class (``seconds`` simulated seconds, default 5, the class's batch size, its
+  first task's config): ``factor = wall_seconds / (B · sim_seconds)`` from its ``metrics.json``
+  (the closed loop's own wall time), ``overhead`` = the process's wall time beyond it (start-up:
+  imports, building the world; the end), ``contention`` = its wall over its CPU time;
+- one **rolling run** per engine (:func:`rolling_group`: robot kind, engine, step), of the
+  group's class with the most robot-seconds in the plan, guided (its largest γ, at least
+  :data:`ROLLING_GAMMA`) for ``rolling_seconds`` (default 70), timed only over its last
+  ``window`` seconds (default 20), past the onset, where the runs spend most of their time:
+  the ring rolling. The window's cost is read off the run's TensorBoard events (each dump's
+  wall time and step) and the process's CPU time sampled while it ran (/proc), so it is CPU
+  seconds per robot-second, not lowered or raised by the load. Its ratio to the same run's
+  first ``seconds`` (:attr:`Factor.rolling`) scales every short-run factor of the group; the
+  rolling run's own class takes the window's cost itself.
+
+The first 5 s alone (before any ring rolls) under-predicted: Fig. 4 took 1.9× its free-core
+prediction (docs/reproduction/README.md, "One command"). The factors are cached in
 ``<out>/calibration.json`` with the date, the machine's cores and load, and reused until
 ``--recalibrate``.
 
@@ -31,10 +44,18 @@ from typing import Any
 from .plan import Task
 from .schedule import Result, makespan
 
-__all__ = ["CALIBRATION_FILE", "Factor", "calibration_tasks", "factors_from_runs", "load_cache",
-           "save_cache", "predict", "estimate", "format_estimate", "missing_classes"]
+__all__ = ["CALIBRATION_FILE", "ROLLING_GAMMA", "Factor", "Window", "calibration_tasks",
+           "factors_from_runs", "load_cache", "save_cache", "predict", "estimate",
+           "format_estimate", "missing_classes", "ROLLING_WINDOW", "rolling_group", "window_cost", "tb_walls"]
 
 CALIBRATION_FILE = "calibration.json"
+
+#: The least γ_S of a rolling calibration run: the ring starts within ~40–50 s at 0.01
+#: (docs/reproduction/README.md, Fig. 4), so its timed window is past the onset.
+ROLLING_GAMMA = 0.01
+
+#: The simulated seconds at the end of a rolling calibration run that are timed.
+ROLLING_WINDOW = 20.0
 
 
 @dataclass(frozen=True)
@@ -46,24 +67,82 @@ class Factor:
     factor: float
     overhead: float
     contention: float = 1.0
+    #: the rolling regime's cost over the first seconds' (CPU time, the group's rolling run):
+    #: the factor is already multiplied by it; 1 where it was not measured
+    rolling: float = 1.0
+    #: the factor the first seconds alone gave (before the rolling correction)
+    early: float | None = None
+
+
+@dataclass(frozen=True)
+class Window:
+    """A stretch of one run: simulated seconds [t0, t1] of B robots, its wall and CPU seconds."""
+
+    t0: float
+    t1: float
+    robots: int
+    wall: float
+    cpu: float
+
+    @property
+    def wall_factor(self) -> float:
+        """Wall seconds per robot-second."""
+        return self.wall / (self.robots * (self.t1 - self.t0))
+
+    @property
+    def cpu_factor(self) -> float:
+        """CPU seconds per robot-second."""
+        return self.cpu / (self.robots * (self.t1 - self.t0))
 
 
 def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9=.-]+", "_", text).strip("_")
 
 
-def calibration_tasks(tasks: Sequence[Task], seconds: float) -> list[Task]:
-    """One short task per cost class of ``tasks``: its first task, ``seconds`` long, without
-    checkpoints (figure ``_calibration``, named after the class)."""
-    out: dict[str, Task] = {}
+def rolling_group(cost_class: str) -> str:
+    """The engine part of a cost class (robot kind, engine, step; not its size or batch):
+    one rolling run measures the regime's cost ratio for every class of it."""
+    return " ".join(p for p in cost_class.split() if not p.startswith(("m=", "B=")))
+
+
+def _gamma(task: Task) -> float | None:
+    for o in task.overrides:
+        if o.startswith("guidance.gamma="):
+            try:
+                return float(o.split("=", 1)[1])
+            except ValueError:
+                return None
+    return None
+
+
+def calibration_tasks(tasks: Sequence[Task], seconds: float, rolling_seconds: float = 0.0,
+                      ) -> list[Task]:
+    """The calibration runs of ``tasks`` (figure ``_calibration``, named after the class, without
+    checkpoints): one per cost class, ``seconds`` long, but for each :func:`rolling_group`'s
+    class with the most robot-seconds ``rolling_seconds`` long (where that is longer) and guided
+    at its largest γ, at least :data:`ROLLING_GAMMA` (module doc)."""
+    classes: dict[str, list[Task]] = {}
     for t in tasks:
-        if t.cost_class in out:
-            continue
+        classes.setdefault(t.cost_class, []).append(t)
+    rolling: dict[str, str] = {}
+    if rolling_seconds > seconds:
+        weight = {c: sum(t.robot_seconds for t in ts) for c, ts in classes.items()}
+        for c in classes:
+            g = rolling_group(c)
+            if g not in rolling or weight[c] > weight[rolling[g]]:
+                rolling[g] = c
+    out = []
+    for cls, ts in classes.items():
+        t, T = ts[0], float(seconds)
         keep = [o for o in t.overrides if not o.startswith(("duration=", "checkpoint_every="))]
-        out[t.cost_class] = replace(t, figure="_calibration", name=_slug(t.cost_class),
-                                    overrides=(*keep, f"duration={seconds:g}", "checkpoint_every=0"),
-                                    duration=float(seconds))
-    return list(out.values())
+        if rolling.get(rolling_group(cls)) == cls:
+            T = float(rolling_seconds)
+            gammas = [x for x in map(_gamma, ts) if x is not None]
+            gamma = max([ROLLING_GAMMA, *gammas])
+            keep = [o for o in keep if not o.startswith("guidance.gamma=")] + [f"guidance.gamma={gamma:g}"]
+        out.append(replace(t, figure="_calibration", name=_slug(cls),
+                           overrides=(*keep, f"duration={T:g}", "checkpoint_every=0"), duration=T))
+    return out
 
 
 def _metrics(run_dir: Path) -> dict[str, Any]:
@@ -73,17 +152,66 @@ def _metrics(run_dir: Path) -> dict[str, Any]:
     raise FileNotFoundError(f"no metrics.json in {run_dir}")
 
 
-def factors_from_runs(results: Sequence[Result], run_dirs: dict[str, Path]) -> dict[str, Factor]:
-    """The factor and overhead of each calibration run (module doc).
+def tb_walls(run_dir: Path) -> list[tuple[int, float]]:
+    """(control step, Unix wall time) of each TensorBoard dump of a run (its first robot's
+    events: every robot's are written at the same moment), sorted; empty if there are none."""
+    from tensorboard.backend.event_processing.event_file_loader import EventFileLoader
+
+    run_dir = Path(run_dir)
+    tb = run_dir / "tb" if (run_dir / "tb").is_dir() else run_dir / "b0" / "tb"
+    out: dict[int, float] = {}
+    for f in sorted(tb.glob("events.out.tfevents.*")) if tb.is_dir() else []:
+        try:
+            for e in EventFileLoader(str(f)).Load():
+                if e.HasField("summary") and e.step not in out:
+                    out[int(e.step)] = float(e.wall_time)
+        except Exception:  # a torn last record: what was read stands
+            continue
+    return sorted(out.items())
+
+
+def _cpu_at(samples: Sequence[tuple[float, float]], when: float) -> float | None:
+    """The process's CPU seconds at Unix time ``when``, interpolated between two samples."""
+    for (w0, c0), (w1, c1) in zip(samples, samples[1:], strict=False):
+        if w0 <= when <= w1:
+            return c0 + (c1 - c0) * ((when - w0) / (w1 - w0) if w1 > w0 else 0.0)
+    return None
+
+
+def window_cost(walls: Sequence[tuple[int, float]], samples: Sequence[tuple[float, float]],
+                step_seconds: float, robots: int, t0: float, t1: float) -> Window | None:
+    """The wall and CPU seconds a run took from simulated second ``t0`` to ``t1``: the dumps
+    nearest inside [t0, t1] that fall within the sampled span (None if fewer than two do)."""
+    if len(samples) < 2:
+        return None
+    inside = [(s * step_seconds, w) for s, w in walls
+              if t0 - 1e-9 <= s * step_seconds <= t1 + 1e-9 and samples[0][0] <= w <= samples[-1][0]]
+    if len(inside) < 2 or inside[-1][0] <= inside[0][0]:
+        return None
+    (a, wa), (b, wb) = inside[0], inside[-1]
+    ca, cb = _cpu_at(samples, wa), _cpu_at(samples, wb)
+    if ca is None or cb is None or cb <= ca:
+        return None
+    return Window(a, b, robots, wb - wa, cb - ca)
+
+
+def factors_from_runs(results: Sequence[Result], run_dirs: dict[str, Path],
+                      seconds: float = 5.0, window: float = ROLLING_WINDOW) -> dict[str, Factor]:
+    """The factor and overhead of each calibration run, rolling-corrected (module doc).
 
     Args:
-        results: The calibration tasks' results (their wall time from the scheduler's clock).
+        results: The calibration tasks' results (their wall time from the scheduler's clock,
+            their CPU samples).
         run_dirs: Cost class -> its calibration run's directory.
+        seconds: The short runs' length: a rolling run's first ``seconds`` are its early cost.
+        window: A rolling run is timed over its last ``window`` simulated seconds.
 
     Raises:
         RuntimeError: A calibration run failed or simulated nothing (one line naming it).
     """
-    out = {}
+    base: dict[str, Factor] = {}
+    ratio: dict[str, float] = {}
+    own: dict[str, Window] = {}
     for r in results:
         cls = r.task.cost_class
         if r.returncode != 0:
@@ -95,8 +223,27 @@ def factors_from_runs(results: Sequence[Result], run_dirs: dict[str, Path]) -> d
             raise RuntimeError(f"gso-reproduce: the calibration run of {cls} simulated nothing "
                                f"(status {m.get('status')})")
         contention = max(1.0, r.wall / r.cpu) if r.cpu else 1.0
-        out[cls] = Factor(factor=wall / (r.task.robots * sim), overhead=max(0.0, r.wall - wall),
-                          contention=contention)
+        base[cls] = Factor(factor=wall / (r.task.robots * sim), overhead=max(0.0, r.wall - wall),
+                           contention=contention)
+        if r.task.duration > seconds and r.samples:
+            walls = tb_walls(run_dirs[cls])
+            steps = max((s for s, _ in walls), default=0)
+            if steps:
+                dt = sim / steps
+                early = window_cost(walls, r.samples, dt, r.task.robots, 0.0, seconds)
+                late = window_cost(walls, r.samples, dt, r.task.robots, sim - window, sim)
+                if early is not None and late is not None:
+                    ratio[rolling_group(cls)] = late.cpu_factor / early.cpu_factor
+                    own[cls] = late
+    out = {}
+    for cls, f in base.items():
+        k = ratio.get(rolling_group(cls), 1.0)
+        if cls in own:  # the rolling run's class: the window's cost itself
+            w = own[cls]
+            cont = max(1.0, w.wall / w.cpu)
+            out[cls] = Factor(w.cpu_factor * cont, f.overhead, cont, k, f.factor)
+        else:
+            out[cls] = Factor(f.factor * k, f.overhead, f.contention, k, f.factor)
     return out
 
 
@@ -108,7 +255,8 @@ def load_cache(out: Path) -> dict[str, Factor]:
     try:
         data = json.loads(f.read_text())
         return {k: Factor(float(v["factor"]), float(v["overhead"]),
-                          float(v.get("contention", 1.0)))
+                          float(v.get("contention", 1.0)), float(v.get("rolling", 1.0)),
+                          None if v.get("early") is None else float(v["early"]))
                 for k, v in data["classes"].items()}
     except (ValueError, KeyError, TypeError):
         return {}
@@ -128,7 +276,7 @@ def save_cache(out: Path, factors: dict[str, Factor], jobs: int, seconds: float)
     for k, v in factors.items():
         data.setdefault("classes", {})[k] = {
             "factor": v.factor, "overhead": v.overhead, "contention": v.contention,
-            "calibration_seconds": seconds,
+            "rolling": v.rolling, "early": v.early, "calibration_seconds": seconds,
             "jobs": jobs, "cores": os.cpu_count(), "machine": platform.node(),
             "load_average": [round(x, 2) for x in load],
             "measured": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())}
@@ -186,8 +334,11 @@ def format_estimate(est: dict[str, Any], factors: dict[str, Factor]) -> str:
         lines.append(f"{name:8s} {p['tasks']:5d} {p['robots']:6d} {p['robot_hours']:8.1f} "
                      f"{p['worker_seconds'] / 3600:8.2f} {_hms(p['longest_seconds']):>12s} "
                      f"{_hms(p['wall_seconds']):>12s} {_hms(p['wall_seconds_free']):>12s}")
-    lines.append("cost factors (worker-s per robot-s; s of start-up per process; wall / CPU "
-                 "time of the calibration run):")
+    lines.append("cost factors (worker-s per robot-s, rolling; s of start-up per process; wall / "
+                 "CPU time of the calibration run; the rolling regime's cost over the first "
+                 "seconds'; the factor of the first seconds alone):")
     for k, f in sorted(factors.items()):
-        lines.append(f"  {k:40s} {f.factor:8.4f}  {f.overhead:5.1f} s  {f.contention:4.2f}")
+        early = f"{f.early:8.4f}" if f.early is not None else "       ?"
+        lines.append(f"  {k:40s} {f.factor:8.4f}  {f.overhead:5.1f} s  {f.contention:4.2f}  "
+                     f"x{f.rolling:4.2f}  {early}")
     return "\n".join(lines)

@@ -32,12 +32,13 @@ from typing import Any
 from . import calibrate as cal
 from .plan import (
     DOCS_DIRS,
-    FIGURE_OVERRIDES,
+    FIGURE_ENGINES,
     FIGURES,
     PlanError,
     Task,
     build_plan,
     check_scale,
+    engine_differences,
     parse_figures,
     task_dir,
 )
@@ -52,7 +53,7 @@ REPO_DOCS = Path(__file__).resolve().parents[2] / "docs" / "reproduction"
 #: Keys the plan sets itself: ``--set`` may not give them.
 _PLANNED = ("experiment", "seed", "batch_size", "duration", "resume", "hydra", "progress",
             "robot.lane_offset", "guidance.gamma", "teacher.connections", "robot.segments",
-            "robot.threads")
+            "robot.threads", "workers")
 
 _LOCK = ".gso-reproduce.lock"
 
@@ -86,7 +87,11 @@ def _parser() -> argparse.ArgumentParser:
                    help="calibrate on this machine, print the predicted wall time, run nothing else")
     p.add_argument("--dry-run", action="store_true", help="print the plan, run nothing")
     p.add_argument("--calibration-seconds", type=float, default=5.0,
-                   help="simulated seconds of each calibration run (default 5)")
+                   help="simulated seconds of each short calibration run (default 5)")
+    p.add_argument("--rolling-seconds", type=float, default=70.0,
+                   help="simulated seconds of each engine's rolling calibration run, guided, "
+                        f"timed over its last {cal.ROLLING_WINDOW:g} s (default 70; 0: none, "
+                        "the short runs alone)")
     p.add_argument("--recalibrate", action="store_true",
                    help="measure the cost factors again (default: reuse <out>/calibration.json)")
     return p
@@ -136,6 +141,27 @@ def _default_out(scale: float) -> Path:
     return Path("outputs/reproduce" if scale == 1 else f"outputs/reproduce_scale{scale:g}")
 
 
+def engine_lines(figures: list[str] | tuple[str, ...]) -> list[str]:
+    """Each figure's engine: its overrides and why (:data:`sims.reproduce.plan.FIGURE_ENGINES`)."""
+    return [f"{fig} engine: {FIGURE_ENGINES[fig].describe()}" for fig in figures]
+
+
+def check_runs_on_disk(tasks: list[Task], out: Path, states: dict[Task, str]) -> None:
+    """Refuse to keep or resume runs on disk made with another engine or ``--set`` than the plan's.
+
+    Raises:
+        PlanError: One line naming the first such run, what differs and how many there are.
+    """
+    bad = [(t, d) for t in tasks if states[t] != "new"
+           for d in [engine_differences(t, task_dir(out, t))] if d]
+    if bad:
+        t, diff = bad[0]
+        more = f" (and {len(bad) - 1} more runs)" if len(bad) > 1 else ""
+        raise PlanError(f"gso-reproduce: {task_dir(out, t)} was run with another engine or --set "
+                        f"than the plan's ({'; '.join(diff)}){more}; allowed: the same --set and "
+                        "figure engines as those runs, or another --out")
+
+
 def _print_plan(tasks: list[Task], out: Path, states: dict[Task, str],
                 factors: dict[str, cal.Factor]) -> None:
     print(f"plan: {len(tasks)} runs (processes), {sum(t.robots for t in tasks)} robots, "
@@ -143,10 +169,10 @@ def _print_plan(tasks: list[Task], out: Path, states: dict[Task, str],
     for fig in dict.fromkeys(t.figure for t in tasks):
         ts = [t for t in tasks if t.figure == fig]
         n = {s: sum(states[t] == s for t in ts) for s in ("done", "partial", "new")}
-        eng = ", ".join(FIGURE_OVERRIDES[fig]) or "the defaults (PyBullet)"
         print(f"{fig}: {len(ts)} runs, {sum(t.robots for t in ts)} robots × {ts[0].duration:g} s "
               f"({sum(t.robot_seconds for t in ts) / 3600:.1f} robot-h; {n['done']} done, "
-              f"{n['partial']} to resume, {n['new']} new); engine: {eng}")
+              f"{n['partial']} to resume, {n['new']} new)")
+        print(f"  {engine_lines([fig])[0]}")
         for t in ts:
             pred = f"{cal.predict(t, factors):8.0f} s" if t.cost_class in factors else "       ? s"
             print(f"  {states[t]:7s} {pred}  {t.name:32s} [{t.cost_class}]")
@@ -169,6 +195,7 @@ def _lock(out: Path) -> Path:
 
 def _calibrate(tasks: list[Task], out: Path, jobs: int, seconds: float, recalibrate: bool,
                start: Callable[[Task], Handle] | None = None,
+               rolling_seconds: float = 70.0, *,
                clock: Callable[[], float] = time.monotonic,
                sleep: Callable[[float], None] = time.sleep) -> dict[str, cal.Factor]:
     """The cost factors of every class of ``tasks``: the cached ones, the others measured by a
@@ -177,7 +204,8 @@ def _calibrate(tasks: list[Task], out: Path, jobs: int, seconds: float, recalibr
     need = cal.missing_classes(tasks, factors)
     if not need:
         return factors
-    ctasks = [t for t in cal.calibration_tasks(tasks, seconds) if t.cost_class in need]
+    ctasks = [t for t in cal.calibration_tasks(tasks, seconds, rolling_seconds)
+              if t.cost_class in need]
     runner = GsoRun(out, resume=False)
     dirs = {t.cost_class: task_dir(out, t) for t in ctasks}
     for d in dirs.values():
@@ -185,19 +213,23 @@ def _calibrate(tasks: list[Task], out: Path, jobs: int, seconds: float, recalibr
             import shutil
 
             shutil.rmtree(d)
+    rolling = [t for t in ctasks if t.duration > seconds]
     print(f"gso-reproduce: calibrating {len(ctasks)} kind(s) of run on {jobs} worker(s), "
-          f"{seconds:g} simulated s each ...", flush=True)
+          f"{seconds:g} simulated s each" + (f", {len(rolling)} of them rolling (guided, "
+          f"{rolling[0].duration:g} s, timed over the last {cal.ROLLING_WINDOW:g} s)"
+          if rolling else "") + " ...", flush=True)
     t0 = clock()
     results = schedule(ctasks, jobs, start or runner, cost=lambda t: t.robot_seconds * _size(t),
                        clock=clock, sleep=sleep)
     try:
-        new = cal.factors_from_runs(results, dirs)
+        new = cal.factors_from_runs(results, dirs, seconds, cal.ROLLING_WINDOW)
     except RuntimeError as e:
         bad = [r for r in results if r.returncode != 0]
         hint = f" (log: {runner.log_file(bad[0].task)})" if bad else ""
         raise PlanError(f"{e}{hint}") from None
     cal.save_cache(out, new, jobs, seconds)
-    print(f"gso-reproduce: calibrated in {clock() - t0:.0f} s", flush=True)
+    cpu = sum(r.cpu or 0.0 for r in results)
+    print(f"gso-reproduce: calibrated in {clock() - t0:.0f} s wall, {cpu:.0f} CPU-s", flush=True)
     return factors | new
 
 
@@ -239,10 +271,9 @@ def _report(tasks: list[Task], out: Path, docs: Path, wall: float | None) -> lis
                     s = "unreadable"
                 statuses[s] = statuses.get(s, 0) + 1
         summary = (dest / "summary.md").read_text() if (dest / "summary.md").is_file() else ""
-        eng = ", ".join(FIGURE_OVERRIDES[fig]) or "the defaults (PyBullet)"
         index += [f"## {fig}", "",
                   f"{sum(t.robots for t in ts)} runs × {ts[0].duration:g} s ({len(ts)} processes), "
-                  f"engine: {eng}; status: "
+                  f"engine: {FIGURE_ENGINES[fig].describe()}; status: "
                   + ", ".join(f"{k} {v}" for k, v in sorted(statuses.items())) + ".",
                   f"Files: {', '.join(Path(f).name for f in res['files'])} in `{dest}`.", "",
                   "Verdicts (the paper's claims as measures on this table: "
@@ -266,6 +297,12 @@ def main(argv: list[str] | None = None) -> None:
         if args.calibration_seconds <= 0 or args.calibration_seconds > 600:
             raise PlanError(f"gso-reproduce: invalid value --calibration-seconds="
                             f"{args.calibration_seconds:g}; allowed: a number in (0, 600]")
+        low = args.calibration_seconds + cal.ROLLING_WINDOW
+        if args.rolling_seconds != 0 and not low <= args.rolling_seconds <= 600:
+            raise PlanError(f"gso-reproduce: invalid value --rolling-seconds="
+                            f"{args.rolling_seconds:g}; allowed: 0 (none) or a number in "
+                            f"[{low:g}, 600] (--calibration-seconds + the {cal.ROLLING_WINDOW:g}-s "
+                            "window)")
         if args.write_docs and scale != 1:
             raise PlanError(f"gso-reproduce: --write-docs with --scale={args.scale}: "
                             "docs/reproduction/ holds the paper-size runs only; allowed: --scale=1")
@@ -279,6 +316,11 @@ def main(argv: list[str] | None = None) -> None:
     out = Path(args.out) if args.out else _default_out(scale)
     docs = REPO_DOCS if args.write_docs else Path(args.docs) if args.docs else out / "docs"
     states = {t: run_state(task_dir(out, t), t.robots) for t in tasks}
+    if not args.estimate:
+        try:
+            check_runs_on_disk(tasks, out, states)
+        except PlanError as e:
+            _fail(str(e))
     if args.dry_run:
         _print_plan(tasks, out, states, cal.load_cache(out))
         return
@@ -324,7 +366,10 @@ def _interrupt(signum: int, frame: FrameType | None) -> Any:
 def _main(args: argparse.Namespace, tasks: list[Task], out: Path, docs: Path,
           states: dict[Task, str]) -> None:
     jobs = args.jobs
-    factors = _calibrate(tasks, out, jobs, args.calibration_seconds, args.recalibrate)
+    for line in engine_lines(list(dict.fromkeys(t.figure for t in tasks))):
+        print(f"gso-reproduce: {line}", flush=True)
+    factors = _calibrate(tasks, out, jobs, args.calibration_seconds, args.recalibrate,
+                         rolling_seconds=args.rolling_seconds)
     est = cal.estimate(tasks, factors, jobs)
     print(cal.format_estimate(est, factors), flush=True)
     if args.estimate:

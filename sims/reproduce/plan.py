@@ -27,27 +27,66 @@ from typing import Any
 
 import yaml
 
-__all__ = ["FIGURES", "FIGURE_OVERRIDES", "DOCS_DIRS", "Task", "PlanError", "build_plan",
-           "parse_figures", "check_scale", "task_dir"]
+__all__ = ["FIGURES", "FIGURE_ENGINES", "FIGURE_OVERRIDES", "ENGINE_KEYS", "Engine", "DOCS_DIRS", "Task", "PlanError", "build_plan",
+           "parse_figures", "check_scale", "task_dir", "engine_differences"]
 
 #: The paper's figures, each an experiment file ``conf/experiment/<name>.yaml`` with a sweep.
 FIGURES = ("fig2", "fig4", "fig5", "fig6a", "fig6b")
 
-#: Overrides every run of a figure gets: the engine each figure is reproduced with
-#: (docs/reproduction/README.md, "The engine of each figure": Figs. 6a and 6b on MuJoCo at
-#: 0.0025 s, where the two engines agree at γ_S 0.003; the others on the default, PyBullet), no
-#: TensorBoard figures (the report draws its own), no progress bar (the runs' output is a log)
-#: and one thread per run (``robot.threads=1``: the scheduler runs one process per core, and a
-#: MuJoCo batch would otherwise start a thread per core in each; the results do not depend on
-#: it). None of them depends on ``--jobs``, so a rerun with other ``--jobs`` still resumes.
-FIGURE_OVERRIDES: dict[str, tuple[str, ...]] = {
-    "fig2": (),
-    "fig4": (),
-    "fig5": (),
-    "fig6a": ("robot.engine=mujoco", "robot.physics_dt=0.0025"),
-    "fig6b": ("robot.engine=mujoco", "robot.physics_dt=0.0025"),
+@dataclass(frozen=True)
+class Engine:
+    """The physics a figure is reproduced with: its gso-run overrides and why (one sentence)."""
+
+    overrides: tuple[str, ...]
+    reason: str
+
+    def describe(self) -> str:
+        """``robot.engine=mujoco robot.physics_dt=0.0025: why`` (no overrides: PyBullet)."""
+        return f"{' '.join(self.overrides) or 'PyBullet (the default, no overrides)'}: {self.reason}"
+
+
+#: PyBullet, the default (0.005-s step): the engine this README's Figs. 2, 4 and 5 were measured with.
+PYBULLET = Engine((), "docs/reproduction/README.md's tables of this figure were measured with "
+                      "it; in the fast mode (γ_S >= 0.01) its ring is held by the speed cap "
+                      "(docs/fidelity.md §3(k))")
+#: MuJoCo at twice its default step: where the engines agree at γ_S 0.003 and 2.5-5× cheaper.
+MUJOCO_COARSE = Engine(("robot.engine=mujoco", "robot.physics_dt=0.0025"),
+                       "at γ_S 0.003 the two engines agree at this step (docs/fidelity.md §5) "
+                       "and MuJoCo runs m = 13 2.5×, m = 40 5× faster than PyBullet")
+#: MuJoCo at its default step (0.00125 s): its ring holds together in the fast mode.
+MUJOCO_DEFAULT = Engine(("robot.engine=mujoco",),
+                        "MuJoCo's ring holds together in the fast mode (γ_S >= 0.01) at its "
+                        "default step, where PyBullet's is held by the speed cap "
+                        "(docs/fidelity.md §3(k))")
+#: TWOWHEELED on PyBullet, the default (no ring, no fast mode).
+TWOWHEELED_PYBULLET = Engine((), "docs/reproduction/README.md's Fig. 2 tables were measured "
+                                 "with it")
+
+#: The engine of each figure, the one place it is chosen (printed by --dry-run, --estimate, at
+#: the start of a run and in reproduce.md; docs/reproduction/README.md, "The engine of each
+#: figure"). Moving Figs. 4 and 5 to MuJoCo is one line each: ``"fig4": MUJOCO_DEFAULT``.
+FIGURE_ENGINES: dict[str, Engine] = {
+    "fig2": TWOWHEELED_PYBULLET,
+    "fig4": PYBULLET,
+    "fig5": PYBULLET,
+    "fig6a": MUJOCO_COARSE,
+    "fig6b": MUJOCO_COARSE,
 }
-_COMMON = ("figure_every=0", "progress=false", "robot.threads=1")
+
+#: Each figure's engine overrides (:data:`FIGURE_ENGINES`).
+FIGURE_OVERRIDES: dict[str, tuple[str, ...]] = {f: e.overrides for f, e in FIGURE_ENGINES.items()}
+
+#: The keys a run on disk must share with the plan to be kept or resumed (besides ``--set``'s):
+#: the physics every figure's engine is made of.
+ENGINE_KEYS = ("robot.engine", "robot.physics_dt", "robot.integrator")
+
+#: Every run's overrides beyond its figure's: no TensorBoard figures (the report draws its own),
+#: no progress bar (the runs' output is a log) and one process per core: one thread per run
+#: (``robot.threads=1``) and one worker process per run (``workers=1``, given only where the
+#: config has that key): the scheduler runs ``--jobs`` processes, and a batch's own threads or
+#: workers on top would only share the cores; the results do not depend on them. None of them
+#: depends on ``--jobs``, so a rerun with other ``--jobs`` still resumes.
+_COMMON = ("figure_every=0", "progress=false", "robot.threads=1", "workers=1")
 
 #: Where ``--write-docs`` puts each figure's report inside docs/reproduction/ (the directories
 #: its README cites for the paper-size runs).
@@ -70,6 +109,9 @@ class Task:
     seeds: tuple[int, ...]         #: robot b runs seed ``seeds[b]``
     duration: float                #: simulated seconds per robot
     cost_class: str                #: what its cost factor is measured for (kind, m, engine, dt, B)
+    #: the resolved values of the keys a run on disk must share with the plan
+    #: (:data:`ENGINE_KEYS`, the engines' and ``--set``'s keys), as YAML text
+    engine: tuple[tuple[str, str], ...] = ()
     config: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
     @property
@@ -186,12 +228,18 @@ def build_plan(figures: tuple[str, ...] = FIGURES, scale: float = 1.0, max_batch
     if bad:
         raise PlanError(f"gso-reproduce: unknown figure {','.join(bad)}; allowed: {', '.join(FIGURES)}")
     conf = Path(conf_dir) if conf_dir is not None else _config_dir()
+    from omegaconf import OmegaConf
+
     parser = OverridesParser.create()
     tasks: list[Task] = []
+    checked = _checked_keys(extra)
     with initialize_config_dir(config_dir=str(conf), version_base="1.3", job_name="gso-reproduce"):
+        defaults = compose(config_name="config")
+        common = [o for o in _COMMON if o.split("=", 1)[0].split(".")[0] in defaults]
         for fig in figures:
-            base = [f"experiment={fig}", *FIGURE_OVERRIDES[fig], *_COMMON, *extra]
+            base = [f"experiment={fig}", *FIGURE_ENGINES[fig].overrides, *common, *extra]
             cfg = compose(config_name="config", overrides=base, return_hydra_config=True)
+            engine = tuple((k, _yaml_text(OmegaConf.select(cfg, k, default=None))) for k in checked)
             params = dict(cfg.hydra.sweeper.get("params") or {})
             if "seed" not in params:
                 raise PlanError(f"gso-reproduce: conf/experiment/{fig}.yaml sweeps no seed "
@@ -232,5 +280,46 @@ def build_plan(figures: tuple[str, ...] = FIGURES, scale: float = 1.0, max_batch
                         ov.append(f"robot.lane_offset={offset}")
                     tasks.append(Task(figure=fig, name=name, overrides=tuple(ov),
                                       value=tuple(combo), seeds=tuple(chunk), duration=T,
-                                      cost_class=_cost_class(cfg, len(chunk), combo)))
+                                      cost_class=_cost_class(cfg, len(chunk), combo),
+                                      engine=engine))
     return tasks
+
+
+def _checked_keys(extra: tuple[str, ...]) -> tuple[str, ...]:
+    """:data:`ENGINE_KEYS`, the keys of every figure's engine overrides and of ``extra``."""
+    keys = [*ENGINE_KEYS, *(o.split("=", 1)[0] for e in FIGURE_ENGINES.values() for o in e.overrides),
+            *(o.split("=", 1)[0].lstrip("+~") for o in extra)]
+    return tuple(dict.fromkeys(keys))
+
+
+def _yaml_text(value: Any) -> str:
+    """A config value as one line of YAML (``null``, ``0.0025``, ``mujoco``), for comparing."""
+    from omegaconf import DictConfig, ListConfig, OmegaConf
+
+    if isinstance(value, (DictConfig, ListConfig)):
+        value = OmegaConf.to_container(value, resolve=True)
+    return yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("...").strip()
+
+
+def engine_differences(task: Task, run_dir: Path) -> list[str]:
+    """``key: on disk -> planned`` for each of ``task.engine``'s keys the run in ``run_dir`` (its
+    ``config.yaml``, or its first robot's) was made with otherwise; empty where it has none."""
+    run_dir = Path(run_dir)
+    for f in (run_dir / "config.yaml", run_dir / "b0" / "config.yaml"):
+        if f.is_file():
+            try:
+                disk = yaml.safe_load(f.read_text()) or {}
+            except yaml.YAMLError:
+                return []
+            break
+    else:
+        return []
+    out = []
+    for key, planned in task.engine:
+        node: Any = disk
+        for part in key.split("."):
+            node = node.get(part) if isinstance(node, dict) else None
+        have = _yaml_text(node)
+        if yaml.safe_load(have) != yaml.safe_load(planned):
+            out.append(f"{key}={have} on disk, {planned} planned")
+    return out

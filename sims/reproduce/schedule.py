@@ -62,6 +62,8 @@ class Result:
     returncode: int
     wall: float                    #: seconds from its start to its end (this clock)
     cpu: float | None = None       #: CPU seconds the process used (user + system), if known
+    #: (Unix time, CPU seconds so far) of the process, sampled while it ran (Linux), if known
+    samples: tuple[tuple[float, float], ...] = ()
 
 
 def makespan(costs: Sequence[float], jobs: int) -> float:
@@ -103,7 +105,8 @@ def schedule(tasks: Sequence[Task], jobs: int, start: Callable[[Task], Handle],
                 rc = handle.poll()
                 if rc is not None:
                     del running[i]
-                    res = Result(task, rc, clock() - t0, getattr(handle, "cpu_seconds", None))
+                    res = Result(task, rc, clock() - t0, getattr(handle, "cpu_seconds", None),
+                                 tuple(getattr(handle, "cpu_samples", ())))
                     results.append(res)
                     if progress is not None:
                         progress.finished(res)
@@ -158,6 +161,7 @@ class _Process:
     def __init__(self, cmd: list[str], log: Path) -> None:
         log.parent.mkdir(parents=True, exist_ok=True)
         self._log: IO[bytes] = open(log, "ab")
+        self.cpu_samples: list[tuple[float, float]] = []
         self._p = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT,
                                    stdin=subprocess.DEVNULL, start_new_session=True,
                                    preexec_fn=_die_with_parent if sys.platform == "linux" else None)
@@ -165,7 +169,18 @@ class _Process:
     #: CPU seconds (user + system) of the ended process, from its rusage (None before)
     cpu_seconds: float | None = None
 
+    def _sample(self) -> None:
+        """Append (Unix time, CPU seconds so far) of the running process (Linux's /proc)."""
+        try:
+            fields = Path(f"/proc/{self._p.pid}/stat").read_text().rsplit(")", 1)[1].split()
+            cpu = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime
+        except (OSError, ValueError, IndexError):
+            return
+        self.cpu_samples.append((time.time(), cpu))
+
     def poll(self) -> int | None:
+        if self._p.returncode is None:
+            self._sample()
         if self._p.returncode is None and hasattr(os, "wait4"):
             try:
                 pid, status, ru = os.wait4(self._p.pid, os.WNOHANG)
