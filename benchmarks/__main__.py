@@ -113,19 +113,27 @@ def scaling(batches: list[int], cores: int, threads_seconds: Mapping[int, float]
     return rows, mujoco_one
 
 
-def reproduction_estimate(calibration_seconds: float, out: Path, jobs: int
-                          ) -> dict[str, Any] | None:
+def reproduction_estimate(calibration_seconds: float, out: Path, jobs: int,
+                          rolling: bool = True) -> dict[str, Any] | None:
     """(c): ``gso-reproduce --estimate --recalibrate`` on ``jobs`` workers, printed; its result
-    (:func:`sims.reproduce.calibrate.estimate`), None where it failed (the reason printed)."""
+    (:func:`sims.reproduce.calibrate.estimate`), None where it failed (the reason printed).
+    ``rolling`` False: the short calibration runs only (``--rolling-seconds 0``: the cost before
+    the rings roll, a lower bound)."""
+    import inspect
+
     from sims.reproduce import calibrate as cal
     from sims.reproduce import cli
     from sims.reproduce.plan import build_plan, parse_figures
 
-    print(f"\n# (c) the reproduction command's estimate (gso-reproduce --estimate --recalibrate, "
-          f"{calibration_seconds:g} simulated s per calibration run, {jobs} workers; load {load()})")
+    kw: dict[str, Any] = {}
+    if not rolling and "rolling_seconds" in inspect.signature(cli._calibrate).parameters:
+        kw["rolling_seconds"] = 0.0
+    print(f"\n# (c) the reproduction command's estimate (gso-reproduce --estimate --recalibrate"
+          f"{' --rolling-seconds 0' if kw else ''}, {calibration_seconds:g} simulated s per "
+          f"calibration run, {jobs} workers; load {load()})")
     tasks = build_plan(parse_figures(None))
     try:
-        factors = cli._calibrate(tasks, out, jobs, calibration_seconds, recalibrate=True)
+        factors = cli._calibrate(tasks, out, jobs, calibration_seconds, recalibrate=True, **kw)
     except Exception as e:  # a failed calibration is reported, the rest of the bench goes on
         print(f"not measured: the calibration failed: {e}")
         return None
@@ -134,11 +142,34 @@ def reproduction_estimate(calibration_seconds: float, out: Path, jobs: int
     return est
 
 
-def closure() -> goals.Goal:
-    """PyBullet's fast mode (issue 28): not run by make bench; docs/fidelity.md has the probe's
-    measurements (benchmarks/pybullet_closure.py)."""
-    return goals.closure_goal(None, "not measured by make bench: see docs/fidelity.md "
-                              "(python -m benchmarks.pybullet_closure)")
+def closure(seconds: float | None) -> goals.Goal:
+    """PyBullet's fast mode (issue 28) by :func:`benchmarks.pybullet_closure.probe` at the code's
+    default closure: ARMBAND m = 13, γ_S 0.01, k = 1, seeds 211-212 for ``seconds`` simulated s
+    (None: not run; docs/fidelity.md has the probe's measurements)."""
+    where = "docs/fidelity.md (python -m benchmarks.pybullet_closure)"
+    if seconds is None:
+        return goals.closure_goal(None, f"not measured by make bench --quick: see {where}")
+    print(f"\n# PyBullet's fast mode: ARMBAND m = 13, γ_S 0.01, k = 1, seeds 211-212, {seconds:g} s, "
+          f"the default closure (benchmarks.pybullet_closure; load {load()})")
+    try:
+        from benchmarks import pybullet_closure
+    except ImportError:
+        return goals.closure_goal(None, f"not measured by make bench: see {where}")
+    try:
+        with tempfile.TemporaryDirectory(prefix="bench-closure-") as tmp:
+            rows = pybullet_closure.probe("default", 211, 2, seconds, None, True, Path(tmp), [])
+    except Exception as e:  # the probe's failure is reported, the rest of the bench goes on
+        print(f"not measured: the probe failed: {type(e).__name__}: {e}")
+        return goals.closure_goal(None, f"the probe failed ({type(e).__name__}); see {where}")
+    for r in rows:
+        print(f"seed {r['seed']}: onset {r['onset_s']} s, cap share {r.get('cap_share')}, gap max "
+              f"{r.get('gap_max_mm')} mm, 2nd-half v {r['v_2nd_half']}, blow-up {r['blowup_s']}")
+    rolled = [r for r in rows if "cap_share" in r]
+    if not rolled:
+        return goals.closure_goal(None, f"no ring started within {seconds:g} s; see {where}")
+    return goals.closure_goal({"cap_share": max(r["cap_share"] for r in rolled),
+                               "gap": 1e-3 * max(r["gap_max_mm"] for r in rolled)},
+                              f"worst of seeds {', '.join(str(r['seed']) for r in rolled)}")
 
 
 def older_tables(quick: bool) -> None:
@@ -160,11 +191,14 @@ def older_tables(quick: bool) -> None:
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true",
-                   help="scaling at B = 16 only, shorter runs, one repeat, a 2-s calibration")
+                   help="scaling at B = 16 only, shorter runs, one repeat, a 2-s calibration "
+                   "without the rolling runs, no closure probe")
     p.add_argument("--repeats", type=int, default=None, help="best of N in (a) (default 2; quick 1)")
     p.add_argument("--calibration-seconds", type=float, default=None,
                    help="simulated s per calibration run of (c) (default 5; quick 2)")
     p.add_argument("--skip-estimate", action="store_true", help="leave (c) out")
+    p.add_argument("--closure-seconds", type=float, default=None,
+                   help="simulated s of PyBullet's fast-mode probe (default 150; quick: not run)")
     p.add_argument("--skip-agents", action="store_true", help="leave the agents' tables out")
     p.add_argument("--all", action="store_true",
                    help="also the closed loop against the bare physics, m = 13/40, B = 1/16/64")
@@ -192,9 +226,12 @@ def main(argv: list[str] | None = None) -> None:
         seconds = args.calibration_seconds or (2.0 if quick else 5.0)
         if quick:  # a short calibration must not replace the cache make reproduce reads
             with tempfile.TemporaryDirectory(prefix="bench-reproduce-") as tmp:
-                est = reproduction_estimate(seconds, Path(tmp), cores)
+                est = reproduction_estimate(seconds, Path(tmp), cores, rolling=False)
         else:
             est = reproduction_estimate(seconds, Path("outputs/reproduce"), cores)
+
+    fast = args.closure_seconds or (None if quick else 150.0)
+    closed_ring = closure(fast)
 
     one = {B: p for B, p in mujoco_one.items()}
     if "mujoco" in rows:
@@ -202,7 +239,7 @@ def main(argv: list[str] | None = None) -> None:
         one[BATCH] = max((a, one.get(BATCH, a)), key=lambda q: q["cpu_rate"])
     print(f"\n# GOALS (issue 28; load {load()})")
     for goal in (goals.per_core_goal(one), goals.scaling_goal(scaled, cores),
-                 goals.reproduction_goal(est), closure()):
+                 goals.reproduction_goal(est), closed_ring):
         print("\n".join(goal.lines()))
     print("  [tests  ] nothing less faithful: docs/fidelity.md section 5 (the targets at the "
           "default settings); tests/test_reference.py, test_run.py (batched == alone, bitwise "
@@ -213,7 +250,12 @@ def main(argv: list[str] | None = None) -> None:
     if args.all:
         print(f"\n# closed loop vs bare physics (best of {repeats}; one thread; load {load()})")
         bench_closed_loop.measure(engines, [13, 40], [1, 16, 64], None, repeats)
-    print(f"\n(benchmark wall time {time.perf_counter() - t0:.0f} s; load {load()})")
+    import resource
+
+    cpu = sum(getattr(resource.getrusage(who), f) for who in
+              (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN) for f in ("ru_utime", "ru_stime"))
+    print(f"\n(benchmark wall time {time.perf_counter() - t0:.0f} s, CPU time {cpu:.0f} s with its "
+          f"subprocesses; load {load()})")
 
 
 if __name__ == "__main__":

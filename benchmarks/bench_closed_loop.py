@@ -17,6 +17,13 @@ rate, the rate per core, the scaling, and where a robot-step's time goes (physic
 robot = the rest of ``robot.step``, agent = ``agent.step``, loop = metrics, series, logs), with
 ``os.getloadavg()`` beside it (the machine may be shared).
 
+:func:`one_core_parts` (``make bench``'s section (a)) is :func:`closed_parts` at the code's default
+settings, with :func:`settings` (the engine, integrator and physics step it used);
+:func:`gso_run_rate` (section (b)) runs ``gso-run`` itself in a subprocess with ``workers=N``
+(the batch split over N processes) and reads the loop's wall time from the robots'
+``metrics.json``; :func:`threads_bound` is the most N threads can give when only the physics runs
+in parallel.
+
 :func:`reproduction_hours` extrapolates the wall time of each paper figure at full size from the
 measured closed-loop rates (one process per core). Run:
 ``python -m benchmarks.bench_closed_loop [--quick] [--seconds S] [--engines pybullet mujoco]
