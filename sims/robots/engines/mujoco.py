@@ -320,6 +320,20 @@ def twowheeled_mjcf(
 
 
 
+#: Index rows of :meth:`Backend.links`: the next and the one after of x, y, z (mod 3), and the
+#: quaternion's (w, x, y, z) as (x, y, z, w).
+_NEXT, _AFTER, _XYZW = [1, 2, 0], [2, 0, 1], [1, 2, 3, 0]
+
+
+def _rows(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` as a slice where its entries are consecutive (a slice reads a view, an index
+    array a copy), else as it is."""
+    index = np.asarray(index, dtype=np.intp)
+    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return index
+
+
 def machine_cores() -> int:
     """The cores this process may run on (its CPU affinity where the OS reports one)."""
     try:
@@ -379,6 +393,10 @@ class Backend:
         self._renderers: dict[tuple[int, int], Any] = {}
         self._links_now: Links | None = None
         """:meth:`links` of the current state (None: not assembled since the state changed)."""
+        self._views: list[tuple[np.ndarray, ...]] = []
+        """Per data: its arrays that :meth:`_gather` reads (views of the data's own memory)."""
+        self._ranges: list[tuple[int, int]] = []
+        """:meth:`_chunks`, computed once (the batch and the threads are fixed)."""
 
     # ------------------------------------------------------------------ model
     def mjcf(self) -> str:
@@ -397,6 +415,10 @@ class Backend:
             self._model = mj.MjModel.from_xml_string(self.mjcf())
             self._datas = [mj.MjData(self._model) for _ in range(self.batch_size)]
             self._bind()
+            # the arrays of an MjData never move, so each one's views are looked up once (every
+            # attribute read builds a new numpy view, a few hundred ns each, eight per read)
+            self._views = [(d.qpos, d.qvel, d.xipos, d.xpos, d.xquat, d.cvel, d.subtree_com)
+                           for d in self._datas]
         return self._model
 
     @property
@@ -433,6 +455,9 @@ class Backend:
         # at its root half's frame, the plate's centre
         self._frame_rows = np.array([0] if isinstance(self.description, ArmbandDescription) else [],
                                     dtype=np.intp)
+        self._q_at, self._v_at = _rows(self._qadr[0]), _rows(self._vadr[0])
+        self._links_at = _rows(self._flat)
+        self._frame_links = [(int(i), int(self._flat[i])) for i in self._frame_rows]
         bsz, n_links, n_joints = self.batch_size, len(self._flat), jid.shape[1]
         self._q = np.zeros((bsz, n_joints))
         self._qd = np.zeros((bsz, n_joints))
@@ -444,17 +469,16 @@ class Backend:
     # ------------------------------------------------------------------ one robot
     def _gather(self, b: int) -> None:
         """Copy robot ``b``'s readings (kinematics already computed) into the [B, ...] arrays."""
-        d, flat = self._datas[b], self._flat
-        qa, va = self._qadr[0], self._vadr[0]
-        np.take(d.qpos, qa, out=self._q[b])
-        np.take(d.qvel, va, out=self._qd[b])
-        np.take(d.xipos, flat, axis=0, out=self._pos[b])
-        fr = self._frame_rows
-        if len(fr):
-            self._pos[b, fr] = d.xpos[flat[fr]]
-        np.take(d.xquat, flat, axis=0, out=self._wxyz[b])
-        np.take(d.cvel, flat, axis=0, out=self._cvel[b])
-        self._com[b] = d.subtree_com[self._root]
+        qpos, qvel, xipos, xpos, xquat, cvel, subtree_com = self._views[b]
+        at = self._links_at
+        self._q[b] = qpos[self._q_at]
+        self._qd[b] = qvel[self._v_at]
+        self._pos[b] = xipos[at]
+        for row, body in self._frame_links:
+            self._pos[b, row] = xpos[body]
+        self._wxyz[b] = xquat[at]
+        self._cvel[b] = cvel[at]
+        self._com[b] = subtree_com[self._root]
 
     def _sync(self, b: int) -> None:
         """Poses and velocities of robot ``b``'s bodies at its current qpos, qvel (after
@@ -482,8 +506,11 @@ class Backend:
 
     def _chunks(self) -> list[tuple[int, int]]:
         """Contiguous, nearly equal ranges of robots, one per thread."""
-        edges = np.linspace(0, self.batch_size, self.threads + 1).round().astype(int)
-        return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
+        if not self._ranges:
+            edges = np.linspace(0, self.batch_size, self.threads + 1).round().astype(int)
+            self._ranges = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)
+                            if b > a]
+        return self._ranges
 
     # ------------------------------------------------------------------ act, read
     def build(self) -> None:
@@ -535,11 +562,11 @@ class Backend:
         pts, cvel = self._pos, self._cvel
         r = pts - self._com[:, None, :]
         w = cvel[..., :3].copy()
-        lin = cvel[..., 3:].copy()  # v(p) = v(ref) + ω × (p − ref), np.cross is slow on small arrays
-        lin[..., 0] += w[..., 1] * r[..., 2] - w[..., 2] * r[..., 1]
-        lin[..., 1] += w[..., 2] * r[..., 0] - w[..., 0] * r[..., 2]
-        lin[..., 2] += w[..., 0] * r[..., 1] - w[..., 1] * r[..., 0]
-        quat = self._wxyz[..., [1, 2, 3, 0]]  # (w, x, y, z) -> (x, y, z, w)
+        # v(p) = v(ref) + ω × (p − ref), all three components at once (np.cross is slow on small
+        # arrays): component i is w[i+1] r[i+2] − w[i+2] r[i+1], indices mod 3
+        cross = w[..., _NEXT] * r[..., _AFTER] - w[..., _AFTER] * r[..., _NEXT]
+        lin = cvel[..., 3:] + cross
+        quat = self._wxyz[..., _XYZW]  # (w, x, y, z) -> (x, y, z, w)
         self._links_now = Links(pts + self.offsets[:, None, :], quat, lin, w)
         return self._links_now
 
@@ -611,4 +638,5 @@ class Backend:
         self._renderers = {}
         self._model = None
         self._datas = []
+        self._views = []
         self._links_now = None
