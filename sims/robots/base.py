@@ -28,6 +28,11 @@ __all__ = ["RobotState", "BatchedRobot", "CONTROL_DT", "quat_to_mats"]
 #: The control step, s (100 Hz control as in the paper).
 CONTROL_DT = 0.01
 
+#: At most this many sensor-noise numbers are drawn ahead per batch: each robot's generator
+#: fills the noise of up to 100 control steps in one call, the same numbers in the same order as
+#: one call per step (a call per robot per step cost more than the rest of the wiring).
+NOISE_AHEAD = 1 << 17
+
 
 @dataclass(frozen=True)
 class RobotState:
@@ -158,6 +163,9 @@ class BatchedRobot:
         self._last_y = np.zeros((self.batch_size, self.n_motors))
         self._noise = np.zeros((self.batch_size, self.n_sensors))
         self._rngs: list[np.random.Generator] = []
+        self._draws = np.zeros((self.batch_size, 0, self.n_sensors))
+        """The noise draws U(−1, 1) drawn ahead, [B, steps, n]; ``_draw_at`` is the next step's."""
+        self._draw_at = 0
         self._steps = 0
 
     # ------------------------------------------------------------------ kind-specific
@@ -199,6 +207,8 @@ class BatchedRobot:
         self._rngs = [np.random.default_rng(seed + b) for b in range(self.batch_size)]
         self._last_y = np.zeros((self.batch_size, self.n_motors))
         self._noise = np.zeros((self.batch_size, self.n_sensors))
+        self._draws = np.zeros((self.batch_size, 0, self.n_sensors))
+        self._draw_at = 0
         self._steps = 0
         return self._observe()
 
@@ -276,6 +286,8 @@ class BatchedRobot:
             "last_y": self._last_y.copy(),
             "noise": self._noise.copy(),
             "rngs": [r.bit_generator.state for r in self._rngs],
+            "draws": self._draws.copy(),
+            "draw_at": self._draw_at,
             "steps": self._steps,
         }
 
@@ -286,6 +298,8 @@ class BatchedRobot:
         self._noise = snapshot["noise"].copy()
         for r, st in zip(self._rngs, snapshot["rngs"], strict=True):
             r.bit_generator.state = st
+        self._draws = snapshot["draws"].copy()
+        self._draw_at = snapshot["draw_at"]
         self._steps = snapshot["steps"]
 
     def render(
@@ -338,8 +352,20 @@ class BatchedRobot:
     # ------------------------------------------------------------------ helpers
     def _observe(self) -> torch.Tensor:
         s = self._sensors(*self.backend.joints())
-        x, self._noise = wire_sensors(s, self.wiring, self._noise, self._rngs, self._last_y)
+        x, self._noise = wire_sensors(s, self.wiring, self._noise, self._uniform, self._last_y)
         return x
+
+    def _uniform(self) -> np.ndarray:
+        """This step's noise draws U(−1, 1) [B, n], robot b's from its own generator (drawn
+        ahead in blocks: :data:`NOISE_AHEAD`)."""
+        if self._draw_at >= self._draws.shape[1]:
+            n = self.n_sensors
+            ahead = max(1, min(100, NOISE_AHEAD // (self.batch_size * n)))
+            self._draws = np.stack([r.uniform(-1.0, 1.0, (ahead, n)) for r in self._rngs])
+            self._draw_at = 0
+        u = self._draws[:, self._draw_at]
+        self._draw_at += 1
+        return u
 
     def _cap_speed(self) -> None:
         """Scale a robot's velocities down where a link is faster than ``physics.speed_cap``."""
