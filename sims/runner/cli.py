@@ -219,7 +219,7 @@ def _run_split(cfg: DictConfig, run_dir: Path, workers: int, sweep_job: bool) ->
     run_dirs = [run_dir / f"b{b}" for b in range(B)]
     resumed = cfg.get("resume", False) and all((d / "config.yaml").is_file() for d in run_dirs)
     _write_robot_configs(run_dirs, run_configs(cfg, B), keep=resumed)
-    _workers.run_split(cfg, run_dir, workers)
+    _workers.run_split(run, cfg, run_dir, workers)
     return _report(run_dir, run_dirs, [d / "run.png" for d in run_dirs], sweep_job)
 
 

@@ -31,7 +31,8 @@ import multiprocessing as mp
 import os
 import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
@@ -155,22 +156,48 @@ def worker_config(cfg: DictConfig, lo: int, hi: int) -> DictConfig:
     return c
 
 
+#: A worker's slot in the shared array before it can take a signal (the parent holds it back).
+_STARTING = -1.0
+
+
+class _EarlySignals:
+    """SIGINT/SIGTERM that reach a worker before its loop has its own handlers: noted, and sent
+    again when the loop starts (:class:`_SimTime`), so the loop stops at its first step and
+    writes its checkpoint and outputs, as at any later step."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._note)
+
+    def _note(self, signum: int, frame: FrameType | None) -> None:
+        self.signum = signum
+
+    def resend(self) -> None:
+        if self.signum is not None:
+            os.kill(os.getpid(), self.signum)
+
+
 class _SimTime(RunCallback):
     """A worker's simulated seconds, stored in its slot of the parent's shared array."""
 
-    def __init__(self, shared: Any, slot: int) -> None:
-        self.shared, self.slot = shared, slot
+    def __init__(self, shared: Any, slot: int, early: _EarlySignals) -> None:
+        self.shared, self.slot, self.early = shared, slot, early
+
+    def on_start(self, view: Any) -> None:
+        self.early.resend()  # the loop's handlers are installed now
 
     def on_step(self, view: Any) -> None:
         self.shared[self.slot] = view.t
 
 
-def _worker_main(cfg: DictConfig, run_dir: str, lo: int, hi: int, index: int, shared: Any,
-                 batch_size: int) -> None:
-    """A worker process: the one-process run of lanes ``lo … hi-1`` of a batch of
-    ``batch_size`` (its output in its log)."""
+def _worker_main(run: Callable[..., Any], cfg: DictConfig, run_dir: str, lo: int, hi: int,
+                 index: int, shared: Any, batch_size: int) -> None:
+    """A worker process: ``run`` (:func:`sims.runner.cli.run`, passed in: cli imports this
+    module) of lanes ``lo … hi-1`` of a batch of ``batch_size``, its output in its log."""
     os.setpgrp()  # a terminal's Ctrl-C reaches the parent only, which forwards it once
-    from .cli import run  # (cli imports this module)
+    early = _EarlySignals()
+    shared[index] = 0.0  # the parent may forward signals now
 
     wdir = Path(run_dir) / WORKERS_DIR / str(index)
     with open(wdir / WORKER_LOG, "a") as f:
@@ -182,7 +209,7 @@ def _worker_main(cfg: DictConfig, run_dir: str, lo: int, hi: int, index: int, sh
                         format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
     robot_dirs = [Path(run_dir) / f"b{lo + j}" for j in range(hi - lo)]
     try:
-        run(cfg, wdir, robot_dirs=robot_dirs, callbacks=[_SimTime(shared, index)])
+        run(cfg, wdir, robot_dirs=robot_dirs, callbacks=[_SimTime(shared, index, early)])
     except CompactHydraException as e:  # a one-line error (e.g. a resume refused)
         print(e, file=sys.stderr)
         sys.exit(1)
@@ -210,11 +237,12 @@ def _done(run_dir: Path, w: _Worker) -> bool:
     return all(_ck.finished_status(run_dir / f"b{b}") is not None for b in range(w.lo, w.hi))
 
 
-def run_split(cfg: DictConfig, run_dir: Path, workers: int) -> list[Path]:
+def run_split(run: Callable[..., Any], cfg: DictConfig, run_dir: Path, workers: int) -> list[Path]:
     """Run the batch of ``cfg`` on ``workers`` processes; return the robots' directories.
 
-    The robots' ``config.yaml`` must have been written (by :func:`sims.runner.cli.run`). SIGINT
-    and SIGTERM are forwarded to the workers, which stop, checkpoint and write what they have.
+    Each worker calls ``run`` (:func:`sims.runner.cli.run`, which has written the robots'
+    ``config.yaml``) for its lanes. SIGINT and SIGTERM are forwarded to the workers, which
+    stop, checkpoint and write what they have.
 
     Raises:
         WorkerFailed: A worker exited with an error (after the others have finished): which one,
@@ -230,7 +258,7 @@ def run_split(cfg: DictConfig, run_dir: Path, workers: int) -> list[Path]:
     print(f"gso-run: {B} robots on {workers} worker processes "
           f"(lanes {', '.join(w.lanes for w in ws)}); their logs: {wroot}/<i>/{WORKER_LOG}", flush=True)
     ctx = mp.get_context("spawn")
-    shared = ctx.Array("d", workers, lock=False)
+    shared = ctx.Array("d", [_STARTING] * workers, lock=False)
     todo = [w for w in ws if not (cfg.get("resume", False) and _done(run_dir, w))]
     for w in ws:
         if w not in todo:
@@ -238,7 +266,7 @@ def run_split(cfg: DictConfig, run_dir: Path, workers: int) -> list[Path]:
             print(f"gso-run: worker {w.index} (lanes {w.lanes}) already completed", flush=True)
     for w in todo:
         w.process = ctx.Process(target=_worker_main, name=f"gso-worker-{w.index}",
-                                args=(worker_config(cfg, w.lo, w.hi), str(run_dir), w.lo, w.hi,
+                                args=(run, worker_config(cfg, w.lo, w.hi), str(run_dir), w.lo, w.hi,
                                       w.index, shared, B))
     _wait(todo, shared, cfg)
     failed = [w for w in todo if w.process.exitcode != 0]
@@ -260,15 +288,22 @@ def _failure(run_dir: Path, w: _Worker) -> str:
 
 def _wait(todo: Sequence[_Worker], shared: Any, cfg: DictConfig) -> None:
     """Start the workers and wait for all of them: one progress bar (the slowest worker's
-    simulated time), SIGINT/SIGTERM forwarded to each worker still running."""
+    simulated time), SIGINT/SIGTERM forwarded to each worker still running (held back while a
+    worker is still starting, before it has its handlers)."""
     from .loop import _progress
+
+    pending: dict[int, int] = {}  # worker index -> a signal not yet forwarded
 
     def forward(signum: int, frame: FrameType | None) -> None:
         for w in todo:
-            if w.process.is_alive():
+            if shared[w.index] == _STARTING:
+                pending[w.index] = signum
+            elif w.process.is_alive():
                 os.kill(w.process.pid, signum)
 
-    previous = {sig: signal.signal(sig, forward) for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = {}
+    if threading.current_thread() is threading.main_thread():  # (signals reach only that one)
+        previous = {sig: signal.signal(sig, forward) for sig in (signal.SIGINT, signal.SIGTERM)}
     bar = _progress(bool(cfg.progress), float(cfg.duration))
     try:
         for w in todo:
@@ -276,8 +311,10 @@ def _wait(todo: Sequence[_Worker], shared: Any, cfg: DictConfig) -> None:
         while any(w.process.is_alive() for w in todo):
             for w in todo:
                 w.process.join(_POLL_S / len(todo))
+                if w.index in pending and shared[w.index] != _STARTING and w.process.is_alive():
+                    os.kill(w.process.pid, pending.pop(w.index))
             if bar is not None:
-                bar.n = round(min(shared[:]), 2)
+                bar.n = round(max(0.0, min(shared[:])), 2)
                 bar.refresh()
         for w in todo:
             w.process.join()
