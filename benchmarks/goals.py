@@ -12,7 +12,8 @@ numbers, tests/test_benchmarks.py):
   not met, what each way reached, the cores the processes got and the bound the one-thread split
   puts on threads;
 - :func:`reproduction_goal`: the whole paper through ``gso-reproduce`` in ≤ 2 h on free cores
-  (the estimate of :mod:`sims.reproduce.calibrate`); where not, each figure's worker-hours;
+  (the estimate of :mod:`sims.reproduce.calibrate`); where not, each figure's hours alone, its
+  worker-hours and its longest run;
 - :func:`closure_goal`: PyBullet's fast mode, speed cap acting at < 1 % of the control steps
   after the onset and the closure gap < 5 mm.
 """
@@ -157,11 +158,11 @@ def reproduction_goal(estimate: Mapping[str, Any] | None,
                 "calibration's load)")
     if free <= hours:
         return Goal(name, True, measured)
-    figs = sorted(estimate["figures"].items(), key=lambda kv: -kv[1]["worker_seconds"])
-    where = ", ".join(f"{f} {p['worker_seconds'] / 3600:.2f} worker-h (longest run "
-                      f"{p['longest_seconds'] / 60:.0f} min)" for f, p in figs)
-    where += (f"; {hours:g} h on {estimate['jobs']} cores is {hours * estimate['jobs']:g} worker-h, "
-              f"the plan needs {total['worker_seconds'] / 3600:.2f} at the calibration's load")
+    figs = sorted(estimate["figures"].items(), key=lambda kv: -kv[1]["wall_seconds_free"])
+    where = f"each figure alone on {estimate['jobs']} free cores: " + ", ".join(
+        f"{f} {p['wall_seconds_free'] / 3600:.2f} h ({p['worker_seconds'] / 3600:.2f} worker-h at "
+        f"the calibration's load, longest run {p['longest_seconds'] / 60:.0f} min)" for f, p in figs)
+    where += f"; {free - hours:.2f} h over the goal in all"
     return Goal(name, False, measured, where)
 
 

@@ -80,21 +80,26 @@ def test_scaling_not_measurable_on_one_core_and_target_per_core() -> None:
 
 
 def _estimate(free_h: float) -> dict[str, object]:
-    fig = lambda w, longest: {"worker_seconds": w * 3600, "longest_seconds": longest * 60}  # noqa: E731
+    def fig(free: float, worker: float, longest: float) -> dict[str, float]:
+        return {"wall_seconds_free": free * 3600, "worker_seconds": worker * 3600,
+                "longest_seconds": longest * 60}
+
     return {"jobs": 2,
             "total": {"wall_seconds_free": free_h * 3600, "wall_seconds": 1.5 * free_h * 3600,
                       "worker_seconds": 2 * free_h * 3600},
-            "figures": {"fig2": fig(0.5, 20), "fig4": fig(3.0, 40), "fig6a": fig(1.5, 10)}}
+            "figures": {"fig2": fig(0.2, 0.5, 20), "fig4": fig(1.6, 3.0, 40),
+                        "fig6a": fig(0.8, 1.5, 10)}}
 
 
 def test_reproduction_goal_met_and_not_met() -> None:
     assert goals.reproduction_goal(_estimate(1.9)).met is True
     g = goals.reproduction_goal(_estimate(4.1))
     assert g.met is False
-    assert "predicted 4.10 h on 2 free cores" in g.measured
-    assert g.where.index("fig4 3.00 worker-h (longest run 40 min)") < g.where.index("fig6a") \
-        < g.where.index("fig2")
-    assert "2 h on 2 cores is 4 worker-h, the plan needs 8.20" in g.where
+    assert "predicted 4.10 h on 2 free cores (6.15 h at the calibration's load)" in g.measured
+    assert g.where.startswith("each figure alone on 2 free cores: fig4 1.60 h (3.00 worker-h at "
+                              "the calibration's load, longest run 40 min), fig6a 0.80 h")
+    assert g.where.index("fig6a") < g.where.index("fig2")
+    assert g.where.endswith("; 2.10 h over the goal in all")
     assert goals.reproduction_goal(None).met is None
 
 
