@@ -1,7 +1,8 @@
 """PyBullet and MuJoCo side by side, simulated seconds per wall second.
 
-For ARMBAND m = 13 and 40 at B = 1 and 16, in each engine at its default step
-(``auto_physics_dt``: PyBullet 0.005 s at m = 13, 0.0025 s at m = 40; MuJoCo 0.00125 s):
+For ARMBAND m = 13 and 40 at B = 1 and 16, in each engine at its default step and integrator
+(``auto_physics_dt``: PyBullet 0.005 s at m = 13, 0.0025 s at m = 40; MuJoCo 0.00125 s; each
+ring size's line is preceded by the settings the code's defaults gave):
 
 - ``bare``: fixed servo targets (the ring at rest), physics only (``robot.bare_step()``).
 - ``closed``: the closed loop robot + SeMoX with cross-motor coupling (γ 0.003, k = 1), batched
@@ -56,6 +57,17 @@ def rates(engine: str, m: int, batch: int, seconds: float,
     return sim / bare, sim / closed
 
 
+def _settings(engine: str, m: int, physics_dt: float | None) -> str:
+    """The engine, integrator (MuJoCo) and physics step ARMBAND m gets at these settings."""
+    from benchmarks.bench_closed_loop import settings
+
+    robot = Armband(segments=m, batch_size=1, engine=engine, physics_dt=physics_dt, threads=1)
+    try:
+        return settings(robot)
+    finally:
+        robot.close()
+
+
 def main(argv: list[str] | None = None) -> None:
     """Print the side-by-side table and the summary line."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -72,6 +84,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     ups_bare, ups_closed = [], []
     for m in args.segments:
+        print(f"ARMBAND m={m}: " + "; ".join(_settings(e, m, args.physics_dt) for e in ENGINES))
         for b in args.batches:
             pb = rates("pybullet", m, b, args.seconds, args.physics_dt)
             mj = rates("mujoco", m, b, args.seconds, args.physics_dt, args.threads)
