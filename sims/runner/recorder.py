@@ -137,6 +137,7 @@ class Recorder:
         if purge_step is not None:
             _wait_for_newer_name(self.logdir)
         self._writer = SummaryWriter(log_dir=str(self.logdir), flush_secs=30, purge_step=purge_step)
+        _fast_records(self._writer)
         self._sums: dict[str, float] = {}
         self._counts: dict[str, int] = {}
         if purge_step is None:
@@ -303,6 +304,89 @@ class Recorder:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+#: The longest record (bytes) whose checksum :func:`masked_crc32c` computes from its tables;
+#: longer ones (figures) go through TensorBoard's own function.
+CRC_TABLE_BYTES = 4096
+
+_CRC_TABLES: tuple[np.ndarray, np.ndarray] | None = None
+_CRC_ROWS: dict[int, np.ndarray] = {}
+
+
+def _crc_tables() -> tuple[np.ndarray, np.ndarray]:
+    """CRC-32C (Castagnoli) is linear over GF(2): the register after ``L`` bytes is ``Z[L]`` (the
+    initial value run through ``L`` zero bytes) XOR, over the bytes, ``T[k, byte]`` (the byte run
+    from a zero register through the ``k`` bytes after it). Both tables, ``k, L <`` 4096."""
+    global _CRC_TABLES
+    if _CRC_TABLES is None:
+        from tensorboard.compat.tensorflow_stub.pywrap_tensorflow import CRC_TABLE
+
+        table = np.array(CRC_TABLE, dtype=np.uint32)
+        n = CRC_TABLE_BYTES
+        T = np.empty((n, 256), dtype=np.uint32)
+        T[0] = table  # one byte b from a zero register: table[b]
+        for k in range(1, n):  # then one zero byte more
+            T[k] = table[T[k - 1] & 0xFF] ^ (T[k - 1] >> 8)
+        Z = np.empty(n + 1, dtype=np.uint32)
+        z = 0xFFFFFFFF
+        for L in range(n + 1):
+            Z[L] = z
+            z = int(table[z & 0xFF]) ^ (z >> 8)
+        _CRC_TABLES = (T, Z)
+    return _CRC_TABLES
+
+
+def masked_crc32c(data: bytes) -> int:
+    """TensorBoard's record checksum (``masked_crc32c`` of its TensorFlow stub, a loop over the
+    bytes in Python) from :func:`_crc_tables`, the same value in a few numpy operations."""
+    if len(data) > CRC_TABLE_BYTES:
+        from tensorboard.compat.tensorflow_stub.pywrap_tensorflow import masked_crc32c as slow
+
+        return int(slow(data))
+    T, Z = _crc_tables()
+    L = len(data)
+    at = _CRC_ROWS.get(L)
+    if at is None:  # the flat index of row k = L − 1 − i of T for byte i (records repeat lengths)
+        at = _CRC_ROWS[L] = np.arange(L - 1, -1, -1, dtype=np.intp) * 256
+    reg = int(Z[L])
+    if L:
+        reg ^= int(np.bitwise_xor.reduce(T.ravel().take(at + np.frombuffer(data, dtype=np.uint8))))
+    x = reg ^ 0xFFFFFFFF
+    return (((x >> 15) | (x << 17)) + 0xA282EAD8) & 0xFFFFFFFF
+
+
+def _fast_records(writer: Any) -> None:
+    """``writer``'s records written as TensorBoard writes them, byte for byte, at a tenth of the
+    cost: the checksums by :func:`masked_crc32c` (TensorBoard's loops over the bytes in Python),
+    and each record in one unbuffered write to a file kept open (TensorBoard's local file opens,
+    appends to and closes the file per record). At 16 robots and a dump every 10 steps the two
+    cost about 1 ms per dump in the writers' threads, holding the interpreter."""
+    import struct
+
+    record_writer = writer._get_file_writer().event_writer._async_writer._writer
+    path = record_writer._writer.filename
+    handle: list[Any] = []  # opened by the writer's thread at its first record from here on
+    close = record_writer.close
+
+    heads: dict[int, bytes] = {}  # per record length: the length and its checksum
+
+    def write(data: bytes) -> None:
+        if not handle:
+            handle.append(open(path, "ab", buffering=0))  # noqa: SIM115 - closed in close()
+        head = heads.get(len(data))
+        if head is None:
+            header = struct.pack("<Q", len(data))
+            head = heads[len(data)] = header + struct.pack("<I", masked_crc32c(header))
+        handle[0].write(head + data + struct.pack("<I", masked_crc32c(data)))
+
+    def closed() -> None:
+        if handle:
+            handle.pop().close()
+        close()
+
+    record_writer.write = write  # the instance the writer's thread holds
+    record_writer.close = closed
 
 
 def _wait_for_newer_name(logdir: Path) -> None:
