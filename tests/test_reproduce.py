@@ -527,3 +527,18 @@ def test_rolling_window_timed_by_cpu_time_past_the_onset(tmp_path: Path) -> None
     assert f[other.cost_class].factor == pytest.approx(10.0 / 25)
     cal.save_cache(tmp_path, f, 2, 5.0)
     assert cal.load_cache(tmp_path) == f
+
+
+def test_estimate_prints_each_figure_engine_first(tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    from sims.reproduce.plan import FIGURE_ENGINES
+
+    out = tmp_path / "rep"
+    plan = build_plan(("fig4", "fig6a"))
+    cal.save_cache(out, {t.cost_class: cal.Factor(0.1, 5.0) for t in plan}, 2, 5.0)
+    cli.main(["--figures", "fig4,fig6a", "--estimate", "--out", str(out)])
+    text = capsys.readouterr().out
+    lines = text.splitlines()
+    assert lines[:2] == [f"gso-reproduce: {f} engine: {FIGURE_ENGINES[f].describe()}"
+                         for f in ("fig4", "fig6a")]
+    assert "predicted wall time" in text and not (out / "fig4").exists()
