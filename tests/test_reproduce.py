@@ -518,7 +518,7 @@ def test_rolling_window_timed_by_cpu_time_past_the_onset(tmp_path: Path) -> None
                Result(short, 0, 18.0, 9.0), Result(other, 0, 18.0, 9.0)]
     f = cal.factors_from_runs(results, dirs, seconds=5.0, window=20.0)
     r = f[roll.cost_class]
-    assert r.rolling == pytest.approx(3.0) and r.early == pytest.approx(2 * cpu_at(70) / 350)
+    assert r.rolling == pytest.approx(3.0) and r.early == pytest.approx(2 / 5)  # its first 5 s
     assert r.factor / r.contention == pytest.approx(3 / 5)  # on a free core: the window's CPU cost
     assert r.contention == pytest.approx(2.0) and r.overhead == pytest.approx(8.0)
     s = f[short.cost_class]

@@ -211,7 +211,7 @@ def factors_from_runs(results: Sequence[Result], run_dirs: dict[str, Path],
     """
     base: dict[str, Factor] = {}
     ratio: dict[str, float] = {}
-    own: dict[str, Window] = {}
+    own: dict[str, tuple[Window, Window]] = {}
     for r in results:
         cls = r.task.cost_class
         if r.returncode != 0:
@@ -234,14 +234,14 @@ def factors_from_runs(results: Sequence[Result], run_dirs: dict[str, Path],
                 late = window_cost(walls, r.samples, dt, r.task.robots, sim - window, sim)
                 if early is not None and late is not None:
                     ratio[rolling_group(cls)] = late.cpu_factor / early.cpu_factor
-                    own[cls] = late
+                    own[cls] = (early, late)
     out = {}
     for cls, f in base.items():
         k = ratio.get(rolling_group(cls), 1.0)
         if cls in own:  # the rolling run's class: the window's cost itself
-            w = own[cls]
+            first, w = own[cls]
             cont = max(1.0, w.wall / w.cpu)
-            out[cls] = Factor(w.cpu_factor * cont, f.overhead, cont, k, f.factor)
+            out[cls] = Factor(w.cpu_factor * cont, f.overhead, cont, k, first.wall_factor)
         else:
             out[cls] = Factor(f.factor * k, f.overhead, f.contention, k, f.factor)
     return out
