@@ -553,9 +553,12 @@ def _dump(r: _Run, a: int, b: int) -> dict[str, np.ndarray]:
     diag = _on_host(r.agent.diagnostics())
     for key, val in diag.items():
         per_robot[f"learning/{key}"] = np.broadcast_to(val, (len(r.recs),))
-    for i, rec in enumerate(r.recs):
-        for key, vals in per_robot.items():
-            rec.record(key, vals[i])
+    keys = list(per_robot)
+    B = len(r.recs)  # one conversion to Python floats for all robots, not one per value
+    rows = np.stack([np.broadcast_to(np.asarray(v, dtype=np.float64), (B,)) for v in per_robot.values()],
+                    axis=1).tolist()
+    for rec, row in zip(r.recs, rows, strict=True):
+        rec.record_many(keys, row)
         rec.dump(b)
     return diag
 

@@ -154,6 +154,18 @@ class Recorder:
             self._sums[key] = value
             self._counts[key] = 1
 
+    def record_many(self, keys: list[str], values: list[float]) -> None:
+        """:meth:`record` of each key with its value, in order."""
+        sums, counts = self._sums, self._counts
+        for key, value in zip(keys, values, strict=True):
+            value = float(value)
+            if key in sums:
+                sums[key] += value
+                counts[key] += 1
+            else:
+                sums[key] = value
+                counts[key] = 1
+
     def dump(self, step: int) -> None:
         """Write the means of the recorded values at ``step`` and clear the buffer.
 
@@ -162,13 +174,14 @@ class Recorder:
         """
         from tensorboard.compat.proto.summary_pb2 import Summary
 
-        values = []
+        summary = Summary()
+        tags, counts = self._tags, self._counts
         for key, total in self._sums.items():
-            mean = total / self._counts[key]
+            mean = total / counts[key]
             if math.isfinite(mean):
-                values.append(Summary.Value(tag=self._tags.get(key, key), simple_value=mean))
-        if values:
-            self._writer._get_file_writer().add_summary(Summary(value=values), step)
+                summary.value.add(tag=tags.get(key, key), simple_value=mean)
+        if summary.value:
+            self._writer._get_file_writer().add_summary(summary, step)
         self._sums.clear()
         self._counts.clear()
 
