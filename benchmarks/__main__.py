@@ -139,7 +139,17 @@ def reproduction_estimate(calibration_seconds: float, out: Path, jobs: int,
         return None
     est = cal.estimate(tasks, factors, jobs)
     print(cal.format_estimate(est, factors))
-    return est
+    try:
+        from sims.reproduce.plan import FIGURE_ENGINES
+    except ImportError:  # a plan without its engine table
+        FIGURE_ENGINES = {}
+    print("each figure's engine: " + "; ".join(
+        f"{f} {' '.join(FIGURE_ENGINES[f].overrides) or 'PyBullet (default)'}"
+        for f in est["figures"] if f in FIGURE_ENGINES))
+    kinds: dict[str, float] = {}
+    for t in tasks:
+        kinds[t.cost_class] = kinds.get(t.cost_class, 0.0) + cal.predict(t, factors)
+    return {**est, "kinds": kinds}
 
 
 def closure(seconds: float | None) -> goals.Goal:

@@ -148,7 +148,8 @@ def scaling_goal(rows: Sequence[Scaling], cores: int,
 def reproduction_goal(estimate: Mapping[str, Any] | None,
                       hours: float = REPRODUCTION_HOURS) -> Goal:
     """The whole-paper goal from :func:`sims.reproduce.calibrate.estimate`'s result (None: not
-    measured)."""
+    measured), with ``kinds`` added where known: {cost class: worker-seconds at the calibration's
+    load} of the whole plan."""
     name = f"the whole paper through gso-reproduce: <= {hours:g} h wall"
     if estimate is None:
         return Goal(name, None, "not measured (no estimate)")
@@ -162,6 +163,12 @@ def reproduction_goal(estimate: Mapping[str, Any] | None,
     where = f"each figure alone on {estimate['jobs']} free cores: " + ", ".join(
         f"{f} {p['wall_seconds_free'] / 3600:.2f} h ({p['worker_seconds'] / 3600:.2f} worker-h at "
         f"the calibration's load, longest run {p['longest_seconds'] / 60:.0f} min)" for f, p in figs)
+    kinds = estimate.get("kinds") or {}
+    if kinds:
+        whole = sum(kinds.values()) or 1.0
+        top = sorted(kinds.items(), key=lambda kv: -kv[1])[:2]
+        where += "; the dearest kinds of run: " + ", ".join(
+            f"{k} {w / 3600:.2f} worker-h ({w / whole:.0%})" for k, w in top)
     where += f"; {free - hours:.2f} h over the goal in all"
     return Goal(name, False, measured, where)
 

@@ -101,6 +101,10 @@ def test_reproduction_goal_met_and_not_met() -> None:
     assert g.where.index("fig6a") < g.where.index("fig2")
     assert g.where.endswith("; 2.10 h over the goal in all")
     assert goals.reproduction_goal(None).met is None
+    kinds = {"armband m=13 mujoco": 1800.0, "armband m=13 pybullet": 5400.0, "twowheeled": 3600.0}
+    g = goals.reproduction_goal({**_estimate(4.1), "kinds": kinds})
+    assert ("the dearest kinds of run: armband m=13 pybullet 1.50 worker-h (50%), twowheeled "
+            "1.00 worker-h (33%); 2.10 h over") in g.where
 
 
 @pytest.mark.parametrize(("cap", "gap", "met", "where"), [
