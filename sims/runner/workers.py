@@ -32,6 +32,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -218,6 +219,7 @@ def _worker_main(run: Callable[..., Any], cfg: DictConfig, run_dir: str, lo: int
         m = json.loads(path.read_text())
         m["batch_index"], m["batch_size"] = lo + j, batch_size
         write_json(path, m)
+    log.info("worker %d (lanes %d-%d): %.1f CPU s", index, lo, hi - 1, time.process_time())
 
 
 @dataclass
@@ -269,6 +271,7 @@ def run_split(run: Callable[..., Any], cfg: DictConfig, run_dir: Path, workers: 
                                 args=(run, worker_config(cfg, w.lo, w.hi), str(run_dir), w.lo, w.hi,
                                       w.index, shared, B))
     _wait(todo, shared, cfg)
+    log.info("%d workers done; this process: %.1f CPU s", len(todo), time.process_time())
     failed = [w for w in todo if w.process.exitcode != 0]
     if failed:
         raise WorkerFailed("; ".join(_failure(run_dir, w) for w in failed))
