@@ -97,6 +97,9 @@ def scaling(batches: list[int], cores: int, threads_seconds: Mapping[int, float]
             mujoco_one[B] = p1
             show(f"mujoco threads={cores}", B, p1["closed"], pn["closed"],
                  pn["closed"] / pn["cpu_rate"], bench_closed_loop.threads_bound(p1, cores))
+            print(f"{'':22s} {'':3s} (its one-thread run: {p1['cpu_rate']:.1f} sim-s per CPU-s; CPU µs "
+                  f"per robot-step: physics {p1['physics']:.0f}, robot {p1['robot']:.0f}, agent "
+                  f"{p1['agent']:.0f}, loop {p1['loop']:.0f})")
         for eng in engines:
             way = f"{eng} workers={cores}"
             if not has_workers:

@@ -3,6 +3,8 @@ the "where the time goes" text. No timing here."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from benchmarks import goals
@@ -123,3 +125,21 @@ def test_closure_not_measured_says_where_it_is() -> None:
     assert g.met is None
     assert g.lines() == ["  [-      ] PyBullet fast mode: speed cap < 1 % of control steps, "
                          "closure gap < 5 mm: not measured by make bench: see docs/fidelity.md"]
+
+
+def test_threads_bound_is_amdahl_over_the_physics_share() -> None:
+    from benchmarks.bench_closed_loop import threads_bound
+
+    split = {"physics": 150.0, "robot": 20.0, "agent": 20.0, "loop": 10.0}  # p = 0.75
+    assert threads_bound(split, 2) == pytest.approx(1 / (0.25 + 0.75 / 2))
+    assert threads_bound(split, 1) == pytest.approx(1.0)
+
+
+def test_workers_available_reads_the_top_level_key(tmp_path: Path) -> None:
+    from benchmarks.bench_closed_loop import workers_available
+
+    conf = tmp_path / "config.yaml"
+    conf.write_text("defaults:\n  - run_schema\nbatch_size: 1\nrobot:\n  workers: 2\n")
+    assert workers_available(conf) is False
+    conf.write_text("batch_size: 1\nworkers: null   # processes\n")
+    assert workers_available(conf) is True
