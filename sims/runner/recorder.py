@@ -377,8 +377,11 @@ def _fast_records(writer: Any) -> None:
     cost about 1 ms per dump in the writers' threads, holding the interpreter."""
     import struct
 
-    record_writer = writer._get_file_writer().event_writer._async_writer._writer
-    path = record_writer._writer.filename
+    try:
+        record_writer = writer._get_file_writer().event_writer._async_writer._writer
+        path = record_writer._writer.filename
+    except AttributeError:  # another TensorBoard's writer: left as it is (slower, the same file)
+        return
     handle: list[Any] = []  # opened by the writer's thread at its first record from here on
     close = record_writer.close
 
