@@ -20,7 +20,8 @@ template: |-
     seed=0                  random seed (robot b of a batch gets seed + b)
     guidance.gamma=0.0      guidance factor γ (γ_S for ARMBAND), >= 0
     teacher.k=1             cross-motor shift (-1, 0, 1; 1 = forward)
-    batch_size=1            robots in one process, one batched agent
+    batch_size=1            robots in one batched agent (robot b in lane b)
+    workers=null            processes the batch is split over (null: one per core; 1 under -m)
     figure_every=60         simulated s between the C heat map and trajectory images
     hydra.run.dir=DIR       the run dir (default outputs/<experiment_name>/<date>)
 
