@@ -67,7 +67,7 @@ def test_plan_covers_every_figure_sweep_exactly(full_plan: list[Task]) -> None:
     names = [(t.figure, t.name) for t in full_plan]
     assert len(set(names)) == len(names)
     engines = {t.figure: "robot.engine=mujoco" in t.overrides for t in full_plan}
-    assert engines == {"fig2": False, "fig4": False, "fig5": False, "fig6a": True, "fig6b": True}
+    assert engines == {"fig2": False, "fig4": True, "fig5": True, "fig6a": True, "fig6b": True}
     classes = {t.cost_class for t in full_plan if t.figure == "fig6b"}
     assert len(classes) == 9 and any("m=40" in c for c in classes)
 
@@ -405,13 +405,15 @@ def test_each_figure_engine_in_one_table_printed_with_its_reason(
         assert f"{fig} engine: {engine.describe()}" in text
         assert engine.reason in engine.describe()
     assert "fig6a engine: robot.engine=mujoco robot.physics_dt=0.0025: " in text
-    # Figs. 4 and 5 on MuJoCo at its default step: one entry each
-    monkeypatch.setitem(plan_mod.FIGURE_ENGINES, "fig4", plan_mod.MUJOCO_DEFAULT)
-    (t,) = [t for t in build_plan(("fig4",)) if t.name == "gamma=0.01,seeds=1-5"]
+    # Figs. 4 and 5 on MuJoCo at its default step; back on PyBullet: one entry each
+    (t,) = [t for t in full_plan if t.figure == "fig4" and t.name == "gamma=0.01,seeds=1-5"]
     assert "robot.engine=mujoco" in t.overrides and "robot.physics_dt=0.0025" not in t.overrides
     assert dict(t.engine) == {"robot.engine": "mujoco", "robot.physics_dt": "null",
                               "robot.integrator": "null"}
-    assert "mujoco" in t.cost_class
+    monkeypatch.setitem(plan_mod.FIGURE_ENGINES, "fig4", plan_mod.PYBULLET)
+    (t,) = [t for t in build_plan(("fig4",)) if t.name == "gamma=0.01,seeds=1-5"]
+    assert not any(o.startswith("robot.engine=") for o in t.overrides)
+    assert dict(t.engine)["robot.engine"] == "pybullet" and "pybullet" in t.cost_class
 
 
 def _disk_config(d: Path, engine: str, dt: object = None) -> None:
@@ -422,11 +424,11 @@ def _disk_config(d: Path, engine: str, dt: object = None) -> None:
 
 
 @pytest.mark.parametrize("figure_engine, disk, sets, refused", [
-    ("fig4", ("pybullet", None), [], None),
-    ("fig4", ("mujoco", None), [], "robot.engine=mujoco on disk, pybullet planned"),
+    ("fig4", ("mujoco", None), [], None),
+    ("fig4", ("pybullet", None), [], "robot.engine=pybullet on disk, mujoco planned"),
     ("fig6a", ("mujoco", 0.0025), [], None),
     ("fig6a", ("mujoco", None), [], "robot.physics_dt=null on disk, 0.0025 planned"),
-    ("fig4", ("pybullet", None), ["--set", "controller.eps_c=0.2"],
+    ("fig4", ("mujoco", None), ["--set", "controller.eps_c=0.2"],
      "controller.eps_c=0.1 on disk, 0.2 planned"),
 ])
 def test_resume_refuses_runs_made_with_another_engine(
@@ -459,11 +461,11 @@ def test_calibration_runs_one_rolling_run_per_engine(full_plan: list[Task]) -> N
     ctasks = cal.calibration_tasks(full_plan, 5.0, 70.0)
     assert len(ctasks) == len({t.cost_class for t in full_plan}) == 11
     rolling = {t.cost_class: t for t in ctasks if t.duration == 70.0}
-    assert set(rolling) == {"twowheeled pybullet dt=0.01 B=5", "armband m=13 pybullet dt=default B=5",
+    assert set(rolling) == {"twowheeled pybullet dt=0.01 B=5", "armband m=13 mujoco dt=default B=5",
                             "armband m=13 mujoco dt=0.0025 B=10"}
     gammas = {c: [o for o in t.overrides if o.startswith("guidance.gamma=")] for c, t in rolling.items()}
     assert gammas == {"twowheeled pybullet dt=0.01 B=5": ["guidance.gamma=0.1"],
-                      "armband m=13 pybullet dt=default B=5": ["guidance.gamma=0.03"],
+                      "armband m=13 mujoco dt=default B=5": ["guidance.gamma=0.03"],
                       "armband m=13 mujoco dt=0.0025 B=10": ["guidance.gamma=0.01"]}
     for t in ctasks:
         assert t.overrides[-2:] == (f"duration={t.duration:g}", "checkpoint_every=0")

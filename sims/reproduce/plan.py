@@ -53,10 +53,11 @@ PYBULLET = Engine((), "docs/reproduction/README.md's tables of this figure were 
 MUJOCO_COARSE = Engine(("robot.engine=mujoco", "robot.physics_dt=0.0025"),
                        "at γ_S 0.003 the two engines agree at this step (docs/fidelity.md §5) "
                        "and MuJoCo runs m = 13 2.5×, m = 40 5× faster than PyBullet")
-#: MuJoCo at its default step (0.00125 s): its ring holds together in the fast mode.
+#: MuJoCo at its default step (0.00125 s): its ring rolls at its own speed in the fast mode.
 MUJOCO_DEFAULT = Engine(("robot.engine=mujoco",),
-                        "MuJoCo's ring holds together in the fast mode (γ_S >= 0.01) at its "
-                        "default step, where PyBullet's is held by the speed cap "
+                        "PyBullet's ring has no fast mode of its own: the speed cap holds it (cap "
+                        "at 1-15 % of control steps after the onset at γ_S 0.01), and without "
+                        "the cap it blows up; MuJoCo's rolls at its own speed, closure < 3 mm "
                         "(docs/fidelity.md §3(k))")
 #: TWOWHEELED on PyBullet, the default (no ring, no fast mode).
 TWOWHEELED_PYBULLET = Engine((), "docs/reproduction/README.md's Fig. 2 tables were measured "
@@ -64,11 +65,12 @@ TWOWHEELED_PYBULLET = Engine((), "docs/reproduction/README.md's Fig. 2 tables we
 
 #: The engine of each figure, the one place it is chosen (printed by --dry-run, --estimate, at
 #: the start of a run and in reproduce.md; docs/reproduction/README.md, "The engine of each
-#: figure"). Moving Figs. 4 and 5 to MuJoCo is one line each: ``"fig4": MUJOCO_DEFAULT``.
+#: figure"). A figure's engine is one line here, e.g. ``"fig4": PYBULLET`` for the engine its
+#: README tables were measured with.
 FIGURE_ENGINES: dict[str, Engine] = {
     "fig2": TWOWHEELED_PYBULLET,
-    "fig4": PYBULLET,
-    "fig5": PYBULLET,
+    "fig4": MUJOCO_DEFAULT,
+    "fig5": MUJOCO_DEFAULT,
     "fig6a": MUJOCO_COARSE,
     "fig6b": MUJOCO_COARSE,
 }
