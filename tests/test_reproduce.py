@@ -404,28 +404,30 @@ def test_each_figure_engine_in_one_table_printed_with_its_reason(
     for fig, engine in plan_mod.FIGURE_ENGINES.items():
         assert f"{fig} engine: {engine.describe()}" in text
         assert engine.reason in engine.describe()
-    assert "fig6a engine: robot.engine=mujoco robot.physics_dt=0.0025: " in text
+    assert ("fig6a engine: robot.engine=mujoco robot.physics_dt=0.0025 "
+            "robot.integrator=implicitfast: ") in text
     # Figs. 4 and 5 on MuJoCo at its default step; back on PyBullet: one entry each
     (t,) = [t for t in full_plan if t.figure == "fig4" and t.name == "gamma=0.01,seeds=1-5"]
     assert "robot.engine=mujoco" in t.overrides and "robot.physics_dt=0.0025" not in t.overrides
     assert dict(t.engine) == {"robot.engine": "mujoco", "robot.physics_dt": "null",
-                              "robot.integrator": "null"}
+                              "robot.integrator": "implicitfast"}
     monkeypatch.setitem(plan_mod.FIGURE_ENGINES, "fig4", plan_mod.PYBULLET)
     (t,) = [t for t in build_plan(("fig4",)) if t.name == "gamma=0.01,seeds=1-5"]
     assert not any(o.startswith("robot.engine=") for o in t.overrides)
     assert dict(t.engine)["robot.engine"] == "pybullet" and "pybullet" in t.cost_class
 
 
-def _disk_config(d: Path, engine: str, dt: object = None) -> None:
+def _disk_config(d: Path, engine: str, dt: object = None, integrator: object = "implicitfast") -> None:
     d.mkdir(parents=True, exist_ok=True)
     (d / "config.yaml").write_text(yaml.safe_dump(
-        {"robot": {"engine": engine, "physics_dt": dt, "integrator": None},
+        {"robot": {"engine": engine, "physics_dt": dt, "integrator": integrator},
          "controller": {"eps_c": 0.1}}))
 
 
 @pytest.mark.parametrize("figure_engine, disk, sets, refused", [
     ("fig4", ("mujoco", None), [], None),
-    ("fig4", ("pybullet", None), [], "robot.engine=pybullet on disk, mujoco planned"),
+    ("fig4", ("pybullet", None, None), [], "robot.engine=pybullet on disk, mujoco planned"),
+    ("fig4", ("mujoco", None, None), [], "robot.integrator=null on disk, implicitfast planned"),
     ("fig6a", ("mujoco", 0.0025), [], None),
     ("fig6a", ("mujoco", None), [], "robot.physics_dt=null on disk, 0.0025 planned"),
     ("fig4", ("mujoco", None), ["--set", "controller.eps_c=0.2"],

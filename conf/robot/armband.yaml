@@ -19,5 +19,5 @@ wiring: true  # False: bare sensors (no efference copy, no noise).
 lane_spacing: 6.0  # Distance between robots of a batch, m.
 lane_offset: 0  # Robot b sits in lane lane_offset + b (lane_offset=b reproduces robot b of a batch).
 gui: false  # Open the PyBullet GUI (if a display exists).
-integrator: null  # MuJoCo only: implicit (null), implicitfast, RK4, Euler.
+integrator: null  # MuJoCo only: implicitfast (null; docs/mujoco.md), implicit, RK4, Euler.
 threads: null  # MuJoCo only: threads stepping the batch's robots (null: one per core of the machine, at most batch_size; 1: the calling thread); results do not depend on it.

@@ -49,15 +49,21 @@ class Engine:
 PYBULLET = Engine((), "docs/reproduction/README.md's tables of this figure were measured with "
                       "it; in the fast mode (γ_S >= 0.01) its ring is held by the speed cap "
                       "(docs/fidelity.md §3(k))")
-#: MuJoCo at twice its default step: where the engines agree at γ_S 0.003 and 2.5-5× cheaper.
-MUJOCO_COARSE = Engine(("robot.engine=mujoco", "robot.physics_dt=0.0025"),
-                       "at γ_S 0.003 the two engines agree at this step (docs/fidelity.md §5) "
-                       "and MuJoCo runs m = 13 2.5×, m = 40 5× faster than PyBullet")
-#: MuJoCo at its default step (0.00125 s): its ring rolls at its own speed in the fast mode.
-MUJOCO_DEFAULT = Engine(("robot.engine=mujoco",),
+#: MuJoCo at twice its default step, ARMBAND's default integrator named (so that runs on disk
+#: record it): the γ_S 0.003 targets hold there and it is about 1.6× cheaper than the default step.
+MUJOCO_COARSE = Engine(("robot.engine=mujoco", "robot.physics_dt=0.0025", "robot.integrator=implicitfast"),
+                       "at γ_S 0.003 (these figures' γ) the γ_S 0.003 speeds and onsets and Fig. 6a's "
+                       "start times hold at this step with implicitfast, the fast mode's two "
+                       "directions 4 % apart; its mean speed is 31 % above PyBullet's, one point "
+                       "outside the engines' 30 % (docs/fidelity.md §5); about 1.6× cheaper than "
+                       "the default step")
+#: MuJoCo at its default step (0.00125 s) and integrator: its ring rolls at its own speed in the
+#: fast mode.
+MUJOCO_DEFAULT = Engine(("robot.engine=mujoco", "robot.integrator=implicitfast"),
                         "PyBullet's ring has no fast mode of its own: the speed cap holds it (cap "
-                        "at 1-15 % of control steps after the onset at γ_S 0.01), and without "
-                        "the cap it blows up; MuJoCo's rolls at its own speed, closure < 3 mm "
+                        "at 1-24 % of control steps after the onset at γ_S 0.01), and without "
+                        "the cap it blows up; MuJoCo's rolls at its own speed, closure < 3 mm, "
+                        "and meets every target of docs/fidelity.md §5 at its defaults "
                         "(docs/fidelity.md §3(k))")
 #: TWOWHEELED on PyBullet, the default (no ring, no fast mode).
 TWOWHEELED_PYBULLET = Engine((), "docs/reproduction/README.md's Fig. 2 tables were measured "

@@ -80,8 +80,8 @@ class Armband(BatchedRobot):
             ``lane_offset=b`` reproduces ring b of a batch (bit for bit in PyBullet).
         gui: Open the PyBullet GUI (only if a display exists); the camera follows ring 0.
         engine: ``"pybullet"`` or ``"mujoco"`` (``pip install gso-torch[mujoco]``).
-        integrator: MuJoCo's integrator (``"implicit"`` when None, ``"implicitfast"``, ``"RK4"``,
-            ``"Euler"``); PyBullet takes only None.
+        integrator: MuJoCo's integrator (``"implicitfast"`` when None, docs/mujoco.md;
+            ``"implicit"``, ``"RK4"``, ``"Euler"``); PyBullet takes only None.
         threads: MuJoCo: threads stepping the batch's rings (None: one per core of the machine,
             at most B; 1: the calling thread); the results do not depend on it. PyBullet steps
             its one world in the calling thread.

@@ -37,6 +37,7 @@ __all__ = [
     "Backend",
     "INSTALL_HINT",
     "INTEGRATORS",
+    "default_integrator",
     "WHEEL_KV",
     "armband_mjcf",
     "twowheeled_mjcf",
@@ -50,6 +51,19 @@ INSTALL_HINT = "the MuJoCo robots need the optional extra: pip install gso-torch
 
 #: Integrators accepted by ``integrator=``.
 INTEGRATORS = ("implicit", "implicitfast", "RK4", "Euler")
+
+
+def default_integrator(description: ArmbandDescription | TwoWheeledDescription) -> str:
+    """MuJoCo's integrator where ``integrator=None``.
+
+    ARMBAND: ``implicitfast``. At the default 0.00125-s step it meets every target of
+    docs/fidelity.md section 5 on the same seeds as ``implicit`` and the two where ``implicit``
+    sat at or past its bound (the fast mode's two directions 0.2-1 % apart, against 19-21 %; every
+    reversal within 120 s), for about 40 % less CPU per ``mj_step``. TWOWHEELED: ``implicit``
+    (under ``implicitfast`` its wheel-speed sensor swings +-0.035 around a constant command,
+    tests/test_robots.py).
+    """
+    return "implicitfast" if isinstance(description, ArmbandDescription) else "implicit"
 
 #: Gain of the wheels' velocity actuators, N·m·s/rad (saturation at 5 N·m for 0.1 rad/s error).
 WHEEL_KV = 50.0
@@ -372,7 +386,7 @@ class Backend:
 
     def __init__(self, world: World) -> None:
         description, integrator = world.description, world.integrator
-        integrator = "implicit" if integrator is None else integrator
+        integrator = default_integrator(description) if integrator is None else integrator
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
         requested = world.threads  # checked by the robot (sims.robots.base)
