@@ -37,7 +37,7 @@ reproduce: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks
-	$(BIN)/python -m benchmarks.bench_reproduce
+	$(BIN)/python -m benchmarks.bench_reproduce --cached
 	$(BIN)/python -m benchmarks.bench_live
 
 lint: $(STAMP)
