@@ -140,9 +140,10 @@ def test_strong_guidance_rolls_fast_both_ways_for_minutes(compose_cfg, k):
             "and update docs/fidelity.md section 5")
 
 
-#: MuJoCo's step at which the fast mode's two directions are resolved (docs/fidelity.md 3(k)):
-#: forward at 0.0025 s 2.2-2.7 m/s against 3.9-4.4 backward, at 0.00125 s (the default) 19-21 %
-#: apart, at 0.000625 s 10-12 %.
+#: MuJoCo's step at which the fast mode's two directions are resolved with ``implicit``
+#: (docs/fidelity.md 3(k)): forward at 0.0025 s 2.2-2.7 m/s against 3.9-4.4 backward, at
+#: 0.00125 s 19-21 % apart, at 0.000625 s 10-12 %; the finest step is section 5's truth, run with
+#: ``implicit`` whatever ARMBAND's default integrator.
 FINE_MUJOCO_DT = 0.000625
 
 
@@ -153,7 +154,7 @@ def test_mujoco_fast_mode_rolls_both_ways_alike_at_a_fine_step(compose_cfg):
     halves = {}
     for k in (1, 0):
         v, _ = _trace(compose_cfg, k, 0.01, 600.0, 3, 51, "robot.engine=mujoco",
-                      f"robot.physics_dt={FINE_MUJOCO_DT}")
+                      f"robot.physics_dt={FINE_MUJOCO_DT}", "robot.integrator=implicit")
         halves[k] = (1.0 if k == 1 else -1.0) * v[v.shape[0] // 2:].mean(0)
     print(f"2nd-half v·D: k=1 {halves[1].round(2)}, k=0 {halves[0].round(2)}")
     assert (halves[1] > 1.45).all() and (halves[0] > 1.45).all(), halves

@@ -40,19 +40,19 @@ def wire_sensors(
     s: np.ndarray,
     wiring: WiringSpec,
     noise: np.ndarray,
-    rngs: list[np.random.Generator] | Callable[[], np.ndarray],
+    draws: Callable[[], np.ndarray],
     last_y: np.ndarray,
 ) -> tuple[torch.Tensor, np.ndarray]:
     """What the controller reads from the scaled sensors ``s`` ``[B, n]``.
 
     Returns ``(x, noise)``: ``x = w · y_{t−1} + (1 − w) · (s + noise)`` as a float64 tensor, and
     the updated noise state (coloured: ``n ← n + √0.1 · U(−1,1) · strength − 0.1 n``; white:
-    ``strength · U(−1, 1)``), one generator per robot (``rngs``: the generators, or a function
-    that returns this step's draws ``U(−1, 1)`` [B, n], robot b's from generator b).
+    ``strength · U(−1, 1)``); ``draws()`` returns this step's draws ``U(−1, 1)`` [B, n], robot b's
+    from its own generator (:meth:`sims.robots.base.BatchedRobot._uniform`).
     """
     if wiring.enabled:
         if wiring.noise_strength > 0.0:
-            u = rngs() if callable(rngs) else np.stack([r.uniform(-1.0, 1.0, s.shape[1]) for r in rngs])
+            u = draws()
             if wiring.noise == "coloured":
                 noise = noise + math.sqrt(0.1) * u * wiring.noise_strength - 0.1 * noise
             else:

@@ -160,11 +160,11 @@ class ModelRobot(BatchedRobot):
         s = self._sensors(*self.backend.joints())
         m = self.n_motors
         if s.shape[1] == m:
-            x, self._noise = wire_sensors(s, self.wiring, self._noise, self._rngs, self._last_y)
+            x, self._noise = wire_sensors(s, self.wiring, self._noise, self._uniform, self._last_y)
             return x
         # the efference copy y_{t-1} mixes into the first m channels (one per motor) only
         pad = np.concatenate([self._last_y, s[:, m:]], axis=1)
-        x, self._noise = wire_sensors(s, self.wiring, self._noise, self._rngs, pad)
+        x, self._noise = wire_sensors(s, self.wiring, self._noise, self._uniform, pad)
         return x
 
     def _state(self, links: Links) -> RobotState:

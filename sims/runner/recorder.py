@@ -146,13 +146,7 @@ class Recorder:
     def record(self, key: str, value: float) -> None:
         """Add one value of scalar ``key`` (averaged with the others until the next dump; written
         under its tag, :func:`tag`)."""
-        value = float(value)
-        if key in self._sums:
-            self._sums[key] += value
-            self._counts[key] += 1
-        else:
-            self._sums[key] = value
-            self._counts[key] = 1
+        self.record_many([key], [value])
 
     def record_many(self, keys: list[str], values: list[float]) -> None:
         """:meth:`record` of each key with its value, in order."""
