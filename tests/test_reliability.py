@@ -45,14 +45,26 @@ VOLATILE = {"wall_seconds", "realtime_factor"}
 
 
 class KillRobot(FakeRobot):
-    """A FakeRobot that sends itself a signal at step ``$GSO_TEST_KILL_STEP`` (and seed, if set)."""
+    """A FakeRobot that sends itself a signal at step ``$GSO_TEST_KILL_STEP`` (and seed, if set).
+
+    Its speed cap acts at every third step and its closure gap is largest at the first step of
+    each 10-step dump window, so a resume that loses the open window's part before the
+    checkpoint writes other ``motion/`` scalars than the uninterrupted run."""
 
     def reset(self, seed: int = 0) -> torch.Tensor:
         self._seed, self._n = seed, 0
+        self.speed_cap_hits = np.zeros(self.batch_size, dtype=np.int64)
         return super().reset(seed)
+
+    def state(self):
+        st = super().state()
+        st.closure_gap[:] = 1e-3 / ((self._n - 1) % 10 + 1) * (1 + np.arange(self.batch_size))
+        return st
 
     def step(self, y):
         self._n += 1
+        if self._n % 3 == 0:
+            self.speed_cap_hits += 1
         at = os.environ.get("GSO_TEST_KILL_STEP")
         only = os.environ.get("GSO_TEST_KILL_SEED")
         if at and self._n == int(at) and (only is None or int(only) == self._seed):
@@ -481,3 +493,26 @@ def test_full_disk_or_unwritable_dir_fails_at_start(tmp_path, monkeypatch) -> No
     with pytest.raises(ConfigError, match=r"only 10 MB free.*faults.min_free_mb"):
         R.run(cfg(*BASE), tmp_path / "run")
     assert not any((tmp_path / "run").iterdir())  # nothing written
+
+
+def test_fault_checks_name_only_the_robot_with_a_non_finite_parameter() -> None:
+    """One check over all of the agent's batched tensors (of any shape and float dtype) still
+    stops only the robot whose own entries are not finite."""
+    from sims.runner.faults import FaultBounds, FaultChecks
+
+    class Agent(torch.nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.register_buffer("C", torch.zeros(3, 2, 2, dtype=torch.float64))
+            self.register_buffer("h", torch.zeros(3, 2, dtype=torch.float32))
+            self.register_buffer("shared", torch.zeros(2, 2))  # not batched: not checked
+
+    st = FakeRobot(batch_size=3).state()
+    for name, index in (("C", (1, 0, 1)), ("h", (2, 1))):
+        agent = Agent()
+        getattr(agent, name)[index] = float("inf")
+        agent.shared[0, 0] = float("nan")
+        why = FaultChecks(agent, 3, FaultBounds()).reasons({}, st)
+        bad = index[0]
+        assert why[bad] == "diverged: non-finite agent parameters", (name, why)
+        assert all(w is None for b, w in enumerate(why) if b != bad), (name, why)

@@ -35,6 +35,11 @@ def gso_run(*args: str, cwd: Path) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
+def stopped_workers(d: Path, lanes=((0, 1), (2, 3))) -> list[int]:
+    """The workers of a split run in ``d`` whose first robot was interrupted (not finished)."""
+    return [i for i, (lo, _) in enumerate(lanes) if ck.finished_status(d / f"b{lo}") is None]
+
+
 def tb_scalars(tb: Path) -> dict[str, list[tuple[int, float]]]:
     """Every scalar of a TensorBoard dir (step, value), without the wall-clock ones."""
     acc = EventAccumulator(str(tb), size_guidance={"scalars": 0})
@@ -43,7 +48,7 @@ def tb_scalars(tb: Path) -> dict[str, list[tuple[int, float]]]:
             if not any(tag.endswith(t) for t in TIMING)}
 
 
-def assert_same_robots(a: Path, b: Path, B: int, tensorboard: bool = True) -> None:
+def assert_same_robots(a: Path, b: Path, B: int) -> None:
     """Robot by robot: config.yaml byte for byte, metrics.json but its timing fields,
     timeseries.npz array for array, the TensorBoard scalars value for value."""
     for i in range(B):
@@ -57,8 +62,7 @@ def assert_same_robots(a: Path, b: Path, B: int, tensorboard: bool = True) -> No
         assert sorted(za.files) == sorted(zb.files)
         for key in za.files:
             np.testing.assert_array_equal(za[key], zb[key], err_msg=f"b{i} {key}")
-        if tensorboard:
-            assert tb_scalars(da / "tb") == tb_scalars(db / "tb"), i
+        assert tb_scalars(da / "tb") == tb_scalars(db / "tb"), i
 
 
 @pytest.fixture(scope="module")
@@ -141,14 +145,12 @@ def test_a_split_run_resumes_to_the_uninterrupted_run(compose_cfg, interrupted, 
     run that was never stopped; then the run is complete and a second resume does nothing."""
     d = tmp_path / "run"
     shutil.copytree(interrupted, d)
-    stopped = [i for i, lanes in enumerate(((0, 1), (2, 3))) if ck.finished_status(d / f"b{lanes[0]}") is None]
+    stopped = stopped_workers(d)
     cfg = compose_cfg(*RUN, "robot.engine=pybullet", "resume=true", hydra=False)
     run(cfg, d)
     for i in stopped:  # resumed from its checkpoint, not run again
         assert "gso-run: resuming" in (d / W.WORKERS_DIR / str(i) / W.WORKER_LOG).read_text()
-    # (TensorBoard: the first dump after a resume differs in motion/closure_gap, as in one
-    # process: the loop's dump window is not in the checkpoint)
-    assert_same_robots(one_process["pybullet"], d, 4, tensorboard=False)
+    assert_same_robots(one_process["pybullet"], d, 4)
     assert ck.finished_status(d) == "completed"
     capsys.readouterr()
     run(cfg, d)
@@ -166,19 +168,25 @@ def test_a_resume_with_another_split_names_workers(compose_cfg, interrupted, tmp
 
 def test_a_failed_worker_is_named_and_the_others_finish(compose_cfg, interrupted,
                                                         tmp_path: Path) -> None:
-    """Worker 1's checkpoints are damaged: it fails on resume, worker 0 completes its robots,
-    and the error names worker 1, its exit code, why and its log."""
+    """A stopped worker's checkpoints are damaged: it fails on resume, the other worker
+    completes its robots, and the error names the damaged worker, its exit code, why and its
+    log.  The SIGINT may land after one worker has finished its 3 s (a busy machine): the
+    damaged one is a worker that was stopped."""
     d = tmp_path / "run"
     shutil.copytree(interrupted, d)
-    for p in ck.checkpoint_files(d / W.WORKERS_DIR / "1"):
+    lanes = ((0, 1), (2, 3))
+    bad = stopped_workers(d, lanes)[-1]
+    good = 1 - bad
+    for p in ck.checkpoint_files(d / W.WORKERS_DIR / str(bad)):
         p.write_bytes(b"damaged")
     with pytest.raises(W.WorkerFailed) as e:
         run(compose_cfg(*RUN, "robot.engine=pybullet", "resume=true", hydra=False), d)
     msg = str(e.value)
-    assert msg.startswith("gso-run: worker 1 (lanes 2-3) failed with exit code 1")
-    assert "cannot resume" in msg and str(d / W.WORKERS_DIR / "1" / W.WORKER_LOG) in msg
-    assert "worker 0" not in msg
-    for b in (0, 1):
+    lo, hi = lanes[bad]
+    assert msg.startswith(f"gso-run: worker {bad} (lanes {lo}-{hi}) failed with exit code 1")
+    assert "cannot resume" in msg and str(d / W.WORKERS_DIR / str(bad) / W.WORKER_LOG) in msg
+    assert f"worker {good}" not in msg
+    for b in lanes[good]:
         assert json.loads((d / f"b{b}" / "metrics.json").read_text())["status"] == "completed"
 
 
@@ -240,5 +248,8 @@ def test_a_split_run_is_finished_only_when_every_robot_is(tmp_path: Path) -> Non
         (tmp_path / f"b{b}").mkdir()
         (tmp_path / f"b{b}" / "metrics.json").write_text(json.dumps({"status": status}))
     assert ck.finished_status(tmp_path) is None
+    # a robot's own directory is that robot: worker 0 (lanes 0-1) is done, resume skips it
+    assert ck.finished_status(tmp_path / "b0") == "completed"
+    assert W._done(tmp_path, W._Worker(0, 0, 2)) and not W._done(tmp_path, W._Worker(1, 2, 4))
     (tmp_path / "b2" / "metrics.json").write_text(json.dumps({"status": "completed"}))
     assert ck.finished_status(tmp_path) == "completed"

@@ -364,15 +364,17 @@ def finished_status(run_dir: Path) -> str | None:
     """The status of a finished run in ``run_dir`` (None: absent, interrupted or unreadable).
 
     Finished = metrics.json exists and its status is not ``interrupted ...``; for a batched run
-    that holds for every ``b<i>/metrics.json`` (a run split over worker processes,
-    sims.runner.workers, may have one worker's robots finished and another's interrupted), and
-    the status returned is robot 0's.
+    (``run_dir`` holds ``b<i>/``) that holds for every ``b<i>/metrics.json`` (a run split over
+    worker processes, sims.runner.workers, may have one worker's robots finished and another's
+    interrupted), and the status returned is robot 0's. A robot's own directory (``b<i>``) is
+    that robot alone.
     """
-    p = _metrics_file(Path(run_dir))
+    run_dir = Path(run_dir)
+    p = _metrics_file(run_dir)
     if p is None:
         return None
-    files = [p] if p.parent.name != "b0" else \
-        [q / "metrics.json" for q in p.parent.parent.glob("b*") if q.name[1:].isdigit()]
+    files = [p] if p.parent == run_dir else \
+        [q / "metrics.json" for q in run_dir.glob("b*") if q.name[1:].isdigit()]
     statuses = [_status(f) for f in files]
     if any(st is None or st.startswith("interrupted") for st in statuses):
         return None

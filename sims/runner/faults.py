@@ -85,9 +85,9 @@ class FaultChecks:
                     why[b] = text if value is None else fmt.format(float(value[b]))
 
         bad = np.zeros(B, dtype=bool)
-        if self.tensors:  # on the agent's device; one read back per check, not one per tensor
-            nonfinite = torch.stack([~torch.isfinite(v.reshape(B, -1)).all(1) for v in self.tensors])
-            bad = nonfinite.any(0).cpu().numpy()
+        if self.tensors:  # on the agent's device, all tensors in one check and one read back
+            every = torch.cat([v.detach().reshape(B, -1) for v in self.tensors], dim=1)
+            bad = (~torch.isfinite(every).all(1)).cpu().numpy()
         flag(bad, "diverged: non-finite agent parameters")
         if self.C is not None:
             cmax = self.C.detach().abs().reshape(B, -1).amax(1).cpu().numpy()

@@ -318,9 +318,10 @@ class _Run:
         with quiet_fds(1):  # PyBullet prints argv[0]= from C when it connects
             x = robot.reset(seed=spec.seed)
         last_dump, wall_before = 0, 0.0
+        cap_hits: np.ndarray | int = 0
+        gap_max: np.ndarray | float = 0.0
         if resume is not None:
-            x = _restore(robot, agent, resume, s, stats, alive, spec, T, x)
-            last_dump = s.steps if s.steps == T else (s.steps // spec.log_every) * spec.log_every
+            x, last_dump, cap_hits, gap_max = _restore(robot, agent, resume, s, stats, alive, spec, T, x)
             wall_before = float(resume.get("wall_seconds", 0.0))
         recs = [Recorder(d / "tb", step_seconds=dt, purge_step=last_dump + 1 if resume else None,
                          robot=(spec.hparams[i].get("robot") or "") if spec.hparams else "")
@@ -332,7 +333,7 @@ class _Run:
                 T=T, floor=floor, stats=stats, alive=alive, motors=motors,
                 recs=recs,
                 checks=FaultChecks(agent, B, spec.faults), x=x, device=_agent_device(agent, spec.device),
-                last_dump=last_dump,
+                last_dump=last_dump, cap_hits=cap_hits, gap_max=gap_max,
                 bar=_progress(spec.progress, spec.duration),
                 fig_steps=_steps(spec.figure_every, dt), ckpt_steps=_steps(spec.checkpoint_every, dt))
         r.mark_dead()
@@ -746,18 +747,33 @@ def compute_metrics(s: Series, b: int, robot: RobotLike, has_k: bool, spec: RunS
 
 def _restore(robot: RobotLike, agent: AgentLike, ck: dict[str, Any], s: Series,
              stats: _RunningStats, alive: np.ndarray, spec: RunSpec, T: int,
-             x: torch.Tensor) -> torch.Tensor:
+             x: torch.Tensor) -> tuple[torch.Tensor, int, np.ndarray | int, np.ndarray | float]:
     """Replay the recorded motors on the robot just reset (sensors ``x``), check the sensors
-    reached, then restore agent and series; returns the sensors at the checkpoint's step."""
+    reached, then restore agent and series.
+
+    Returns:
+        The sensors at the checkpoint's step, the step of the last dump before it, and the
+        open dump window's measures as the uninterrupted loop holds them there: the robot's
+        ``speed_cap_hits`` at that dump and the largest ``closure_gap`` since (re-measured on
+        the replayed steps, so that the first dump after the resume is the one the
+        uninterrupted run writes).
+    """
     n = int(ck["step"])
     B, m = robot.batch_size, robot.n_motors
     if n > T:
         raise ResumeError(f"gso-run: cannot resume: the checkpoint is at step {n}, the run has {T}")
+    last_dump = n if n == T else (n // spec.log_every) * spec.log_every
+    cap_hits: np.ndarray | int = 0
+    gap_max: np.ndarray | float = 0.0
     if n:
         rows = MotorLog.read(spec.checkpoint_dir / MOTORS, n, B, m)
         t0 = time.perf_counter()
         for t in range(n):
             x = robot.step(rows[t])
+            if t + 1 == last_dump:
+                cap_hits = np.array(robot.speed_cap_hits, copy=True)
+            elif t + 1 > last_dump:  # the steps of the dump window the checkpoint cut
+                gap_max = np.maximum(gap_max, robot.state().closure_gap)
         log.info("resume: replayed %d steps (%.1f s simulated) in %.1f s", n, n * s.dt,
                  time.perf_counter() - t0)
         got = x.detach().numpy()
@@ -788,7 +804,7 @@ def _restore(robot: RobotLike, agent: AgentLike, ck: dict[str, Any], s: Series,
         b = min(a + L, T)
         d = M.direction_signal(s.k[a:b]) if s.k is not None else None
         stats.update(s.v[a:b], d, s.com_xy[a:b])
-    return x
+    return x, last_dump, cap_hits, gap_max
 
 
 class _RunningStats:

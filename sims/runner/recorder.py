@@ -183,26 +183,19 @@ class Recorder:
         """Write a matplotlib figure as an image (the figure is closed)."""
         self._writer.add_figure(key, fig, global_step=step, close=True)
 
+    def image(self, key: str, rgb: np.ndarray, step: int) -> None:
+        """Write an RGB image, [H, W, 3] uint8."""
+        self._writer.add_image(key, rgb, global_step=step, dataformats="HWC")
+
     def heatmap(self, key: str, matrix: np.ndarray, step: int, title: str = "") -> None:
         """Write a matrix (e.g. the controller matrix C, motors x sensors) as a heat map figure:
         integer index ticks, rows labelled "motor i", columns "sensor j"."""
-        from matplotlib.figure import Figure
-        from matplotlib.ticker import MaxNLocator
+        from sims.plots import kept_picture
 
-        fig = Figure(figsize=(4.4, 3.6), layout="constrained")
-        ax = fig.add_subplot()
-        lim = float(np.abs(matrix).max()) or 1.0
-        im = ax.imshow(matrix, cmap="RdBu_r", vmin=-lim, vmax=lim)
-        fig.colorbar(im, ax=ax, label="value (unitless)")
-        for axis, n in ((ax.xaxis, matrix.shape[1]), (ax.yaxis, matrix.shape[0])):
-            if n <= 16:
-                axis.set_ticks(range(n))
-            else:
-                axis.set_major_locator(MaxNLocator(integer=True))
-        ax.set_xlabel("sensor j")
-        ax.set_ylabel("motor i")
-        ax.set_title(title, fontsize=9)
-        self.figure(key, fig, step)
+        matrix = np.asarray(matrix, dtype=np.float64)
+        with kept_picture(("heatmap", matrix.shape), lambda: _Heatmap(matrix.shape)) as picture:
+            rgb = picture.draw(matrix, title)
+        self.image(key, rgb, step)
 
     def trajectory(self, key: str, xy: np.ndarray, step: int,
                    bounds: tuple[tuple[float, float], tuple[float, float]] | None = None) -> None:
@@ -211,27 +204,14 @@ class Recorder:
         Start and end are marked; without ``bounds`` (a robot on an open floor, the ARMBAND)
         an arrow marks its forward direction, +x (docs/robots.md).
         """
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=(4.4, 4), layout="constrained")
-        ax = fig.add_subplot()
-        ax.plot(xy[:, 0], xy[:, 1], lw=0.6, label="centre of mass")
-        ax.plot(xy[:1, 0], xy[:1, 1], "o", color="tab:green", ms=4, label="start")
-        ax.plot(xy[-1:, 0], xy[-1:, 1], "o", color="tab:red", ms=4, label="now")
         if bounds is not None:
-            (x0, x1), (y0, y1) = bounds
-            ax.set_xlim(x0, x1)
-            ax.set_ylim(y0, y1)
-        else:
-            ax.annotate("forward (+x)", xy=(0.97, 0.05), xytext=(0.62, 0.05),
-                        xycoords="axes fraction", va="center", fontsize=8,
-                        arrowprops={"arrowstyle": "->"})
-        # with fixed arena limits adjust the box ("datalim" would override the limits)
-        ax.set_aspect("equal", adjustable="box" if bounds is not None else "datalim")
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        ax.legend(fontsize=7, loc="upper left")
-        self.figure(key, fig, step)
+            bounds = ((float(bounds[0][0]), float(bounds[0][1])),
+                      (float(bounds[1][0]), float(bounds[1][1])))
+        from sims.plots import kept_picture
+
+        with kept_picture(("trajectory", bounds), lambda: _Trajectory(bounds)) as picture:
+            rgb = picture.draw(np.asarray(xy, dtype=np.float64))
+        self.image(key, rgb, step)
 
     def layout(self) -> None:
         """Write the run's Custom Scalars layout (:func:`layout_for`; once per event file)."""
@@ -313,8 +293,97 @@ class Recorder:
         self.close()
 
 
-#: The longest record (bytes) whose checksum :func:`masked_crc32c` computes from its tables;
-#: longer ones (figures) go through TensorBoard's own function.
+class _Heatmap:
+    """The heat map figure of :meth:`Recorder.heatmap` for matrices of one shape, drawn again for
+    each matrix: building a figure (axes, ticks, colour bar) and its constrained layout cost more
+    than drawing it, and a run draws one per robot every ``figure_every`` simulated seconds."""
+
+    def __init__(self, shape: tuple[int, ...]) -> None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+        from matplotlib.ticker import MaxNLocator
+
+        from sims.plots import keep_layout, tick_labels, widest_tick_labels
+
+        self.fig = Figure(figsize=(4.4, 3.6), layout="constrained")
+        self.canvas = FigureCanvasAgg(self.fig)
+        self.ax = ax = self.fig.add_subplot()
+        self.im = ax.imshow(np.zeros(shape), cmap="RdBu_r", vmin=-1.0, vmax=1.0)
+        bar = self.fig.colorbar(self.im, ax=ax, label="value (unitless)")
+        for axis, n in ((ax.xaxis, shape[1]), (ax.yaxis, shape[0])):
+            if n <= 16:
+                axis.set_ticks(range(n))
+            else:
+                axis.set_major_locator(MaxNLocator(integer=True))
+        ax.set_xlabel("sensor j")
+        ax.set_ylabel("motor i")
+        # the kept layout is computed for colour-bar labels wider than those written after it
+        bar.formatter = widest_tick_labels()
+        ax.set_title("C at t = 00000 s", fontsize=9)
+        keep_layout(self.canvas)
+        bar.formatter = tick_labels()
+
+    def draw(self, matrix: np.ndarray, title: str) -> np.ndarray:
+        """The figure of ``matrix`` (colour limits ± its largest magnitude), RGB [H, W, 3]."""
+        lim = float(np.abs(matrix).max()) or 1.0
+        self.im.set_data(matrix)
+        self.im.set_clim(-lim, lim)
+        self.ax.set_title(title, fontsize=9)
+        return _render(self.canvas)
+
+
+class _Trajectory:
+    """The trajectory figure of :meth:`Recorder.trajectory` for one ``bounds`` (None: limits
+    from the data), drawn again for each trajectory (as :class:`_Heatmap`)."""
+
+    def __init__(self, bounds: tuple[tuple[float, float], tuple[float, float]] | None) -> None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        from sims.plots import keep_layout
+
+        self.fig = Figure(figsize=(4.4, 4), layout="constrained")
+        self.canvas = FigureCanvasAgg(self.fig)
+        self.ax = ax = self.fig.add_subplot()
+        (self.path,) = ax.plot([], [], lw=0.6, label="centre of mass")
+        (self.start,) = ax.plot([], [], "o", color="tab:green", ms=4, label="start")
+        (self.now,) = ax.plot([], [], "o", color="tab:red", ms=4, label="now")
+        self.bounds = bounds
+        if bounds is not None:
+            (x0, x1), (y0, y1) = bounds
+            ax.set_xlim(x0, x1)
+            ax.set_ylim(y0, y1)
+        else:
+            ax.annotate("forward (+x)", xy=(0.97, 0.05), xytext=(0.62, 0.05),
+                        xycoords="axes fraction", va="center", fontsize=8,
+                        arrowprops={"arrowstyle": "->"})
+        # with fixed arena limits adjust the box ("datalim" would override the limits)
+        ax.set_aspect("equal", adjustable="box" if bounds is not None else "datalim")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.legend(fontsize=7, loc="upper left")
+        # the kept layout: with the arena's limits the tick labels are fixed
+        keep_layout(self.canvas, fitted=(ax,) if bounds is None else ())
+
+    def draw(self, xy: np.ndarray) -> np.ndarray:
+        """The figure of the trajectory ``xy`` [n, 2], RGB [H, W, 3]."""
+        self.path.set_data(xy[:, 0], xy[:, 1])
+        self.start.set_data(xy[:1, 0], xy[:1, 1])
+        self.now.set_data(xy[-1:, 0], xy[-1:, 1])
+        if self.bounds is None:
+            self.ax.relim()
+            self.ax.autoscale_view()
+        return _render(self.canvas)
+
+
+def _render(canvas: Any) -> np.ndarray:
+    """Draw a figure's Agg canvas; its pixels as RGB [H, W, 3] uint8 (a copy)."""
+    canvas.draw()
+    return np.array(np.asarray(canvas.buffer_rgba())[:, :, :3])
+
+
+#: The block of bytes whose checksum :func:`masked_crc32c` computes from its tables in one go;
+#: longer records (figures) are chained from such blocks.
 CRC_TABLE_BYTES = 4096
 
 _CRC_TABLES: tuple[np.ndarray, np.ndarray] | None = None
@@ -344,21 +413,55 @@ def _crc_tables() -> tuple[np.ndarray, np.ndarray]:
     return _CRC_TABLES
 
 
+def _crc_advance() -> np.ndarray:
+    """[4, 256]: row j, entry v: the register ``v << 8j`` run through :data:`CRC_TABLE_BYTES`
+    zero bytes. The map is linear, so a register ``r`` comes out as the XOR of its four bytes'
+    entries (:func:`masked_crc32c` chains blocks of that many bytes with it)."""
+    global _CRC_ADVANCE
+    if _CRC_ADVANCE is None:
+        from tensorboard.compat.tensorflow_stub.pywrap_tensorflow import CRC_TABLE
+
+        table = np.array(CRC_TABLE, dtype=np.uint32)
+        bits = np.left_shift(np.uint32(1), np.arange(32, dtype=np.uint32))  # one register a bit
+        for _ in range(CRC_TABLE_BYTES):
+            bits = table[bits & 0xFF] ^ (bits >> 8)
+        v = np.arange(256, dtype=np.uint32)
+        out = np.zeros((4, 256), dtype=np.uint32)
+        for j in range(4):
+            for i in range(8):
+                out[j] ^= np.where((v >> i) & 1 == 1, bits[8 * j + i], np.uint32(0))
+        _CRC_ADVANCE = out
+    return _CRC_ADVANCE
+
+
+_CRC_ADVANCE: np.ndarray | None = None
+
+
 def masked_crc32c(data: bytes) -> int:
     """TensorBoard's record checksum (``masked_crc32c`` of its TensorFlow stub, a loop over the
-    bytes in Python) from :func:`_crc_tables`, the same value in a few numpy operations."""
-    if len(data) > CRC_TABLE_BYTES:
-        from tensorboard.compat.tensorflow_stub.pywrap_tensorflow import masked_crc32c as slow
-
-        return int(slow(data))
+    bytes in Python) from :func:`_crc_tables`, the same value in a few numpy operations: the
+    bytes before the last whole blocks of :data:`CRC_TABLE_BYTES` from the tables, then each
+    block's register run on through it (:func:`_crc_advance`) and XORed with its bytes' part."""
     T, Z = _crc_tables()
-    L = len(data)
+    n = CRC_TABLE_BYTES
+    raw = np.frombuffer(data, dtype=np.uint8)
+    L = len(raw) % n  # the head: the bytes before the whole blocks
     at = _CRC_ROWS.get(L)
     if at is None:  # the flat index of row k = L − 1 − i of T for byte i (records repeat lengths)
         at = _CRC_ROWS[L] = np.arange(L - 1, -1, -1, dtype=np.intp) * 256
+    flat = T.ravel()
     reg = int(Z[L])
     if L:
-        reg ^= int(np.bitwise_xor.reduce(T.ravel().take(at + np.frombuffer(data, dtype=np.uint8))))
+        reg ^= int(np.bitwise_xor.reduce(flat.take(at + raw[:L])))
+    if len(raw) > L:
+        full = _CRC_ROWS.get(n)
+        if full is None:
+            full = _CRC_ROWS[n] = np.arange(n - 1, -1, -1, dtype=np.intp) * 256
+        blocks = np.bitwise_xor.reduce(flat.take(full + raw[L:].reshape(-1, n)), axis=1)
+        A = _crc_advance()
+        for part in blocks.tolist():
+            reg = int(A[0, reg & 0xFF] ^ A[1, (reg >> 8) & 0xFF] ^ A[2, (reg >> 16) & 0xFF]
+                      ^ A[3, reg >> 24]) ^ part
     x = reg ^ 0xFFFFFFFF
     return (((x >> 15) | (x << 17)) + 0xA282EAD8) & 0xFFFFFFFF
 

@@ -239,8 +239,9 @@ def _done(run_dir: Path, w: _Worker) -> bool:
     return all(_ck.finished_status(run_dir / f"b{b}") is not None for b in range(w.lo, w.hi))
 
 
-def run_split(run: Callable[..., Any], cfg: DictConfig, run_dir: Path, workers: int) -> list[Path]:
-    """Run the batch of ``cfg`` on ``workers`` processes; return the robots' directories.
+def run_split(run: Callable[..., Any], cfg: DictConfig, run_dir: Path, workers: int) -> None:
+    """Run the batch of ``cfg`` on ``workers`` processes; the robots' files are in
+    ``run_dir/b<b>/`` as a one-process run writes them.
 
     Each worker calls ``run`` (:func:`sims.runner.cli.run`, which has written the robots'
     ``config.yaml``) for its lanes. SIGINT and SIGTERM are forwarded to the workers, which
@@ -275,7 +276,6 @@ def run_split(run: Callable[..., Any], cfg: DictConfig, run_dir: Path, workers: 
     failed = [w for w in todo if w.process.exitcode != 0]
     if failed:
         raise WorkerFailed("; ".join(_failure(run_dir, w) for w in failed))
-    return [run_dir / f"b{b}" for b in range(B)]
 
 
 def _failure(run_dir: Path, w: _Worker) -> str:

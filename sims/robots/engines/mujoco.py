@@ -65,6 +65,7 @@ def default_integrator(description: ArmbandDescription | TwoWheeledDescription) 
     """
     return "implicitfast" if isinstance(description, ArmbandDescription) else "implicit"
 
+
 #: Gain of the wheels' velocity actuators, N·m·s/rad (saturation at 5 N·m for 0.1 rad/s error).
 WHEEL_KV = 50.0
 
