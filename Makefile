@@ -30,10 +30,12 @@ test: $(STAMP)
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto -m slow
 
-# The whole paper at its size on every core (docs/reproduction/README.md, "One command");
-# resumable: the same command continues after Ctrl-C or a kill. ARGS=--estimate, --scale 0.1, ...
+# The whole paper at its size on every core, its figures, summaries and verdict tables written
+# into docs/reproduction/ (docs/reproduction/README.md, "One command"); resumable: the same
+# command continues after Ctrl-C or a kill. ARGS=--estimate, --dry-run, --figures fig4, ...;
+# a quick look at a smaller scale is gso-reproduce --scale 0.1 (its reports go to outputs/).
 reproduce: $(STAMP)
-	$(BIN)/gso-reproduce $(ARGS)
+	$(BIN)/gso-reproduce --write-docs $(ARGS)
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks

@@ -581,3 +581,6 @@ def test_each_figure_names_the_runs_beside_the_references(tmp_path: Path, exp: s
         text = figure_texts(figures[name])
         for part in want:
             assert part in text, (name, part, text)
+        fig = figures[name]  # the title's lines fit the figure (not clipped at its edges)
+        box = fig._suptitle.get_window_extent(fig._get_renderer())
+        assert 0 <= box.x0 and box.x1 <= fig.bbox.width, (name, box, fig._suptitle.get_text())

@@ -325,17 +325,23 @@ def test_real_run_interrupted_then_resumed(tmp_path: Path) -> None:
     assert "resuming" in GsoRun(out).log_file(task).read_text()
 
 
-@pytest.mark.parametrize("report, figure, expected", [
-    ("fig2", "fig2", [True, True, True, True]),
-    ("fig4_full_unclipped", "fig4", [True, True, False, True]),
-    ("fig5_full", "fig5", [True, True]),
-    ("fig6a_full", "fig6a", [True, False]),
-    ("fig6b_full", "fig6b", [False, True, True]),
+@pytest.mark.parametrize("report, figure, expected, names", [
+    ("fig2", "fig2", [True, True, True, True], {}),
+    ("fig4_full_unclipped", "fig4", [True, True, False, True], {}),
+    ("fig4_mujoco", "fig4", [True, True, True, True], {}),
+    ("fig5_full", "fig5", [True, True], {}),
+    ("fig5_mujoco", "fig5", [True, True], {}),
+    # Fig. 6a's second claim names the first l with full performance, as the README says
+    ("fig6a_full", "fig6a", [True, False], {1: "is ≤ 9: l = 11"}),
+    ("fig6a_mujoco", "fig6a", [True, False], {1: "is ≤ 9: l = 12"}),
+    ("fig6b_full", "fig6b", [False, True, True], {}),
+    ("fig6b_mujoco", "fig6b", [False, True, True], {}),
 ])
 def test_verdicts_on_the_committed_paper_size_summaries(report: str, figure: str,
-                                                        expected: list[bool]) -> None:
+                                                        expected: list[bool],
+                                                        names: dict[int, str]) -> None:
     """The verdict table reads the README's hand-written verdicts off the committed summaries
-    (e.g. Fig. 6a: the start falls with l, but 85 % of l = 13's distance only from l = 11)."""
+    (e.g. Fig. 6a: the start falls with l, but 85 % of l = 13's distance only from l = 11 or 12)."""
     from sims.report import load_summary
     from sims.reproduce.verdicts import verdict_table, verdicts
 
@@ -344,8 +350,8 @@ def test_verdicts_on_the_committed_paper_size_summaries(report: str, figure: str
     assert [ok for _, _, ok in got] == expected, got
     table = verdict_table(figure, rows)
     assert table.count("\n") == len(expected) + 1
-    if figure == "fig6a":
-        assert "l = 11" in got[1][1]
+    for i, text in names.items():
+        assert got[i][1].endswith(text), got[i]
     # without the measure a claim is n/a, never "holds"
     empty = [{"value": r["value"]} for r in rows]
     assert all(ok is not True for _, _, ok in verdicts(figure, empty))
@@ -546,3 +552,40 @@ def test_estimate_prints_each_figure_engine_first(tmp_path: Path,
     assert lines[:2] == [f"gso-reproduce: {f} engine: {FIGURE_ENGINES[f].describe()}"
                          for f in ("fig4", "fig6a")]
     assert "predicted wall time" in text and not (out / "fig4").exists()
+
+
+def test_index_of_one_figure_keeps_the_other_figures_sections(tmp_path: Path) -> None:
+    """``--figures fig4`` after the whole paper rewrites fig4's section of reproduce.md and keeps
+    fig5's as it was; a figure with an unfinished run is named, with no report."""
+    from tests.test_report import fake_run
+
+    def tasks(fig: str, gammas: tuple[float, ...]) -> list[Task]:
+        return [Task(figure=fig, name=f"gamma={g},seeds={s}-{s}", overrides=(),
+                     value=(("guidance.gamma", str(g)),), seeds=(s,), duration=30.0,
+                     cost_class="c") for g in gammas for s in (1, 2)]
+
+    out, docs = tmp_path / "out", tmp_path / "docs"
+    fig4, fig5 = tasks("fig4", (0.0, 0.003)), tasks("fig5", (0.0, 0.01))
+    for t in fig4 + fig5:
+        value = float(dict(t.value)["guidance.gamma"])
+        fake_run(task_dir(out, t), t.figure, value, t.seeds[0])
+    cli._report(fig4 + fig5, out, docs, (8, 120.0))
+    first = (docs / "reproduce.md").read_text()
+    sections = cli._index_sections(first)
+    assert list(sections) == ["fig4", "fig5"]
+    assert "ran 8 of its 8 runs in 2.0 min wall" in first
+    for fig in ("fig4", "fig5"):
+        text = "\n".join(sections[fig])
+        assert f"from `{out / fig}`: 4 runs × 30 s (4 processes)" in text
+        assert "status: completed 4." in text and "| the paper's claim |" in text
+        assert (docs / fig / "summary.md").is_file()
+
+    (task_dir(out, fig4[0]) / "metrics.json").unlink()  # fig4 now has an unfinished run
+    notes = cli._report(fig4, out, docs, None)
+    again = (docs / "reproduce.md").read_text()
+    sections2 = cli._index_sections(again)
+    assert list(sections2) == ["fig4", "fig5"]
+    assert sections2["fig5"] == sections["fig5"]
+    assert "Not reported: 1 of 4 runs not finished" in "\n".join(sections2["fig4"])
+    assert notes == ["fig4: 1 of 4 runs not finished, no report"]
+    assert "Kept from the index written before: fig5." in again and "this invocation ran" not in again

@@ -1,6 +1,6 @@
 # @package _global_
 # Quick Fig. 6b (a few minutes on 2 cores, docs/reproduction/README.md "Quick variants"): m in {6, 16}
-# × 2 seeds × 120 s on MuJoCo at 0.0025 s (the figure's engine). m = 16 starts after ~45 s and
+# × 2 seeds × 120 s on MuJoCo at 0.0025 s (the figure's engine). m = 16 starts after ~60 s and
 # rolls, m = 6 not within 6 min. `gso-run experiment=fig6b_quick` (one run) is m = 16.
 defaults:
   - fig6b

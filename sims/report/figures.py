@@ -68,6 +68,24 @@ def protocol_line(fig: str, runs: Sequence[Run], rows: Sequence[Mapping[str, Any
     return "; ".join(parts)
 
 
+def _suptitle(fig: Any, title: str, protocol: str = "", fontsize: float | None = None) -> None:
+    """``title`` over ``protocol`` as the figure's title, the protocol's parts (``"; "``-separated,
+    :func:`protocol_line`) broken into lines that fit the figure's width."""
+    from matplotlib import rcParams
+    from matplotlib.font_manager import FontProperties
+
+    size = FontProperties(size=fontsize or rcParams["figure.titlesize"]).get_size_in_points()
+    width = max(20, int(fig.get_figwidth() * 72 / (0.6 * size)))  # characters, conservatively
+    lines: list[str] = []
+    for part in protocol.split("; ") if protocol else ():
+        if lines and len(lines[-1]) + 2 + len(part) <= width:
+            lines[-1] += "; " + part
+        else:
+            lines.append(part)
+    fig.suptitle("\n".join([title, *lines] if title else lines),
+                 **({"fontsize": fontsize} if fontsize else {}))
+
+
 def _draw_sweep_refs(ax: Any, entries: Sequence[Mapping[str, Any]], x_range: tuple[float, float],
                      sign: float = 1.0) -> int:
     """Draw the reference entries of a sweep panel whose x lies in ``x_range`` (the swept values'
@@ -143,7 +161,7 @@ def _sweep_figure(rows, panels, xlabel: str, title: str, path: Path, log_x: bool
             else:
                 ax.set_ylabel(", ".join(label for _, label in group))
         ax.set_xlabel(xlabel)
-    fig.suptitle(f"{title}\n{protocol}" if protocol else title)
+    _suptitle(fig, title, protocol)
     fig.savefig(path, dpi=120)
     return fig
 
@@ -263,7 +281,7 @@ def _time_figure(runs: list[Run], window_s: float, title: str, path: Path, with_
                                     _run_direction(runs[0]))
     ax.set_title(f"{title} (γ_S = {g})")
     if protocol:
-        fig.suptitle(protocol, fontsize=9)
+        _suptitle(fig, "", protocol, fontsize=9)
     ax.set_xlabel("t (s)")
     ax.set_ylabel(f"v, {M.trailing_label(window_s)} (m/s)")
     ax.axhline(0, color="gray", lw=0.5)
@@ -312,5 +330,5 @@ def _trajectories(runs: list[Run], path: Path) -> None:
         ax.set_title(f"γ = {r.get('guidance.gamma')}, seed {r.get('seed')}")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-    fig.suptitle(f"Fig. 2b: trajectories\n{protocol_line(path.stem, runs)}")
+    _suptitle(fig, "Fig. 2b: trajectories", protocol_line(path.stem, runs))
     fig.savefig(path, dpi=120)

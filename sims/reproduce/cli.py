@@ -1,6 +1,7 @@
 """``gso-reproduce``: every figure of the paper at its size, on all cores, in one command.
 
-    gso-reproduce                          # everything, the paper's size (make reproduce)
+    gso-reproduce                          # everything, the paper's size
+    gso-reproduce --write-docs             # the same, reports into docs/reproduction/ (make reproduce)
     gso-reproduce --figures fig4,fig6a     # some figures
     gso-reproduce --scale 0.1              # a quick look: fewer seeds, shorter runs
     gso-reproduce --estimate               # calibrate here, print the predicted wall time
@@ -241,23 +242,51 @@ def _size(t: Task) -> float:
     return 1.0
 
 
-def _report(tasks: list[Task], out: Path, docs: Path, wall: float | None) -> list[str]:
-    """Each complete figure's report into ``docs``; an index ``reproduce.md``. Returns notes."""
+def _index_sections(text: str) -> dict[str, list[str]]:
+    """The figures' sections (``## <figure>`` to the next) of an index ``reproduce.md``."""
+    sections: dict[str, list[str]] = {}
+    current: list[str] | None = None
+    for line in text.splitlines():
+        if line.startswith("## "):
+            current = sections.setdefault(line[3:].strip(), [])
+        if current is not None:
+            current.append(line)
+    return sections
+
+
+def _report(tasks: list[Task], out: Path, docs: Path, ran: tuple[int, float] | None) -> list[str]:
+    """Each complete figure's report into ``docs``; an index ``reproduce.md`` (``ran``: the runs
+    this invocation ran and their wall seconds; None: it ran none). Returns notes.
+
+    The index's sections of the figures this invocation did not plan (``--figures``) are kept
+    from the index already in ``docs``, so that reproducing one figure leaves the others' there.
+    """
     from sims.report import report
 
-    notes, index = [], [
-        "# The reproduction's results (gso-reproduce)", "",
-        f"Written {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} from the runs under "
-        f"`{out}`" + (f"; this invocation's wall time {wall / 60:.1f} min" if wall else "") + ".",
-        "Each figure's table is `summary.md` of `gso-report` over its runs (mean ± std over runs);"
-        " the verdicts against the paper and the reference: docs/reproduction/README.md.", ""]
-    for fig in dict.fromkeys(t.figure for t in tasks):
+    figures = tuple(dict.fromkeys(t.figure for t in tasks))
+    path = docs / "reproduce.md"
+    kept = {f: lines for f, lines in
+            (_index_sections(path.read_text()) if path.is_file() else {}).items()
+            if f in FIGURES and f not in figures}
+    stamp = time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())
+    header = (f"Written {stamp}: {', '.join(figures)} from the runs under `{out}`"
+              + (f"; this invocation ran {ran[0]} of its {len(tasks)} runs in "
+                 f"{ran[1] / 60:.1f} min wall" if ran else "") + "."
+              + (f" Kept from the index written before: "
+                 f"{', '.join(f for f in FIGURES if f in kept)}." if kept else ""))
+    index = ["# The reproduction's results (gso-reproduce)", "", header,
+             "Each figure's table is `summary.md` of `gso-report` over its runs (mean ± std over "
+             "runs); the verdicts against the paper and the reference: "
+             "docs/reproduction/README.md.", ""]
+    notes: list[str] = []
+    sections: dict[str, list[str]] = dict(kept)
+    for fig in figures:
         ts = [t for t in tasks if t.figure == fig]
         done = [t for t in ts if run_state(task_dir(out, t), t.robots) == "done"]
         if len(done) < len(ts):
             notes.append(f"{fig}: {len(ts) - len(done)} of {len(ts)} runs not finished, no report")
-            index += [f"## {fig}", "", f"Not reported: {len(ts) - len(done)} of {len(ts)} runs "
-                      "not finished (rerun the command to continue them).", ""]
+            sections[fig] = [f"## {fig}", "", f"Not reported: {len(ts) - len(done)} of {len(ts)} "
+                             "runs not finished (rerun the command to continue them).", ""]
             continue
         dest = docs / (DOCS_DIRS[fig] if docs == REPO_DOCS else fig)
         res = report(out / fig, dest)
@@ -271,18 +300,23 @@ def _report(tasks: list[Task], out: Path, docs: Path, wall: float | None) -> lis
                     s = "unreadable"
                 statuses[s] = statuses.get(s, 0) + 1
         summary = (dest / "summary.md").read_text() if (dest / "summary.md").is_file() else ""
-        index += [f"## {fig}", "",
-                  f"{sum(t.robots for t in ts)} runs × {ts[0].duration:g} s ({len(ts)} processes), "
-                  f"engine: {FIGURE_ENGINES[fig].describe()}; status: "
-                  + ", ".join(f"{k} {v}" for k, v in sorted(statuses.items())) + ".",
-                  f"Files: {', '.join(Path(f).name for f in res['files'])} in `{dest}`.", "",
-                  "Verdicts (the paper's claims as measures on this table: "
-                  "sims/reproduce/verdicts.py):", "", verdict_table(fig, res["rows"]), "",
-                  *summary.splitlines()[1:], ""]
+        where = dest.relative_to(docs) if dest.is_relative_to(docs) else dest
+        sections[fig] = [
+            f"## {fig}", "",
+            f"Reported {stamp} from `{out / fig}`: {sum(t.robots for t in ts)} runs × "
+            f"{ts[0].duration:g} s ({len(ts)} processes), engine: "
+            f"{FIGURE_ENGINES[fig].describe()}; status: "
+            + ", ".join(f"{k} {v}" for k, v in sorted(statuses.items())) + ".",
+            f"Files: {', '.join(Path(f).name for f in res['files'])} in `{where}/`.", "",
+            "Verdicts (the paper's claims as measures on this table: "
+            "sims/reproduce/verdicts.py):", "", verdict_table(fig, res["rows"]), "",
+            *summary.splitlines()[1:], ""]
         notes += [f"{fig}: {n}" for n in res["notes"]]
         print(f"gso-reproduce: {fig}: report in {dest}", flush=True)
+    for fig in FIGURES:
+        index += sections.get(fig, [])
     docs.mkdir(parents=True, exist_ok=True)
-    (docs / "reproduce.md").write_text("\n".join(index) + "\n")
+    path.write_text("\n".join(index).rstrip("\n") + "\n")
     return notes
 
 
@@ -386,7 +420,7 @@ def _main(args: argparse.Namespace, tasks: list[Task], out: Path, docs: Path,
     wall = time.monotonic() - t0
     print(f"gso-reproduce: {len(todo)} runs in {wall / 60:.1f} min wall "
           f"(predicted {left / 60:.1f} min)", flush=True)
-    notes = _report(tasks, out, docs, wall)
+    notes = _report(tasks, out, docs, (len(todo), wall) if todo else None)
     for n in notes:
         print(f"gso-reproduce: note: {n}")
     if progress.failed:

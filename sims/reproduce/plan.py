@@ -96,10 +96,12 @@ ENGINE_KEYS = ("robot.engine", "robot.physics_dt", "robot.integrator")
 #: depends on ``--jobs``, so a rerun with other ``--jobs`` still resumes.
 _COMMON = ("figure_every=0", "progress=false", "robot.threads=1", "workers=1")
 
-#: Where ``--write-docs`` puts each figure's report inside docs/reproduction/ (the directories
-#: its README cites for the paper-size runs).
-DOCS_DIRS = {"fig2": "fig2", "fig4": "fig4_full_unclipped", "fig5": "fig5_full",
-             "fig6a": "fig6a_full", "fig6b": "fig6b_full"}
+#: Where ``--write-docs`` puts each figure's report inside docs/reproduction/: the directories
+#: its README cites for the paper-size runs on each figure's engine of :data:`FIGURE_ENGINES`.
+#: The runs made by hand before (Figs. 4 and 5 on PyBullet: fig4_full_unclipped, fig5_full;
+#: Figs. 6a and 6b with MuJoCo's ``implicit``: fig6a_full, fig6b_full) keep their directories.
+DOCS_DIRS = {"fig2": "fig2", "fig4": "fig4_mujoco", "fig5": "fig5_mujoco",
+             "fig6a": "fig6a_mujoco", "fig6b": "fig6b_mujoco"}
 
 
 class PlanError(ValueError):
