@@ -41,8 +41,30 @@ from sims.robots.engines.mujoco import machine_cores
 SEGMENTS, BATCH = 13, 16
 
 
+def _cpu_times() -> tuple[int, int] | None:
+    """(steal, total) CPU ticks of the machine since boot (/proc/stat; None: not Linux)."""
+    try:
+        with open("/proc/stat") as f:
+            fields = [int(x) for x in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    return (fields[7] if len(fields) > 7 else 0), sum(fields[:8])
+
+
+_last_cpu_times = _cpu_times()
+
+
 def load() -> str:
-    return " ".join(f"{x:.1f}" for x in os.getloadavg())
+    """The load average, and on Linux the share of CPU time the hypervisor took from this VM
+    (steal) since the previous call: a shared host slows every rate printed beside it."""
+    global _last_cpu_times
+    text = " ".join(f"{x:.1f}" for x in os.getloadavg())
+    now = _cpu_times()
+    if now is not None and _last_cpu_times is not None and now[1] > _last_cpu_times[1]:
+        share = (now[0] - _last_cpu_times[0]) / (now[1] - _last_cpu_times[1])
+        text += f", steal {100 * share:.0f} %"
+    _last_cpu_times = now
+    return text
 
 
 def _best(runs: list[tuple[str, dict[str, float]]]) -> tuple[str, dict[str, float]]:
@@ -68,17 +90,20 @@ def one_core(engines: list[str], seconds: Mapping[str, float], repeats: int
 
 
 def scaling(batches: list[int], cores: int, threads_seconds: Mapping[int, float],
-            run_seconds: Mapping[tuple[str, int], float], engines: list[str]
-            ) -> tuple[list[goals.Scaling], dict[int, dict[str, float]]]:
+            run_seconds: Mapping[tuple[str, int], float], engines: list[str], repeats: int = 1
+            ) -> tuple[list[goals.Scaling], dict[int, dict[str, float]], tuple[float, float] | None]:
     """(b): the ways of using ``cores`` cores against their one-core runs; also returns MuJoCo's
-    one-thread parts per B (for the per-core goal)."""
+    one-thread parts per B (for the per-core goal) and the machine's own ceiling (``cores``
+    copies of the bare physics over one) with the load average it was measured at (None: not
+    measured)."""
     print(f"\n# (b) scaling over the machine's {cores} cores: ARMBAND m = {SEGMENTS}, each way's "
-          f"rate on {cores} cores over its one-core run just before it (wall; load {load()})")
+          f"rate on {cores} cores over its one-core run beside it (wall; the workers' runs best of "
+          f"{repeats}, interleaved; load {load()})")
     rows: list[goals.Scaling] = []
     mujoco_one: dict[int, dict[str, float]] = {}
     if cores < 2:
         print("one core: nothing to scale over")
-        return rows, mujoco_one
+        return rows, mujoco_one, None
     has_workers = bench_closed_loop.workers_available()
     print(f"{'way':22s} {'B':>3s} {'1 core':>8s} {f'{cores} cores':>8s} {'ratio':>6s} "
           f"{'cores got':>9s} {'bound':>6s} (sim-s/s) | load")
@@ -107,13 +132,24 @@ def scaling(batches: list[int], cores: int, threads_seconds: Mapping[int, float]
                       "conf/config.yaml)")
                 continue
             sec = run_seconds[(eng, B)]
-            r1 = bench_closed_loop.gso_run_rate(eng, B, sec, workers=1)
-            rn = bench_closed_loop.gso_run_rate(eng, B, sec, workers=cores)
+            ones, manys = [], []
+            for _ in range(repeats):  # interleaved; the best of each (the least disturbed)
+                ones.append(bench_closed_loop.gso_run_rate(eng, B, sec, workers=1))
+                manys.append(bench_closed_loop.gso_run_rate(eng, B, sec, workers=cores))
+            r1 = max(ones, key=lambda r: r["rate"])
+            rn = max(manys, key=lambda r: r["rate"])
             show(way, B, r1["rate"], rn["rate"], rn["cores_used"], None)
     print("(ratio: wall rate over the one-core run's; cores got: CPU time over wall time of the "
           f"{cores}-core run (the workers' start-up included); bound: the most threads can give "
           "on free cores, only the physics running in parallel, from the one-thread CPU split)")
-    return rows, mujoco_one
+    ceiling = None
+    if "mujoco" in engines:
+        c = bench_closed_loop.machine_ceiling(cores)
+        ceiling = (c["ratio"], os.getloadavg()[0])
+        print(f"the machine's ceiling: {cores} independent copies of the bare physics (one ring's "
+              f"mj_step, one process each) {c['together_us']:.1f} µs a step against "
+              f"{c['alone_us']:.1f} alone: {c['ratio']:.2f}x (best of 3, interleaved) | {load()}")
+    return rows, mujoco_one, ceiling
 
 
 def reproduction_estimate(calibration_seconds: float, out: Path, jobs: int,
@@ -231,8 +267,8 @@ def main(argv: list[str] | None = None) -> None:
     batches = [BATCH] if quick else [BATCH, 64]
     run_seconds = {("mujoco", 16): 5.0 if quick else 8.0, ("mujoco", 64): 3.0,
                    ("pybullet", 16): 2.0 if quick else 3.0, ("pybullet", 64): 1.0}
-    scaled, mujoco_one = scaling(batches, cores, {16: 2.0 if quick else 4.0, 64: 1.5}, run_seconds,
-                                 engines)
+    scaled, mujoco_one, ceiling = scaling(batches, cores, {16: 2.0 if quick else 4.0, 64: 1.5},
+                                          run_seconds, engines, repeats)
 
     est = None
     if not args.skip_estimate:
@@ -251,7 +287,9 @@ def main(argv: list[str] | None = None) -> None:
         a = rows["mujoco"][1]
         one[BATCH] = max((a, one.get(BATCH, a)), key=lambda q: q["cpu_rate"])
     print(f"\n# GOALS (issue 28; load {load()})")
-    for goal in (goals.per_core_goal(one), goals.scaling_goal(scaled, cores),
+    ratio, ratio_load = ceiling or (None, None)
+    for goal in (goals.per_core_goal(one),
+                 goals.scaling_goal(scaled, cores, ceiling=ratio, ceiling_load=ratio_load),
                  goals.reproduction_goal(est), closed_ring):
         print("\n".join(goal.lines()))
     print("  [tests  ] nothing less faithful: docs/fidelity.md section 5 (the targets at the "

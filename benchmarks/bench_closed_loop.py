@@ -290,6 +290,63 @@ def gso_run_rate(engine: str, B: int, seconds: float, workers: int | None, m: in
             "cores_used": cpu / wall}
 
 
+def _bare_physics_worker(mjcf: str, steps: int, ready: Any, start: Any, out: Any) -> None:
+    """One process of :func:`machine_ceiling`: ``steps`` ``mj_step`` of the model ``mjcf`` under a
+    fixed command, timed from when ``start`` is set (it says ``ready`` once built); the wall
+    seconds go to ``out``."""
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string(mjcf)
+    data = mujoco.MjData(model)
+    data.ctrl[:] = 0.5
+    mujoco.mj_step(model, data, 200)
+    ready.put(True)
+    start.wait()
+    t0 = time.perf_counter()
+    mujoco.mj_step(model, data, steps)
+    out.put(time.perf_counter() - t0)
+
+
+def machine_ceiling(cores: int, steps: int = 150_000, repeats: int = 3) -> dict[str, float]:
+    """What ``cores`` cores of this machine give for ``cores`` independent copies of the bare
+    physics (one ARMBAND m = 13 ring's ``mj_step`` in C at the default settings,
+    one process each, nothing shared, no Python in the loop) against one copy alone: the most any
+    split of a run over processes can reach here (a VM's cores may share a physical core or its
+    caches). Alone and together are interleaved ``repeats`` times; the best of each.
+
+    Returns ``alone_us`` and ``together_us`` (µs per ``mj_step``, the slowest copy's) and
+    ``ratio`` = ``cores`` × alone / together.
+    """
+    import multiprocessing as mp
+
+    r = Armband(segments=13, engine="mujoco", threads=1)
+    mjcf = r.backend.mjcf()  # the model of one robot at the default settings
+    r.close()
+    methods = mp.get_all_start_methods()
+    ctx = mp.get_context("fork" if "fork" in methods else "spawn")
+
+    def once(n: int) -> float:
+        ready, start, out = ctx.Queue(), ctx.Event(), ctx.Queue()
+        procs = [ctx.Process(target=_bare_physics_worker, args=(mjcf, steps, ready, start, out))
+                 for _ in range(n)]
+        for q in procs:
+            q.start()
+        for _ in procs:  # every copy built before the clock starts
+            ready.get(timeout=600)
+        start.set()
+        walls = [out.get(timeout=600) for _ in procs]
+        for q in procs:
+            q.join()
+        return 1e6 * max(walls) / steps
+
+    alone, together = [], []
+    for _ in range(repeats):
+        alone.append(once(1))
+        together.append(once(cores))
+    a, t = min(alone), min(together)
+    return {"alone_us": a, "together_us": t, "ratio": cores * a / t}
+
+
 def threads_bound(one_thread: dict[str, float], threads: int) -> float:
     """The most ``threads`` free cores can give over one thread when only the physics (its share
     of the one-thread run's CPU split) runs in parallel: 1 / (1 − p + p / threads)."""

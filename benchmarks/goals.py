@@ -28,6 +28,8 @@ from typing import Any
 PER_CORE_RATE = 60.0
 #: Issue 28: the rate on 2 cores over the one-core rate; on N cores the goal reads 0.9 N.
 SCALING_PER_CORE = 0.9
+#: A ratio above this times the cores is no scaling measurement (its one-core run was slowed).
+IMPLAUSIBLE = 1.05
 #: Issue 28: the whole paper through the one command, hours of wall time.
 REPRODUCTION_HOURS = 2.0
 #: Issue 28: PyBullet's fast mode, the share of control steps the speed cap acts at.
@@ -114,8 +116,13 @@ def per_core_goal(one_core: Mapping[int, Mapping[str, float]], control_dt: float
 
 
 def scaling_goal(rows: Sequence[Scaling], cores: int,
-                 per_core: float = SCALING_PER_CORE) -> Goal:
-    """The scaling goal: at every measured B >= 16 the best way reaches ``per_core × cores``."""
+                 per_core: float = SCALING_PER_CORE, ceiling: float | None = None,
+                 ceiling_load: float | None = None) -> Goal:
+    """The scaling goal: at every measured B >= 16 the best way reaches ``per_core × cores``.
+
+    ``ceiling``: what the machine itself gives for ``cores`` independent copies of the bare
+    physics over one copy (:func:`benchmarks.bench_closed_loop.machine_ceiling`; None: not
+    measured); named where the goal is not met, as the most any split can reach here."""
     target = per_core * cores
     name = f"MuJoCo ARMBAND m = 13, B >= 16 on {cores} cores: >= {target:.1f}x the one-core rate"
     if cores < 2:
@@ -123,11 +130,19 @@ def scaling_goal(rows: Sequence[Scaling], cores: int,
     rows = [r for r in rows if r.batch >= 16 and r.cores == cores]
     if not rows:
         return Goal(name, None, "not measured")
+    # more than the cores can give measures a slowed one-core run, not the scaling: not counted
+    beyond = [r for r in rows if r.ratio > IMPLAUSIBLE * cores]
+    bad = [f"{r.way} at B = {r.batch}: {r.ratio:.2f}x is more than {cores} cores can give "
+           "(its one-core run was slowed: not counted, run the bench again)" for r in beyond]
+    rows = [r for r in rows if r not in beyond]
+    if not rows:
+        return Goal(name, None, "no plausible measurement", "; ".join(bad))
     batches = sorted({r.batch for r in rows})
     best = {B: max((r for r in rows if r.batch == B), key=lambda r: r.ratio) for B in batches}
     measured = ", ".join(f"B = {B}: {best[B].ratio:.2f}x ({best[B].way})" for B in batches)
     if all(best[B].ratio >= target for B in batches):
-        return Goal(name, True, measured)
+        unmeasured = {r.batch for r in beyond} - set(batches)
+        return Goal(name, None if unmeasured else True, measured, "; ".join(bad))
     notes = []
     for r in sorted(rows, key=lambda r: (r.batch, r.way)):
         if best[r.batch].ratio >= target:
@@ -142,7 +157,12 @@ def scaling_goal(rows: Sequence[Scaling], cores: int,
             why.append(f"at most {r.free_bound:.2f}x on free cores (only the physics runs in "
                        "parallel)")
         notes.append(", ".join(why))
-    return Goal(name, False, measured, "; ".join(notes))
+    if ceiling is not None:
+        machine = (f"this machine gives {ceiling:.2f}x for {cores} independent copies of the bare "
+                   "physics" + ("" if ceiling_load is None else f" (at load {ceiling_load:.1f})"))
+        notes.append(machine + (f", below the goal's {target:.1f}x: no split of a run can reach it "
+                                "here" if ceiling < target else ""))
+    return Goal(name, False, measured, "; ".join(notes + bad))
 
 
 def reproduction_goal(estimate: Mapping[str, Any] | None,

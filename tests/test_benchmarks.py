@@ -75,6 +75,23 @@ def test_scaling_not_met_says_what_each_way_reached_and_why() -> None:
     assert "B = 64" not in g.where  # met there
 
 
+def test_scaling_not_met_names_the_machines_own_ceiling() -> None:
+    """Where the goal is not met the machine's ceiling is named; below the goal it says no
+    split can reach it here; a met goal needs no ceiling."""
+    rows = [_row("mujoco workers=2", 16, 1.62, 1.7)]
+    low = goals.scaling_goal(rows, cores=2, ceiling=1.71)
+    assert low.met is False
+    assert low.where.endswith("this machine gives 1.71x for 2 independent copies of the bare "
+                              "physics, below the goal's 1.8x: no split of a run can reach it here")
+    high = goals.scaling_goal(rows, cores=2, ceiling=1.97, ceiling_load=0.4)
+    assert high.where.endswith("gives 1.97x for 2 independent copies of the bare physics "
+                               "(at load 0.4)")
+    assert "no split" not in high.where
+    assert "this machine" not in goals.scaling_goal(rows, cores=2).where
+    assert goals.scaling_goal([_row("mujoco workers=2", 16, 1.85, 1.9)], cores=2,
+                              ceiling=1.5).where == ""
+
+
 def test_scaling_not_measurable_on_one_core_and_target_per_core() -> None:
     assert goals.scaling_goal([], cores=1).met is None
     g = goals.scaling_goal([goals.Scaling("mujoco workers=4", 16, 4, 3.5)], cores=4)
@@ -143,3 +160,56 @@ def test_workers_available_reads_the_top_level_key(tmp_path: Path) -> None:
     assert workers_available(conf) is False
     conf.write_text("batch_size: 1\nworkers: null   # processes\n")
     assert workers_available(conf) is True
+
+
+def test_scaling_above_the_core_count_is_not_counted_as_met() -> None:
+    """2.42x on 2 cores (make bench, 2026-12-25) measures a slowed one-core run: such a row is
+    named and left out, and the goal is judged on the others (or not at all)."""
+    beyond = _row("mujoco workers=2", 16, 2.42, 1.7)
+    g = goals.scaling_goal([beyond, _row("mujoco threads=2", 16, 1.5, 1.46, 1.48)], cores=2)
+    assert g.met is False and "B = 16: 1.50x (mujoco threads=2)" in g.measured
+    assert "workers=2 at B = 16: 2.42x is more than 2 cores can give" in g.where
+    g = goals.scaling_goal([beyond], cores=2)
+    assert g.met is None and "2.42x is more than 2 cores" in g.where
+    g = goals.scaling_goal([beyond, _row("mujoco workers=2", 64, 1.9, 2.0)], cores=2)
+    assert g.met is None  # B = 64 reaches it, B = 16 is not measured
+    assert goals.scaling_goal([_row("mujoco workers=2", 16, 2.05, 2.0)], cores=2).met is True
+
+
+def test_load_names_the_steal_since_the_previous_call(monkeypatch) -> None:
+    """The hypervisor's share of the CPU ticks between two calls (a shared host), none when
+    /proc/stat is not there."""
+    import benchmarks.__main__ as bench
+
+    ticks = iter([(100, 1000), (125, 1100), None])
+    monkeypatch.setattr(bench, "_cpu_times", lambda: next(ticks))
+    monkeypatch.setattr(bench, "_last_cpu_times", None)
+    assert "steal" not in bench.load()
+    assert bench.load().endswith(", steal 25 %")
+    assert "steal" not in bench.load()
+
+
+def test_descendants_cpu_counts_a_running_grandchild() -> None:
+    """The browser's CPU is read off /proc for every process below this one (Playwright's
+    driver starts the browser): a grandchild that burned 0.3 s counts."""
+    import subprocess
+    import sys
+
+    from benchmarks.bench_live import descendants_cpu
+
+    burn = ("import subprocess, sys; subprocess.run([sys.executable, '-c', "
+            "'import time, sys\\nt = time.process_time()\\nwhile time.process_time() - t < 0.3: pass\\n"
+            "print(1, flush=True)\\nsys.stdin.readline()'])")
+    before = descendants_cpu()
+    p = subprocess.Popen([sys.executable, "-c", burn], stdin=subprocess.PIPE,
+                         stdout=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout is not None and p.stdout.readline().strip() == "1"
+        during = descendants_cpu()
+    finally:
+        assert p.stdin is not None
+        p.stdin.write("\n")
+        p.stdin.close()
+        p.wait(timeout=60)
+    assert before is not None and during is not None
+    assert during - before >= 0.25
