@@ -9,7 +9,7 @@ built as gso-run builds it, run by the loop at full speed), interleaved, best of
    goal: at most 25 % slower at B = 1).
 
 It prints the wall times, the page's fixed cost (its ``on_start``, which builds the scene, and
-its ``on_end``, which stops the server: about 0.1 and 0.2 s, once per run whatever its length),
+its ``on_end``, which stops the server: about 0.1 and 0.2–0.3 s, once per run whatever its length),
 the two slow-downs of the steps (the wall time less the fixed cost, over ``live=false``'s: what
 the goals judge), and the page updates drawn per wall second while the browser watched. Goals
 are printed met or not met, never asserted: the machine may be shared (the load is printed).
@@ -190,6 +190,7 @@ def main(argv: list[str] | None = None) -> None:
               f"{100 * ((best['browser'] + fixed['browser']) / off - 1):+.1f} %)")
     else:
         print("  one browser: not measured (no chromium on PATH: apt-get install -y chromium)")
+
 
 if __name__ == "__main__":
     main()

@@ -14,7 +14,8 @@ import numpy as np
 
 from . import metrics as M
 
-__all__ = ["plot_run", "keep_layout", "kept_picture", "tick_labels", "widest_tick_labels"]
+__all__ = ["plot_run", "keep_layout", "kept_picture", "tick_labels", "trajectory_axes",
+           "widest_tick_labels"]
 
 
 def plot_run(run_dir: str | Path, path: str | Path | None = None) -> Path:
@@ -53,16 +54,8 @@ class _RunPicture:
         ax.set_ylabel("v (m/s)")
         ax.legend(fontsize=7)
         self.ax2 = ax2 = fig.add_subplot(1, 3, 3)
-        (self.path,) = ax2.plot([], [], lw=0.6)
-        (self.start,) = ax2.plot([], [], "o", color="tab:green", ms=4, label="start")
-        (self.end,) = ax2.plot([], [], "o", color="tab:red", ms=4, label="end")
-        ax2.annotate("forward (+x)", xy=(0.97, 0.05), xytext=(0.62, 0.05), xycoords="axes fraction",
-                     va="center", fontsize=8, arrowprops={"arrowstyle": "->"})
-        ax2.set_aspect("equal", adjustable="datalim")
-        ax2.set_xlabel("x (m)")
-        ax2.set_ylabel("y (m)")
+        self.path, self.start, self.end = trajectory_axes(ax2, "end")
         ax2.set_title("trajectory (centre of mass)")
-        ax2.legend(fontsize=7, loc="upper left")
         keep_layout(FigureCanvasAgg(fig), fitted=(ax, ax2))
 
     def draw(self, ts: dict[str, np.ndarray], dt: float, w: int, out: Path) -> None:
@@ -83,6 +76,32 @@ class _RunPicture:
             ax.relim()
             ax.autoscale_view()
         self.fig.savefig(out, dpi=100)
+
+
+def trajectory_axes(ax: Any, end: str, path: str | None = None,
+                    bounds: tuple[tuple[float, float], tuple[float, float]] | None = None
+                    ) -> tuple[Any, Any, Any]:
+    """Set up ``ax`` for a centre-of-mass trajectory (x, y in m, equal aspect): its empty path
+    (labelled ``path`` in the legend), start and ``end`` markers, returned as lines to fill.
+    ``bounds``: the arena's fixed limits; None: limits from the data and an arrow marking the
+    forward direction, +x (docs/robots.md)."""
+    (line,) = ax.plot([], [], lw=0.6, **({"label": path} if path else {}))
+    (start,) = ax.plot([], [], "o", color="tab:green", ms=4, label="start")
+    (last,) = ax.plot([], [], "o", color="tab:red", ms=4, label=end)
+    if bounds is not None:
+        (x0, x1), (y0, y1) = bounds
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+    else:
+        ax.annotate("forward (+x)", xy=(0.97, 0.05), xytext=(0.62, 0.05),
+                    xycoords="axes fraction", va="center", fontsize=8,
+                    arrowprops={"arrowstyle": "->"})
+    # with fixed arena limits adjust the box ("datalim" would override the limits)
+    ax.set_aspect("equal", adjustable="box" if bounds is not None else "datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(fontsize=7, loc="upper left")
+    return line, start, last
 
 
 #: The figures drawn again (:func:`kept_picture`), one per kind and shape in a process.

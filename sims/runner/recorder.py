@@ -179,10 +179,6 @@ class Recorder:
         self._sums.clear()
         self._counts.clear()
 
-    def figure(self, key: str, fig: Any, step: int) -> None:
-        """Write a matplotlib figure as an image (the figure is closed)."""
-        self._writer.add_figure(key, fig, global_step=step, close=True)
-
     def image(self, key: str, rgb: np.ndarray, step: int) -> None:
         """Write an RGB image, [H, W, 3] uint8."""
         self._writer.add_image(key, rgb, global_step=step, dataformats="HWC")
@@ -340,28 +336,13 @@ class _Trajectory:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
-        from sims.plots import keep_layout
+        from sims.plots import keep_layout, trajectory_axes
 
         self.fig = Figure(figsize=(4.4, 4), layout="constrained")
         self.canvas = FigureCanvasAgg(self.fig)
         self.ax = ax = self.fig.add_subplot()
-        (self.path,) = ax.plot([], [], lw=0.6, label="centre of mass")
-        (self.start,) = ax.plot([], [], "o", color="tab:green", ms=4, label="start")
-        (self.now,) = ax.plot([], [], "o", color="tab:red", ms=4, label="now")
+        self.path, self.start, self.now = trajectory_axes(ax, "now", "centre of mass", bounds)
         self.bounds = bounds
-        if bounds is not None:
-            (x0, x1), (y0, y1) = bounds
-            ax.set_xlim(x0, x1)
-            ax.set_ylim(y0, y1)
-        else:
-            ax.annotate("forward (+x)", xy=(0.97, 0.05), xytext=(0.62, 0.05),
-                        xycoords="axes fraction", va="center", fontsize=8,
-                        arrowprops={"arrowstyle": "->"})
-        # with fixed arena limits adjust the box ("datalim" would override the limits)
-        ax.set_aspect("equal", adjustable="box" if bounds is not None else "datalim")
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        ax.legend(fontsize=7, loc="upper left")
         # the kept layout: with the arena's limits the tick labels are fixed
         keep_layout(self.canvas, fitted=(ax,) if bounds is None else ())
 
@@ -437,6 +418,15 @@ def _crc_advance() -> np.ndarray:
 _CRC_ADVANCE: np.ndarray | None = None
 
 
+def _crc_rows(L: int) -> np.ndarray:
+    """The flat index into :func:`_crc_tables`' ``T`` of row k = L − 1 − i for byte i of ``L``
+    bytes (kept per length: records repeat lengths)."""
+    at = _CRC_ROWS.get(L)
+    if at is None:
+        at = _CRC_ROWS[L] = np.arange(L - 1, -1, -1, dtype=np.intp) * 256
+    return at
+
+
 def masked_crc32c(data: bytes) -> int:
     """TensorBoard's record checksum (``masked_crc32c`` of its TensorFlow stub, a loop over the
     bytes in Python) from :func:`_crc_tables`, the same value in a few numpy operations: the
@@ -446,18 +436,12 @@ def masked_crc32c(data: bytes) -> int:
     n = CRC_TABLE_BYTES
     raw = np.frombuffer(data, dtype=np.uint8)
     L = len(raw) % n  # the head: the bytes before the whole blocks
-    at = _CRC_ROWS.get(L)
-    if at is None:  # the flat index of row k = L − 1 − i of T for byte i (records repeat lengths)
-        at = _CRC_ROWS[L] = np.arange(L - 1, -1, -1, dtype=np.intp) * 256
     flat = T.ravel()
     reg = int(Z[L])
     if L:
-        reg ^= int(np.bitwise_xor.reduce(flat.take(at + raw[:L])))
+        reg ^= int(np.bitwise_xor.reduce(flat.take(_crc_rows(L) + raw[:L])))
     if len(raw) > L:
-        full = _CRC_ROWS.get(n)
-        if full is None:
-            full = _CRC_ROWS[n] = np.arange(n - 1, -1, -1, dtype=np.intp) * 256
-        blocks = np.bitwise_xor.reduce(flat.take(full + raw[L:].reshape(-1, n)), axis=1)
+        blocks = np.bitwise_xor.reduce(flat.take(_crc_rows(n) + raw[L:].reshape(-1, n)), axis=1)
         A = _crc_advance()
         for part in blocks.tolist():
             reg = int(A[0, reg & 0xFF] ^ A[1, (reg >> 8) & 0xFF] ^ A[2, (reg >> 16) & 0xFF]
